@@ -213,6 +213,19 @@ class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
     qpos = jp.broadcast_to(self._init_qpos, (num, self.mj_model.nq))
     return qpos.at[:, :2].set(xy)
 
+  # Reverse curriculum (ch. 3.7): rho_0 is uniform over feasible CoM xy.
+
+  def goal_state_qpos(self) -> jax.Array:
+    """s_g: the rest pose with the torso on the goal."""
+    return self._init_qpos.at[:2].set(self.default_goal())
+
+  def rho0_starts(self, num: int = 500) -> np.ndarray:
+    """[num, 15] a fixed sample of rho_0, the test starts of A.4."""
+    return np.asarray(self.sample_feasible_starts(jax.random.PRNGKey(0), num))
+
+  def start_plot_xy(self, qpos: jax.Array) -> jax.Array:
+    return qpos[:, :2]
+
   # -- goal space --------------------------------------------------------
 
   def achieved_goal(self, data: mjx.Data) -> jax.Array:

@@ -112,6 +112,19 @@ class PointMaze(xy_goals.XYGoalTask, base.MjxTaskEnv):
     """[num, 2] start qpos uniform over the positions the sphere fits in."""
     return self.maze.sample_free(key, num, radius=POINT_RADIUS)
 
+  # Reverse curriculum (ch. 3.7): rho_0 is uniform over the feasible xy.
+
+  def goal_state_qpos(self) -> jax.Array:
+    """s_g: the point resting on the goal."""
+    return self.default_goal()
+
+  def rho0_starts(self, num: int = 500) -> np.ndarray:
+    """[num, 2] a fixed sample of rho_0, the test starts of A.4."""
+    return np.asarray(self.sample_feasible_starts(jax.random.PRNGKey(0), num))
+
+  def start_plot_xy(self, qpos: jax.Array) -> jax.Array:
+    return qpos[:, :2]
+
   # -- goal space -----------------------------------------------------------
 
   def achieved_goal(self, data: mjx.Data) -> jax.Array:

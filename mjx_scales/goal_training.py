@@ -1,10 +1,12 @@
-"""One outer iteration of goal-conditioned training as a pure function.
+"""One outer iteration of curriculum training as a pure function.
 
-Algorithm 4 of the thesis with any curriculum in the goal-generation slot:
-propose goals, run `policy_iterations` policy updates on episodes that cycle
-through them, estimate each goal's success rate R_g from those same episodes,
-and hand the rates back to the curriculum. Coverage (Eq. 3.3) is evaluated
-in-graph on the env's fixed evaluation goals every `eval_every` iterations.
+Algorithm 4 (goals) and Algorithm 5 (starts) of the thesis share this loop,
+with any curriculum in the task-generation slot: propose points (goals, or
+start states: see `task_spaces`), run `policy_iterations` policy updates on
+episodes that cycle through them, estimate each point's success rate R from
+those same episodes, and hand the rates back to the curriculum. The headline
+metric (coverage, Eq. 3.3, or mean success from rho_0, A.4) is evaluated
+in-graph on the space's fixed test points every `eval_every` iterations.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import jax
 import jax.numpy as jp
 from flax import struct
 
-from mjx_scales import agent, networks, rollout
+from mjx_scales import agent, networks, rollout, task_spaces
 from mjx_scales.curricula.base import Curriculum
 from mjx_scales.ppo import PolicyOptimizer
 
@@ -39,7 +41,8 @@ class GoalTrainingConfig:
   label_source: str = 'training'
   label_episodes: int = 3
   # Extra keyword inputs the curriculum's update/propose take (see
-  # mjx_scales.curricula): 'returns_before', 'achieved'; 'estimate_returns'.
+  # mjx_scales.curricula): 'returns_before', 'achieved', 'episode_steps';
+  # 'estimate_returns', 'policy_params'.
   update_inputs: tuple[str, ...] = ()
   propose_inputs: tuple[str, ...] = ()
 
@@ -55,10 +58,12 @@ class GoalTrainState:
   eval_success: jax.Array  # [K] per-goal success of the last evaluation
 
 
-def curriculum_batch(curriculum: Curriculum, env) -> int:
-  """How many goals the curriculum proposes per outer iteration (static)."""
+def curriculum_batch(curriculum: Curriculum, env,
+                     space: task_spaces.TaskSpace | None = None) -> int:
+  """How many points the curriculum proposes per outer iteration (static)."""
+  size = space.point_size if space is not None else env.goal_size
   state = jax.eval_shape(curriculum.init, jax.random.PRNGKey(0),
-                         jp.zeros((8, env.goal_size)))
+                         jp.zeros((8, size)))
   goals, _ = jax.eval_shape(curriculum.propose, state, jax.random.PRNGKey(0))
   return goals.shape[0]
 
@@ -69,7 +74,7 @@ def success_rate(hits: jax.Array, tries: jax.Array) -> jax.Array:
 
 
 def steps_per_iteration(config: GoalTrainingConfig, curriculum: Curriculum,
-                        env) -> int:
+                        env, space: task_spaces.TaskSpace | None = None) -> int:
   """Env steps one outer iteration simulates for training and labelling.
 
   Evaluation rollouts are not counted (they are the metric). The rejection
@@ -78,33 +83,40 @@ def steps_per_iteration(config: GoalTrainingConfig, curriculum: Curriculum,
   """
   episodes = config.policy_iterations * config.num_envs
   if config.label_source == 'fresh':
-    episodes += config.label_episodes * curriculum_batch(curriculum, env)
+    episodes += config.label_episodes * curriculum_batch(curriculum, env,
+                                                         space)
   return episodes * config.horizon
 
 
 def make_goal_trainer(env, nets: networks.ActorCritic,
                       optimizer: PolicyOptimizer, curriculum: Curriculum,
-                      config: GoalTrainingConfig):
-  """Returns (init, step, evaluate) for goal-conditioned training.
+                      config: GoalTrainingConfig,
+                      space: task_spaces.TaskSpace | None = None):
+  """Returns (init, step, evaluate) for curriculum training.
 
   init(key) -> GoalTrainState
   step(state) -> (state, metrics): one outer iteration, jittable.
-  evaluate(params, key) -> [K] per-goal success on env.eval_goals().
+  evaluate(params, key) -> [K] per-point success on space.eval_points.
+
+  `space` says what the curriculum's points are (default: goals).
   """
+  space = space or task_spaces.goal_space(env)
   obs_size = env.observation_size
   policy = agent.make_policy(nets)
   eval_policy = agent.make_policy(nets, config.eval_deterministic)
-  eval_goals = jp.asarray(env.eval_goals())
+  eval_goals = space.eval_points
+  names = {'goal': ('goals', 'goal_returns', 'goal_tries'),
+           'start': ('starts', 'start_returns', 'start_tries')}[space.kind]
   if config.label_source not in ('training', 'fresh'):
     raise ValueError(f'label_source must be training or fresh, got '
                      f'{config.label_source!r}')
-  steps = steps_per_iteration(config, curriculum, env)
+  steps = steps_per_iteration(config, curriculum, env, space)
 
   def fresh_success_rates(params, goals, key, episodes, acting=eval_policy):
     """[K] mean success of `episodes` fresh episodes on each goal [K, d]."""
     tiled = jp.tile(goals, (episodes, 1))
     task_key, run_key = jax.random.split(key)
-    tasks = env.make_tasks(task_key, tiled)
+    tasks = space.to_tasks(task_key, tiled)
     traj, _, _ = rollout.run_episodes(env, acting, params, tasks, run_key,
                                       config.horizon)
     return rollout.episode_success(traj).reshape(episodes, -1).mean(0)
@@ -114,6 +126,10 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                          config.eval_episodes_per_goal)
 
   def bootstrap_points(params, key):
+    if space.kind == 'start':
+      # Algorithm 5: the curriculum starts from [s_g] alone.
+      return jp.broadcast_to(space.seed_points,
+                             (config.bootstrap_points, space.point_size))
     # A.3: the initial policy, run on goals uniform over the goal space.
     goal_key, task_key, run_key, pick_key = jax.random.split(key, 4)
     goals = env.sample_goal_space(goal_key, config.num_envs)
@@ -142,7 +158,7 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     key, offset = inputs
     task_key, run_key, update_key = jax.random.split(key, 3)
     goal_index = (jp.arange(config.num_envs) + offset) % goals.shape[0]
-    tasks = env.make_tasks(task_key, goals[goal_index])
+    tasks = space.to_tasks(task_key, goals[goal_index])
     traj, final, alive = rollout.run_episodes(env, policy, params, tasks,
                                               run_key, config.horizon)
     batch = agent.make_batch(nets, params, traj, final.obs, alive,
@@ -155,6 +171,9 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     num_goals = goals.shape[0]
     hits = jax.ops.segment_sum(success, goal_index, num_goals)
     tries = jax.ops.segment_sum(jp.ones_like(success), goal_index, num_goals)
+    # Steps each episode ran (to success, failure or the horizon): t_B.
+    steps_taken = jax.ops.segment_sum(jp.sum(traj.valid, 0), goal_index,
+                                      num_goals)
     # Where each goal's latest episode ended, in goal space (SAGG-RIAC's y_f).
     last = jp.maximum(jp.sum(traj.valid, 0).astype(jp.int32) - 1, 0)
     final = jp.take_along_axis(traj.metrics['achieved_goal'],
@@ -162,7 +181,7 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     achieved = jp.zeros(goals.shape).at[goal_index].set(final)
     metrics = dict(opt_metrics, train_success=jp.mean(success),
                    valid_steps=jp.sum(traj.valid))
-    return (params, opt_state), (hits, tries, achieved, metrics)
+    return (params, opt_state), (hits, tries, achieved, steps_taken, metrics)
 
   def propose(state: GoalTrainState, key):
     extra = {}
@@ -170,6 +189,8 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
       # The rejection oracle labels its candidates with fresh rollouts.
       extra['estimate_returns'] = lambda goals, k: fresh_success_rates(
           state.params, goals, k, config.label_episodes, policy)
+    if 'policy_params' in config.propose_inputs:
+      extra['policy_params'] = state.params
     return curriculum.propose(state.curriculum, key, **extra)
 
   def step(state: GoalTrainState):
@@ -177,7 +198,7 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
         jax.random.split(state.key, 6))
     goals, cur_state = propose(state, propose_key)
     offsets = jp.arange(config.policy_iterations) * config.num_envs
-    (params, opt_state), (hits, tries, achieved, metrics) = (
+    (params, opt_state), (hits, tries, achieved, steps_taken, metrics) = (
         jax.lax.scan(
             lambda c, x: policy_iteration(goals, c, x),
             (state.params, state.opt_state),
@@ -197,6 +218,9 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
       tried = tries > 0
       latest = jp.argmax(tried * jp.arange(1, tried.shape[0] + 1)[:, None], 0)
       extra['achieved'] = achieved[latest, jp.arange(goals.shape[0])]
+    if 'episode_steps' in config.update_inputs:
+      extra['episode_steps'] = jp.sum(steps_taken, 0) / jp.maximum(
+          total_tries, 1.0)
     cur_state, cur_metrics = curriculum.update(cur_state, update_key, goals,
                                                returns, **extra)
     iteration = state.iteration + 1
@@ -208,12 +232,11 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                                env_steps, eval_success)
     metrics = jax.tree.map(jp.mean, metrics)
     metrics.update({f'curriculum/{k}': v for k, v in cur_metrics.items()})
-    metrics.update(
-        coverage=jp.mean(eval_success), env_steps=env_steps,
-        iteration=iteration,
-        # Non-scalars: kept for the thesis's plots.
-        goals=goals, goal_returns=returns, goal_tries=total_tries,
-        eval_success=eval_success)
+    metrics.update({space.metric: jp.mean(eval_success),
+                    'env_steps': env_steps, 'iteration': iteration})
+    # Non-scalars: kept for the thesis's plots.
+    metrics.update({names[0]: goals, names[1]: returns,
+                    names[2]: total_tries, 'eval_success': eval_success})
     return new_state, metrics
 
   return init, step, evaluate

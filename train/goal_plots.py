@@ -15,7 +15,7 @@ R_MIN, R_MAX = 0.1, 0.9
 
 def _draw_walls(ax, env) -> None:
   maze = getattr(env, 'maze', None)
-  for (cx, cy, hx, hy) in (maze.wall_boxes() if maze is not None else []):
+  for (cx, cy, hx, hy) in (maze.wall_boxes if maze is not None else []):
     ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy,
                                color='0.3', zorder=0))
 

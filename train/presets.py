@@ -24,15 +24,15 @@ CURRICULA = ('uniform_feasible', 'uniform', 'goal_gan', 'gan_fit_all',
 
 
 @dataclasses.dataclass(frozen=True)
-class GoalReach:
-  """Goal-conditioned reaching with a sparse indicator reward (ch. 3.3)."""
+class PolicyTraining:
+  """What every curriculum experiment shares: the task, rollouts, networks
+  and the policy optimiser (TRPO, the thesis's, or PPO)."""
 
-  thesis_ref: ClassVar[str] = 'ch. 3.3, Eq. 3.1-3.3'
-  description: ClassVar[str] = 'goal reaching, uniform feasible goals'
+  thesis_ref: ClassVar[str] = 'ch. 3.3'
+  description: ClassVar[str] = 'policy training'
 
   task: str = 'point_2d'
   algo: str = 'trpo'
-  curriculum: str = 'uniform_feasible'
   reward: str = 'indicator'
   seed: int = 0
   iterations: int = 40
@@ -41,7 +41,6 @@ class GoalReach:
   num_envs: int = 64
   horizon: int = 0  # 0: the task's own episode length.
   policy_iterations: int = 5
-  num_goals: int = 300  # A.3: 200 generated + 100 replayed.
   # Networks (A.3: policy 32x32 tanh).
   hidden: tuple[int, ...] = (32, 32)
   value_hidden: tuple[int, ...] = (64, 64)
@@ -64,25 +63,16 @@ class GoalReach:
   cg_iterations: int = 10
   value_learning_rate: float = 1e-3
   value_epochs: int = 5
-  # Goal GAN (ch. 3.4, A.3).
-  num_new_goals: int = 200  # generated; num_goals - num_new_goals replayed.
-  goal_noise: float = 1.0  # A.3: unit-variance noise on generated goals.
-  gan_iterations: int = 200  # A.3.
-  gan_pretrain_iterations: int = 500
+  # Good / GOID bounds on the success rate (ch. 3.4, 3.6: 0.1 and 0.9).
   r_min: float = 0.1
   r_max: float = 0.9
-  replay_eps: float = 0.0  # 0: the task's success radius (A.3).
-  # 'training' (the thesis's approximation) or 'fresh' (A.3's true labels).
-  label_source: str = 'training'
-  label_episodes: int = 3
 
   def validate(self) -> None:
     _check_choice('task', self.task, envs.ALL_ENVS)
     _check_choice('algo', self.algo, ALGOS)
-    _check_choice('curriculum', self.curriculum, CURRICULA)
     _check_choice('reward', self.reward, ('indicator', 'l2'))
     _check_choice('activation', self.activation, ('tanh', 'relu', 'swish'))
-    for name in ('iterations', 'num_envs', 'policy_iterations', 'num_goals',
+    for name in ('iterations', 'num_envs', 'policy_iterations',
                  'eval_every', 'ppo_epochs', 'ppo_minibatches',
                  'cg_iterations', 'value_epochs'):
       _check_positive(name, getattr(self, name))
@@ -99,9 +89,37 @@ class GoalReach:
                  'value_learning_rate'):
       if not getattr(self, name) > 0.0:
         raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-    _check_choice('label_source', self.label_source, ('training', 'fresh'))
     if self.ppo_minibatches > self.num_envs * max(self.horizon, 1):
       raise ValueError('ppo_minibatches exceeds the samples per iteration')
+    if not 0.0 <= self.r_min < self.r_max <= 1.0:
+      raise ValueError(f'need 0 <= r_min < r_max <= 1, got {self.r_min}, '
+                       f'{self.r_max}')
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalReach(PolicyTraining):
+  """Goal-conditioned reaching with a sparse indicator reward (ch. 3.3)."""
+
+  thesis_ref: ClassVar[str] = 'ch. 3.3, Eq. 3.1-3.3'
+  description: ClassVar[str] = 'goal reaching, uniform feasible goals'
+
+  curriculum: str = 'uniform_feasible'
+  num_goals: int = 300  # A.3: 200 generated + 100 replayed.
+  # Goal GAN (ch. 3.4, A.3).
+  num_new_goals: int = 200  # generated; num_goals - num_new_goals replayed.
+  goal_noise: float = 1.0  # A.3: unit-variance noise on generated goals.
+  gan_iterations: int = 200  # A.3.
+  gan_pretrain_iterations: int = 500
+  replay_eps: float = 0.0  # 0: the task's success radius (A.3).
+  # 'training' (the thesis's approximation) or 'fresh' (A.3's true labels).
+  label_source: str = 'training'
+  label_episodes: int = 3
+
+  def validate(self) -> None:
+    super().validate()
+    _check_choice('curriculum', self.curriculum, CURRICULA)
+    _check_positive('num_goals', self.num_goals)
+    _check_choice('label_source', self.label_source, ('training', 'fresh'))
     if self.num_envs * self.policy_iterations < self.num_goals:
       raise ValueError(
           f'num_envs * policy_iterations = {self.num_envs} * '
@@ -109,9 +127,6 @@ class GoalReach:
           'so that every proposed goal gets an episode')
     if not 0 < self.num_new_goals <= self.num_goals:
       raise ValueError('num_new_goals must be in 1..num_goals')
-    if not 0.0 <= self.r_min < self.r_max <= 1.0:
-      raise ValueError(f'need 0 <= r_min < r_max <= 1, got {self.r_min}, '
-                       f'{self.r_max}')
     if self.goal_noise < 0 or self.replay_eps < 0:
       raise ValueError('goal_noise and replay_eps must be >= 0')
     _check_positive('gan_iterations', self.gan_iterations)
@@ -176,13 +191,18 @@ def _goal_preset(task_name, method_name):
   spec = dict(_THESIS_GOAL_DEFAULTS, **_GOAL_TASKS[task_name],
               **_GOAL_METHODS[method_name])
   ref, what = spec.pop('ref'), spec.pop('what')
-  fields = {k: (type(getattr(GoalReach, k)), v) for k, v in spec.items()}
+  return _derived_preset(GoalReach, f'{method_name}_{task_name}', spec, ref,
+                         f'{what}, {spec["task"]}')
+
+
+def _derived_preset(base, name, spec, ref, what):
+  """A frozen subclass of `base` whose defaults are `spec`."""
+  fields = {k: (type(getattr(base, k)), v) for k, v in spec.items()}
   namespace = {'__annotations__': {k: t for k, (t, _) in fields.items()},
                **{k: v for k, (_, v) in fields.items()},
-               'thesis_ref': ref, 'description': f'{what}, {spec["task"]}',
+               'thesis_ref': ref, 'description': what,
                '__module__': __name__}
-  cls = type(f'{method_name}_{task_name}', (GoalReach,), namespace)
-  return dataclasses.dataclass(frozen=True)(cls)
+  return dataclasses.dataclass(frozen=True)(type(name, (base,), namespace))
 
 
 PRESETS: dict[str, type] = {
@@ -192,6 +212,12 @@ PRESETS: dict[str, type] = {
        for task in _GOAL_TASKS for method in _GOAL_METHODS},
 }
 DEFAULT_PRESET = 'point_ppo'
+
+
+def _register_start_presets() -> None:
+  # Reverse-curriculum presets (ch. 3.6-3.7) live in train/start_presets.py.
+  from train import start_presets  # pylint: disable=import-outside-toplevel
+  PRESETS.update(start_presets.presets(_derived_preset))
 
 
 def _check_choice(name, value, choices):
@@ -205,7 +231,7 @@ def _check_positive(name, value):
     raise ValueError(f'{name} must be a positive integer, got {value}')
 
 
-def make_env(config: GoalReach):
+def make_env(config: PolicyTraining):
   return envs.make(config.task, reward=config.reward)
 
 
@@ -239,7 +265,7 @@ def make_curriculum(config: GoalReach, env):
   return gan, update_inputs, ()
 
 
-def make_optimizer(config: GoalReach, nets):
+def make_optimizer(config: PolicyTraining, nets):
   if config.algo == 'ppo':
     return ppo.make_ppo(nets, ppo.PPOConfig(
         learning_rate=config.learning_rate,
@@ -252,16 +278,25 @@ def make_optimizer(config: GoalReach, nets):
       value_epochs=config.value_epochs))
 
 
-def build_experiment(config: GoalReach, name: str = '') -> Experiment:
-  config.validate()
-  env = make_env(config)
-  horizon = config.horizon or env.config.episode_length
-  nets = networks.ActorCritic(
+def make_nets(config: PolicyTraining, env) -> networks.ActorCritic:
+  return networks.ActorCritic(
       networks.gaussian_policy(env.observation_size, env.action_size,
                                config.hidden, config.activation,
                                config.init_std, config.learn_std),
       networks.value_net(env.observation_size, config.value_hidden,
                          config.activation))
+
+
+def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
+  """The launcher's Experiment for a goal (Goal GAN) or start (reverse
+  curriculum) preset."""
+  if not isinstance(config, GoalReach):
+    from train import start_presets  # pylint: disable=import-outside-toplevel
+    return start_presets.build_experiment(config, name)
+  config.validate()
+  env = make_env(config)
+  horizon = config.horizon or env.config.episode_length
+  nets = make_nets(config, env)
   curriculum, update_inputs, propose_inputs = make_curriculum(config, env)
   training = goal_training.GoalTrainingConfig(
       num_envs=config.num_envs, horizon=horizon,
@@ -278,3 +313,6 @@ def build_experiment(config: GoalReach, name: str = '') -> Experiment:
           training, curriculum, env),
       task_metric='coverage',
       plot=goal_plots.goal_plotter(env))
+
+
+_register_start_presets()

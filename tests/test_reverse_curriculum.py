@@ -1,0 +1,210 @@
+"""Reverse curriculum (Algorithm 5, Procedure 6): SampleNearby, select, replay,
+and the start-conditioned outer iteration as one compiled program."""
+
+import functools
+
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+
+import envs
+from envs import point_maze
+from mjx_scales.curricula import brownian
+from train import presets, start_plots
+
+
+@functools.lru_cache(maxsize=None)
+def _gmaze():
+  return envs.make('point_g_maze')
+
+
+def _seeds(env, rows, num=8):
+  seeds = jp.zeros((num, 2)).at[:len(rows)].set(jp.asarray(rows))
+  valid = jp.zeros((num,), bool).at[:len(rows)].set(True)
+  return seeds, valid
+
+
+def test_sample_nearby_keeps_only_feasible_states_near_valid_seeds():
+  env = _gmaze()
+  nearby = jax.jit(brownian.make_sample_nearby(
+      env, horizon=20, num_rollouts=40, rounds=4), static_argnums=3)
+  goal = np.asarray(env.goal_state_qpos())
+  # Only the goal state is a valid seed; the invalid row sits far away.
+  seeds, valid = _seeds(env, [goal])
+  seeds = seeds.at[1].set(jp.array([-4.0, 4.0]))
+  starts, ok = nearby(jax.random.PRNGKey(0), seeds, valid, 100)
+  starts = np.asarray(starts)
+  assert starts.shape == (100, 2) and bool(np.all(ok))
+  assert np.asarray(env.maze.is_free(starts, 0.09)).all()
+  # Actions are clipped to [-1, 1], i.e. at most max_speed * ctrl_dt per axis
+  # per step; 4 chained waves of 20 steps bound how far a state can get.
+  reach = 4 * 20 * env.config.max_speed * env.config.ctrl_dt * np.sqrt(2)
+  assert np.linalg.norm(starts - goal, axis=1).max() <= reach + 1e-3
+  assert np.linalg.norm(starts - goal, axis=1).max() > 0.05  # it moved
+  # Distinct subsample while the pool is big enough.
+  assert len(np.unique(starts.round(6), axis=0)) == 100
+  again, _ = nearby(jax.random.PRNGKey(0), seeds, valid, 100)
+  np.testing.assert_array_equal(starts, np.asarray(again))
+
+
+def test_sample_nearby_cuts_rollouts_that_leave_the_start_region():
+
+  class HalfMaze(point_maze.PointMaze):
+
+    def brownian_ok(self, data):
+      return data.qpos[1] > 3.9
+
+  env = HalfMaze(layout='g_maze', goal_half=7.0, goal_center=(0.0, 0.0))
+  nearby = brownian.make_sample_nearby(env, horizon=30, num_rollouts=32,
+                                       rounds=2)
+  seeds, valid = _seeds(env, [env.goal_state_qpos()])
+  starts, ok = jax.jit(nearby, static_argnums=3)(
+      jax.random.PRNGKey(3), seeds, valid, 200)
+  assert bool(np.all(ok))
+  assert (np.asarray(starts)[:, 1] > 3.9 - 1e-6).all()
+
+
+def test_no_valid_seed_gives_invalid_starts():
+  env = _gmaze()
+  nearby = brownian.make_sample_nearby(env, horizon=5, num_rollouts=4,
+                                       rounds=2)
+  seeds = jp.zeros((4, 2))
+  _, ok = nearby(jax.random.PRNGKey(0), seeds, jp.zeros((4,), bool), 10)
+  assert not np.asarray(ok).any()
+
+
+def _fake_nearby(key, seeds, seed_valid, num_out):
+  """Returns the valid seeds, cycled: makes select's effect observable."""
+  del key
+  order = jp.argsort(~seed_valid)
+  count = jp.maximum(jp.sum(seed_valid.astype(jp.int32)), 1)
+  rows = order[jp.arange(num_out) % count]
+  return seeds[rows], seed_valid[rows]
+
+
+def test_select_good_starts_seed_the_next_expansion_and_fill_the_replay():
+  cur = brownian.make_brownian(_fake_nearby, num_new=4, num_old=2,
+                               replay_capacity=16)
+  goal = jp.array([4.0, 4.0])
+  state = cur.init(jax.random.PRNGKey(0), jp.broadcast_to(goal, (3, 2)))
+  starts, state = cur.propose(state, jax.random.PRNGKey(1))
+  assert starts.shape == (6, 2)
+  np.testing.assert_allclose(starts, np.broadcast_to(goal, (6, 2)))
+  starts = jp.arange(12.0).reshape(6, 2)
+  returns = jp.array([0.0, 0.5, 1.0, 0.2, 0.05, 0.95])
+  state, metrics = cur.update(state, jax.random.PRNGKey(2), starts, returns)
+  good = np.array([False, True, False, True, False, False])
+  np.testing.assert_array_equal(np.asarray(state.seed_valid), good)
+  assert float(metrics['frac_good_new']) == pytest.approx(0.5)
+  assert float(metrics['frac_good_old']) == 0.0
+  # The goal state plus the two good starts.
+  assert int(state.replay.size) == 3
+  new, _ = cur.propose(state, jax.random.PRNGKey(3))
+  expected = {tuple(r) for r in np.asarray(starts)[good]}
+  assert {tuple(r) for r in np.asarray(new[:4])} == expected
+  # Nothing good but some mastered: expand from the mastered ones.
+  state2, _ = cur.update(state, jax.random.PRNGKey(4), starts,
+                         jp.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.95]))
+  np.testing.assert_array_equal(np.asarray(state2.seed_valid),
+                                [True, False, False, False, False, True])
+  # Nothing reachable at all: keep the previous seeds.
+  state3, _ = cur.update(state, jax.random.PRNGKey(5), starts, jp.zeros(6))
+  np.testing.assert_array_equal(np.asarray(state3.seed_valid), good)
+
+
+def test_brownian_from_all_starts_selects_everything():
+  cur = brownian.make_brownian(_fake_nearby, num_new=4, num_old=2,
+                               select='all')
+  state = cur.init(jax.random.PRNGKey(0), jp.zeros((1, 2)))
+  starts = jp.arange(12.0).reshape(6, 2)
+  state, metrics = cur.update(state, jax.random.PRNGKey(2), starts,
+                              jp.array([0.0, 0.5, 1.0, 0.2, 0.05, 0.95]))
+  assert bool(np.all(state.seed_valid))
+  assert float(metrics['frac_good_new']) == pytest.approx(0.5)
+  with pytest.raises(ValueError, match='select'):
+    brownian.make_brownian(_fake_nearby, select='best')
+
+
+_TINY = dict(iterations=2, num_envs=12, policy_iterations=2,
+             num_new_starts=16, num_old_starts=8, brownian_horizon=10,
+             brownian_rollouts=8, brownian_rounds=2, num_eval_starts=20,
+             horizon=60, eval_every=1)
+
+
+def test_start_sweep_compiles_once_and_plots(tmp_path):
+  config = presets.PRESETS['brownian_gmaze'](**_TINY)
+  exp = presets.build_experiment(config, 'brownian_gmaze')
+  assert exp.task_metric == 'success_rho0'
+  keys = jax.random.split(jax.random.PRNGKey(0), 2)
+  state = jax.jit(jax.vmap(exp.init))(keys)
+  shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
+  step = jax.jit(jax.vmap(exp.step))
+  history = []
+  for _ in range(2):
+    state, metrics = step(state)
+    history.append({k: float(v[0]) for k, v in metrics.items()
+                    if np.ndim(v) == 1})
+  assert step._cache_size() == 1
+  assert jax.tree.map(lambda x: (x.shape, x.dtype), state) == shapes
+  starts = np.asarray(metrics['starts'])
+  assert starts.shape == (2, 24, 2)
+  env = presets.make_env(config)
+  assert np.asarray(env.maze.is_free(starts.reshape(-1, 2), 0.09)).all()
+  for key in ('success_rho0', 'curriculum/frac_good_new',
+              'curriculum/replay_size'):
+    assert np.isfinite(np.asarray(metrics[key])).all(), key
+  exp.plot(str(tmp_path), history, {k: np.asarray(v) for k, v in
+                                    metrics.items()})
+  names = {p.name for p in (tmp_path / 'plots').iterdir()}
+  assert {'success_rho0.png', 'good_starts.png', 'starts_00002.png',
+          'rho0_00002.png'} <= names
+
+
+# The oracle needs the trainer's returns estimator: it runs by default.
+@pytest.mark.parametrize('method', [
+    pytest.param('uniform', marks=pytest.mark.slow), 'oracle'])
+def test_start_baselines_step(method):
+  name = f'{method}_gmaze'
+  config = presets.PRESETS[name](**_TINY, oracle_candidates=48)
+  exp = presets.build_experiment(config, name)
+  state = jax.jit(exp.init)(jax.random.PRNGKey(1))
+  state, metrics = jax.jit(exp.step)(state)
+  starts = np.asarray(metrics['starts'])
+  assert np.asarray(presets.make_env(config).maze.is_free(starts, 0.09)).all()
+  assert np.isfinite(float(metrics['success_rho0']))
+
+
+def test_start_presets_follow_appendix_a4():
+  config = presets.PRESETS['brownian_gmaze']()
+  assert (config.num_new_starts, config.num_old_starts) == (200, 100)
+  assert config.brownian_horizon * config.brownian_rollouts == 10000  # M
+  assert config.brownian_horizon == 50 and config.brownian_std == 1.0
+  assert (config.r_min, config.r_max, config.gamma) == (0.1, 0.9, 0.998)
+  assert config.hidden == (64, 64) and config.value_hidden == (32, 32)
+  assert config.max_kl == 0.01 and config.algo == 'trpo'
+  assert presets.PRESETS['brownian_all_gmaze']().curriculum == 'brownian_all'
+  env = envs.make('point_g_maze')
+  np.testing.assert_allclose(env.default_goal(), [4.0, 4.0])
+  assert env.goal_eps == 0.3 and env.config.episode_length == 500
+  ant = envs.make('ant_maze_rc')
+  np.testing.assert_allclose(ant.default_goal(), [0.0, 4.0])
+  assert ant.goal_eps == 0.5 and ant.config.episode_length == 2000
+
+
+def test_start_config_errors_are_one_line():
+  with pytest.raises(ValueError, match='every start gets an episode'):
+    presets.build_experiment(
+        presets.PRESETS['brownian_gmaze'](num_envs=10, policy_iterations=1),
+        'x')
+  with pytest.raises(ValueError, match='multiple of'):
+    presets.PRESETS['brownian_gmaze'](brownian_rounds=3).validate()
+
+
+def test_goal_plots_draw_maze_walls(tmp_path):
+  # Regression: maze walls are an array property, not a method.
+  env = _gmaze()
+  start_plots.plot_starts(str(tmp_path / 's.png'), env,
+                          np.zeros((3, 2)), np.array([0.0, 0.5, 1.0]),
+                          np.array([4.0, 4.0]), 1)
+  assert (tmp_path / 's.png').stat().st_size > 0

@@ -1,0 +1,201 @@
+"""Reverse-curriculum presets (thesis ch. 3.6-3.7, Algorithm 5, A.4).
+
+Every task trains a fixed-goal policy from start states a curriculum picks,
+and is scored by its mean success from rho_0 (A.4). Methods (Sec. 3.7):
+Brownian on good starts (Algorithm 5), Brownian from all starts (select =
+identity), Uniform Sampling from rho_0, the rejection-sampling oracle (point
+maze) and asymmetric self-play.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar
+
+import jax
+import jax.numpy as jp
+import numpy as np
+
+from mjx_scales import curricula, goal_training, task_spaces
+from mjx_scales.curricula import brownian
+from train import presets as presets_lib
+from train import start_plots
+from train.experiment import Experiment
+
+START_CURRICULA = ('brownian', 'brownian_all', 'uniform', 'rejection',
+                   'self_play')
+
+
+@dataclasses.dataclass(frozen=True)
+class StartReach(presets_lib.PolicyTraining):
+  """Reach one goal from any start in rho_0 (ch. 3.6), values from A.4."""
+
+  thesis_ref: ClassVar[str] = 'ch. 3.6-3.7, Algorithm 5, A.4'
+  description: ClassVar[str] = 'reverse curriculum'
+
+  task: str = 'point_g_maze'
+  curriculum: str = 'brownian'
+  iterations: int = 200
+  # A.4: a 50k-timestep batch with T = 500. Episodes end at the goal, so
+  # rllab's batch held several episodes per start; a fixed 300 episodes per
+  # policy iteration gives each of the 300 starts 5 episodes per outer
+  # iteration, enough to tell R_min < R < R_max apart from 0 and 1.
+  num_envs: int = 300
+  policy_iterations: int = 5  # A.4: 5 TRPO iterations per outer iteration.
+  # A.4: (64, 64) Gaussian MLP policy, (32, 32) MLP baseline; the original
+  # code keeps the std fixed at 1 (environments.md).
+  hidden: tuple[int, ...] = (64, 64)
+  value_hidden: tuple[int, ...] = (32, 32)
+  init_std: float = 1.0
+  learn_std: bool = False
+  gamma: float = 0.998  # A.4.
+  gae_lambda: float = 0.995
+  # Algorithm 5 / Procedure 6 (A.4): N_new = 200, N_old = 100, M = 10000
+  # states from Brownian rollouts of T_B = 50 steps with Sigma = I.
+  num_new_starts: int = 200
+  num_old_starts: int = 100
+  brownian_horizon: int = 50
+  brownian_rollouts: int = 200  # M / T_B.
+  brownian_rounds: int = 4
+  brownian_std: float = 1.0
+  replay_capacity: int = 10000
+  num_eval_starts: int = 500  # rho_0 test starts (A.4).
+  # The oracle: uniform rho_0 candidates per iteration, each labelled by
+  # `label_episodes` fresh rollouts (the thesis gives neither number).
+  oracle_candidates: int = 3000
+  label_episodes: int = 3
+  alice_horizon: int = 100  # self-play: Alice's step budget.
+
+  def validate(self) -> None:
+    super().validate()
+    presets_lib._check_choice('curriculum', self.curriculum, START_CURRICULA)  # pylint: disable=protected-access
+    for name in ('num_new_starts', 'num_old_starts', 'brownian_horizon',
+                 'brownian_rollouts', 'brownian_rounds', 'replay_capacity',
+                 'num_eval_starts', 'oracle_candidates', 'label_episodes',
+                 'alice_horizon'):
+      presets_lib._check_positive(name, getattr(self, name))  # pylint: disable=protected-access
+    if self.brownian_rollouts % self.brownian_rounds:
+      raise ValueError('brownian_rollouts must be a multiple of '
+                       'brownian_rounds')
+    if not self.brownian_std > 0:
+      raise ValueError(f'brownian_std must be > 0, got {self.brownian_std}')
+    starts = self.num_new_starts + self.num_old_starts
+    if self.num_envs * self.policy_iterations < starts:
+      raise ValueError(
+          f'num_envs * policy_iterations = {self.num_envs} * '
+          f'{self.policy_iterations} must be >= num_new_starts + '
+          f'num_old_starts = {starts} so that every start gets an episode')
+
+
+# One entry per task of Sec. 3.7 (A.4 values; environments.md where silent).
+_START_TASKS = {
+    # Fig. 3.9a: point mass in the G maze, goal (4, 4), eps 0.3, T = 500.
+    'gmaze': dict(task='point_g_maze', iterations=200,
+                  ref='ch. 3.7 Fig. 3.9a, A.4'),
+    # Fig. 3.9b: Ant U-maze, goal (0, 4), eps 0.5, T = 2000.
+    'antmaze': dict(task='ant_maze_rc', iterations=300, num_envs=300,
+                    ref='ch. 3.7 Fig. 3.9b, A.4'),
+}
+_START_METHODS = {
+    'brownian': dict(curriculum='brownian',
+                     what='Brownian on good starts (Algorithm 5)'),
+    'brownian_all': dict(curriculum='brownian_all',
+                         what='Brownian from all starts (select = identity)'),
+    'uniform': dict(curriculum='uniform', what='Uniform Sampling from rho_0'),
+    'oracle': dict(curriculum='rejection', what='rejection-sampling oracle',
+                   tasks=('gmaze',)),
+}
+
+
+def presets(derive) -> dict[str, type]:
+  """{name: config class} for every task x method of Sec. 3.7."""
+  out = {}
+  for task_name, task_spec in _START_TASKS.items():
+    for method_name, method_spec in _START_METHODS.items():
+      method_spec = dict(method_spec)
+      if task_name not in method_spec.pop('tasks', (task_name,)):
+        continue
+      spec = dict(task_spec, **method_spec)
+      ref, what = spec.pop('ref'), spec.pop('what')
+      name = f'{method_name}_{task_name}'
+      out[name] = derive(StartReach, name, spec, ref, f'{what}, {spec["task"]}')
+  return out
+
+
+def rho0_sampler(env):
+  """(key, num) -> [num, nq] starts from rho_0.
+
+  Uniform over the feasible positions where the env can draw them (mazes);
+  otherwise uniform over its stored rho_0 data set (the arm, A.4).
+  """
+  if hasattr(env, 'sample_feasible_starts'):
+    return env.sample_feasible_starts
+  pool = jp.asarray(env.rho0_starts())
+
+  def sample(key, num):
+    return pool[jax.random.randint(key, (num,), 0, pool.shape[0])]
+
+  return sample
+
+
+def eval_starts(env, num: int) -> np.ndarray:
+  """The fixed rho_0 test starts: the first `num` of the env's set."""
+  starts = np.asarray(env.rho0_starts())
+  if starts.shape[0] < num:
+    raise ValueError(f'{type(env).__name__} has {starts.shape[0]} rho_0 '
+                     f'starts, fewer than num_eval_starts={num}')
+  return starts[:num]
+
+
+def make_curriculum(config: StartReach, env, space):
+  """(curriculum, update_inputs, propose_inputs) for a start preset."""
+  num = config.num_new_starts + config.num_old_starts
+  if config.curriculum in ('brownian', 'brownian_all'):
+    nearby = brownian.make_sample_nearby(
+        env, horizon=config.brownian_horizon,
+        num_rollouts=config.brownian_rollouts,
+        rounds=config.brownian_rounds, action_std=config.brownian_std)
+    return brownian.make_brownian(
+        nearby, num_new=config.num_new_starts,
+        num_old=config.num_old_starts,
+        replay_capacity=config.replay_capacity,
+        select='good' if config.curriculum == 'brownian' else 'all',
+        r_min=config.r_min, r_max=config.r_max), (), ()
+  if config.curriculum == 'uniform':
+    return curricula.make_uniform(rho0_sampler(env), num), (), ()
+  if config.curriculum == 'rejection':
+    return curricula.make_rejection_oracle(
+        rho0_sampler(env), num, num_candidates=config.oracle_candidates,
+        r_min=config.r_min, r_max=config.r_max), (), ('estimate_returns',)
+  # Asymmetric self-play: Alice starts at s_g and proposes where she stops.
+  from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
+  return alice.make_alice(env, space, num_points=num,
+                          alice_horizon=config.alice_horizon), (
+                              'episode_steps',), ()
+
+
+def build_experiment(config: StartReach, name: str = '') -> Experiment:
+  config.validate()
+  env = presets_lib.make_env(config)
+  horizon = config.horizon or env.config.episode_length
+  nets = presets_lib.make_nets(config, env)
+  space = task_spaces.start_space(env, eval_starts(env,
+                                                   config.num_eval_starts))
+  curriculum, update_inputs, propose_inputs = make_curriculum(
+      config, env, space)
+  training = goal_training.GoalTrainingConfig(
+      num_envs=config.num_envs, horizon=horizon,
+      policy_iterations=config.policy_iterations, gamma=config.gamma,
+      gae_lambda=config.gae_lambda, eval_every=config.eval_every,
+      bootstrap_points=1, label_episodes=config.label_episodes,
+      update_inputs=update_inputs, propose_inputs=propose_inputs)
+  init, step, _ = goal_training.make_goal_trainer(
+      env, nets, presets_lib.make_optimizer(config, nets), curriculum,
+      training, space)
+  return Experiment(
+      name=name or config.__class__.__name__, config=config, init=init,
+      step=step, num_iterations=config.iterations,
+      env_steps_per_iteration=goal_training.steps_per_iteration(
+          training, curriculum, env, space),
+      task_metric=space.metric,
+      plot=start_plots.start_plotter(env, space))
