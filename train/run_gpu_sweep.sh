@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Thesis runs side by side on one device machine within a time budget; every
+# run folder (checkpoints left out unless KEEP_CHECKPOINTS=1) comes back as
+# OUT_DIR/runs.tgz. A run still going at the deadline gets SIGTERM, which the
+# launcher turns into a checkpointed stop, so its metrics and plots so far
+# are kept. Usage:
+#   bash train/run_gpu_sweep.sh OUT_DIR SECONDS 'PRESET [--FIELD VALUE ...]' ...
+set -uo pipefail
+out=${1:?out dir}; budget=${2:?seconds}; shift 2
+export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
+export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1
+runs=/tmp/gpu_runs
+mkdir -p "$runs" "$out"
+i=0
+for spec in "$@"; do
+  i=$((i + 1))
+  name=${spec%% *}
+  # shellcheck disable=SC2086  # spec is a word list on purpose
+  timeout -s TERM -k 60 "$budget" python -m train $spec --log-every 5 \
+    --run-dir "$runs/${i}_${name}" > "$runs/${i}_${name}.log" 2>&1 &
+done
+wait
+for log in "$runs"/*.log; do echo "== $log"; grep -v -i warp "$log" | tail -3; done
+exclude=(--exclude=checkpoints)
+[ "${KEEP_CHECKPOINTS:-0}" = 1 ] && exclude=()
+tar czf "$out/runs.tgz" "${exclude[@]}" -C /tmp gpu_runs
