@@ -103,14 +103,44 @@ def test_select_good_starts_seed_the_next_expansion_and_fill_the_replay():
   new, _ = cur.propose(state, jax.random.PRNGKey(3))
   expected = {tuple(r) for r in np.asarray(starts)[good]}
   assert {tuple(r) for r in np.asarray(new[:4])} == expected
-  # Nothing good but some mastered: expand from the mastered ones.
-  state2, _ = cur.update(state, jax.random.PRNGKey(4), starts,
-                         jp.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.95]))
+  assert int(state.escape_level) == 0
+  # Nothing good, mostly mastered: expand the mastered ones, escaping.
+  state2, metrics = cur.update(state, jax.random.PRNGKey(4), starts,
+                               jp.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.95]))
   np.testing.assert_array_equal(np.asarray(state2.seed_valid),
-                                [True, False, False, False, False, True])
-  # Nothing reachable at all: keep the previous seeds.
-  state3, _ = cur.update(state, jax.random.PRNGKey(5), starts, jp.zeros(6))
-  np.testing.assert_array_equal(np.asarray(state3.seed_valid), good)
+                                [True, False, False, True, False, True])
+  assert float(metrics['escape']) == 1.0
+  assert int(state2.escape_level) == 0  # no longer expansion configured
+  # Nothing good, mostly out of reach: reseed from the replay of old goods.
+  state3, metrics3 = cur.update(state, jax.random.PRNGKey(5), starts,
+                                jp.zeros(6))
+  assert float(metrics3['escape']) == 0.0
+  assert bool(np.all(state3.seed_valid))
+  stored = {tuple(r) for r in np.asarray(state.replay.goals[:3])}
+  assert {tuple(r) for r in np.asarray(state3.seeds)} <= stored
+
+
+def test_escape_climbs_to_longer_expansions_and_resets():
+  def constant(value):
+    def nearby(key, seeds, seed_valid, num_out):
+      del key, seeds, seed_valid
+      return jp.full((num_out, 2), value), jp.ones((num_out,), bool)
+    return nearby
+
+  cur = brownian.make_brownian(_fake_nearby,
+                               escape_nearby=(constant(9.0), constant(99.0)),
+                               num_new=4, num_old=2)
+  propose = jax.jit(cur.propose)
+  state = cur.init(jax.random.PRNGKey(0), jp.zeros((1, 2)))
+  firsts = []
+  for returns in (jp.ones(6), jp.ones(6), jp.ones(6), jp.full(6, 0.5)):
+    state, _ = cur.update(state, jax.random.PRNGKey(1), jp.ones((6, 2)),
+                          returns)
+    new, _ = propose(state, jax.random.PRNGKey(2))
+    firsts.append(float(new[0, 0]))
+  # All mastered three times: 10 T_B, then 100 T_B (capped); a good start
+  # brings back plain SampleNearby.
+  assert firsts == [9.0, 99.0, 99.0, 1.0]
 
 
 def test_brownian_from_all_starts_selects_everything():

@@ -58,6 +58,10 @@ class StartReach(presets_lib.PolicyTraining):
   brownian_rollouts: int = 200  # M / T_B.
   brownian_rounds: int = 4
   brownian_std: float = 1.0
+  # Ours (Algorithm 5 is silent): when no start is good and most are
+  # mastered, expand the mastered ones with rollouts k, then k^2 times longer
+  # (recording every k-th state, so the pool keeps M states); 1: never.
+  brownian_escape_factor: int = 10
   replay_capacity: int = 10000
   num_eval_starts: int = 500  # rho_0 test starts (A.4).
   # The oracle: uniform rho_0 candidates per iteration, each labelled by
@@ -70,7 +74,8 @@ class StartReach(presets_lib.PolicyTraining):
     super().validate()
     presets_lib._check_choice('curriculum', self.curriculum, START_CURRICULA)  # pylint: disable=protected-access
     for name in ('num_new_starts', 'num_old_starts', 'brownian_horizon',
-                 'brownian_rollouts', 'brownian_rounds', 'replay_capacity',
+                 'brownian_rollouts', 'brownian_rounds',
+                 'brownian_escape_factor', 'replay_capacity',
                  'num_eval_starts', 'oracle_candidates', 'label_episodes',
                  'alice_horizon'):
       presets_lib._check_positive(name, getattr(self, name))  # pylint: disable=protected-access
@@ -151,12 +156,18 @@ def make_curriculum(config: StartReach, env, space):
   """(curriculum, update_inputs, propose_inputs) for a start preset."""
   num = config.num_new_starts + config.num_old_starts
   if config.curriculum in ('brownian', 'brownian_all'):
-    nearby = brownian.make_sample_nearby(
-        env, horizon=config.brownian_horizon,
-        num_rollouts=config.brownian_rollouts,
-        rounds=config.brownian_rounds, action_std=config.brownian_std)
+    def nearby(factor):
+      return brownian.make_sample_nearby(
+          env, horizon=config.brownian_horizon * factor,
+          num_rollouts=config.brownian_rollouts,
+          rounds=config.brownian_rounds, action_std=config.brownian_std,
+          record_every=factor)
+
+    factor = config.brownian_escape_factor
+    escapes = () if factor == 1 else (nearby(factor), nearby(factor ** 2))
     return brownian.make_brownian(
-        nearby, num_new=config.num_new_starts,
+        nearby(1), escape_nearby=escapes,
+        num_new=config.num_new_starts,
         num_old=config.num_old_starts,
         replay_capacity=config.replay_capacity,
         select='good' if config.curriculum == 'brownian' else 'all',

@@ -16,11 +16,18 @@ pool grows in `rounds` parallel waves, so later rollouts may start from
 states earlier waves visited, as in the sequential procedure.
 
 Starts are joint positions with zero velocity (A.4: quasi-static tasks).
+
+Algorithm 5 leaves open what to expand when no start is good. Ours: if most
+starts are mastered, the policy has outgrown the Brownian step, so the
+mastered starts are expanded with the next, longer expansion of
+`escape_nearby` (e.g. 10 T_B, then 100 T_B while it stays so), back to
+T_B once a good start turns up; if most are out of reach, old good starts
+from the replay seed the next expansion.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -156,14 +163,19 @@ class BrownianState:
     seeds: [S, nq] the starts SampleNearby expands next (last good starts).
     seed_valid: [S] bool.
     replay: the buffer starts_old of past good starts.
+    escape_level: [] int32, which expansion runs next: 0 SampleNearby,
+      k > 0 escape_nearby[k - 1] (k iterations in a row all mastered).
   """
 
   seeds: jax.Array
   seed_valid: jax.Array
   replay: goal_replay.GoalReplayState
+  escape_level: jax.Array
 
 
-def make_brownian(sample_nearby: SampleNearby, *, num_new: int = 200,
+def make_brownian(sample_nearby: SampleNearby, *,
+                  escape_nearby: Sequence[SampleNearby] = (),
+                  num_new: int = 200,
                   num_old: int = 100, replay_capacity: int = 10000,
                   replay_eps: float = 0.0, select: str = 'good',
                   r_min: float = labels_lib.R_MIN,
@@ -172,6 +184,8 @@ def make_brownian(sample_nearby: SampleNearby, *, num_new: int = 200,
 
   Args:
     sample_nearby: from `make_sample_nearby`.
+    escape_nearby: ever longer expansions for iterations after which most
+      starts were mastered and none was good (empty: always sample_nearby).
     num_new: N_new starts from SampleNearby per iteration (A.4: 200).
     num_old: N_old starts replayed from past good starts (A.4: 100).
     replay_capacity: rows of the replay buffer (FIFO once full).
@@ -196,35 +210,44 @@ def make_brownian(sample_nearby: SampleNearby, *, num_new: int = 200,
     seed_valid = jnp.zeros((batch,), bool).at[0].set(True)
     replay, _ = goal_replay.insert(goal_replay.init(replay_capacity, nq),
                                    goal_state[None], jnp.ones((1,), bool), 0.0)
-    return BrownianState(seeds, seed_valid, replay)
+    return BrownianState(seeds, seed_valid, replay,
+                         jnp.zeros((), jnp.int32))
+
+  expansions = (sample_nearby, *escape_nearby)
 
   def propose(state, key):
     new_key, old_key = jax.random.split(key)
-    new, _ = sample_nearby(new_key, state.seeds, state.seed_valid, num_new)
+    new, _ = jax.lax.switch(
+        state.escape_level,
+        [lambda f=f: f(new_key, state.seeds, state.seed_valid, num_new)
+         for f in expansions])
     old, _ = goal_replay.sample(state.replay, old_key, num_old)
     return jnp.concatenate([new, old]), state
 
   def update(state, key, starts, returns):
-    del key
     is_good = (returns > r_min) & (returns < r_max)
     keep = is_good if select == 'good' else jnp.ones(returns.shape, bool)
-    # With no good start, expand from the mastered ones (the frontier has
-    # moved past them); with none of those either, from the last seeds.
     mastered = returns >= r_max
-    seeds = jnp.where(jnp.any(keep) | jnp.any(mastered), starts, state.seeds)
-    seed_valid = jnp.where(jnp.any(keep), keep,
-                           jnp.where(jnp.any(mastered), mastered,
-                                     state.seed_valid))
+    any_kept = jnp.any(keep)
+    escape = ~any_kept & (jnp.sum(mastered) >= jnp.sum(returns <= r_min))
     # Algorithm 5: starts_old.append(select(starts)).
     replay, accepted = goal_replay.insert(state.replay, starts, keep,
                                           replay_eps)
+    old, old_valid = goal_replay.sample(replay, key, starts.shape[0])
+    seeds = jnp.where(any_kept | escape, starts, old)
+    seed_valid = jnp.where(any_kept, keep,
+                           jnp.where(escape, mastered, old_valid))
     metrics = labels_lib.difficulty_metrics(returns, r_min, r_max)
     metrics.update(
         # Fig. 3.10: how many of SampleNearby's starts were good.
         frac_good_new=jnp.mean(is_good[:num_new]),
         frac_good_old=jnp.mean(is_good[num_new:]),
         replay_size=replay.size.astype(jnp.float32),
-        replay_inserted=jnp.sum(accepted).astype(jnp.float32))
-    return BrownianState(seeds, seed_valid, replay), metrics
+        replay_inserted=jnp.sum(accepted).astype(jnp.float32),
+        escape=escape.astype(jnp.float32))
+    level = jnp.where(escape, jnp.minimum(state.escape_level + 1,
+                                          len(expansions) - 1), 0)
+    metrics['escape_level'] = level.astype(jnp.float32)
+    return BrownianState(seeds, seed_valid, replay, level), metrics
 
   return Curriculum(init=init, propose=propose, update=update)
