@@ -238,3 +238,20 @@ def test_goal_plots_draw_maze_walls(tmp_path):
                           np.zeros((3, 2)), np.array([0.0, 0.5, 1.0]),
                           np.array([4.0, 4.0]), 1)
   assert (tmp_path / 's.png').stat().st_size > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', ['self_play_gmaze', 'self_play_point2d'])
+def test_self_play_presets_step(name):
+  # Alice's PPO inside the outer iteration: minutes to compile on 2 cores.
+  overrides = dict(_TINY) if 'gmaze' in name else dict(
+      iterations=2, num_envs=16, num_goals=32, num_new_goals=32,
+      policy_iterations=2,
+      eval_every=1, horizon=60)
+  exp = presets.build_experiment(
+      presets.PRESETS[name](**overrides, alice_horizon=20), name)
+  state = jax.jit(exp.init)(jax.random.PRNGKey(1))
+  state, metrics = jax.jit(exp.step)(state)
+  assert np.isfinite(float(metrics[exp.task_metric]))
+  assert np.isfinite(float(metrics['curriculum/alice/reward']))
+  assert 0.0 <= float(metrics['curriculum/alice/t_bob']) <= 60.0

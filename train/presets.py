@@ -11,7 +11,7 @@ from typing import ClassVar
 import numpy as np
 
 import envs
-from mjx_scales import goal_training, networks, ppo, trpo
+from mjx_scales import goal_training, networks, ppo, task_spaces, trpo
 from mjx_scales import curricula
 from train import goal_plots
 from train.experiment import Experiment
@@ -20,7 +20,7 @@ ALGOS = ('ppo', 'trpo')
 # 'uniform_feasible' samples the feasible goals directly (a sanity baseline,
 # not in the thesis); the rest are ch. 3.5 / A.3's methods.
 CURRICULA = ('uniform_feasible', 'uniform', 'goal_gan', 'gan_fit_all',
-             'learning_progress', 'rejection', 'sagg_riac')
+             'learning_progress', 'rejection', 'sagg_riac', 'self_play')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,9 +114,13 @@ class GoalReach(PolicyTraining):
   # 'training' (the thesis's approximation) or 'fresh' (A.3's true labels).
   label_source: str = 'training'
   label_episodes: int = 3
+  # Asymmetric self-play: Alice's step budget (the thesis gives none; the
+  # task's horizon halved leaves Bob room to be slower than her).
+  alice_horizon: int = 200
 
   def validate(self) -> None:
     super().validate()
+    _check_positive('alice_horizon', self.alice_horizon)
     _check_choice('curriculum', self.curriculum, CURRICULA)
     _check_positive('num_goals', self.num_goals)
     _check_choice('label_source', self.label_source, ('training', 'fresh'))
@@ -183,6 +187,8 @@ _GOAL_METHODS = {
     'uniform_l2': dict(curriculum='uniform', reward='l2',
                        what='Uniform Sampling with L2 reward'),
     'sagg_riac': dict(curriculum='sagg_riac', what='SAGG-RIAC (Algorithm 9)'),
+    'self_play': dict(curriculum='self_play',
+                      what='Asymmetric Self-play (Alice proposes, Bob learns)'),
 }
 _THESIS_GOAL_DEFAULTS = dict(algo='trpo', gamma=0.998, gae_lambda=0.995)
 
@@ -246,6 +252,14 @@ def make_curriculum(config: GoalReach, env):
   if config.curriculum == 'rejection':
     return curricula.make_rejection_oracle(env.sample_goals, num), (), (
         'estimate_returns',)
+  if config.curriculum == 'self_play':
+    # Alice starts where Bob does and proposes where she stops (A.3).
+    from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
+    horizon = config.horizon or env.config.episode_length
+    return alice.make_alice(env, task_spaces.goal_space(env), num_points=num,
+                            alice_horizon=config.alice_horizon,
+                            reward_scale=1.0 / horizon), (
+                                'episode_steps',), ()
   if config.curriculum == 'sagg_riac':
     start = np.asarray(env.achieved_goal_of_start())
     return curricula.make_sagg_riac(

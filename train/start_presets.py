@@ -109,6 +109,7 @@ _START_METHODS = {
     'uniform': dict(curriculum='uniform', what='Uniform Sampling from rho_0'),
     'oracle': dict(curriculum='rejection', what='rejection-sampling oracle',
                    tasks=('gmaze',)),
+    'self_play': dict(curriculum='self_play', what='asymmetric self-play'),
 }
 
 
@@ -180,8 +181,10 @@ def make_curriculum(config: StartReach, env, space):
         r_min=config.r_min, r_max=config.r_max), (), ('estimate_returns',)
   # Asymmetric self-play: Alice starts at s_g and proposes where she stops.
   from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
+  horizon = config.horizon or env.config.episode_length
   return alice.make_alice(env, space, num_points=num,
-                          alice_horizon=config.alice_horizon), (
+                          alice_horizon=config.alice_horizon,
+                          reward_scale=1.0 / horizon), (
                               'episode_steps',), ()
 
 
