@@ -191,9 +191,10 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
           'rho0_00002.png'} <= names
 
 
-# The oracle needs the trainer's returns estimator: it runs by default.
-@pytest.mark.parametrize('method', [
-    pytest.param('uniform', marks=pytest.mark.slow), 'oracle'])
+# Each compiles a whole outer iteration (about a minute on 2 cores); the
+# Brownian sweep above covers the start-space trainer by default.
+@pytest.mark.slow
+@pytest.mark.parametrize('method', ['uniform', 'oracle'])
 def test_start_baselines_step(method):
   name = f'{method}_gmaze'
   config = presets.PRESETS[name](**_TINY, oracle_candidates=48)
