@@ -6,7 +6,7 @@ import dataclasses
 import functools
 from typing import Any, Callable
 
-from envs import ant, base, point_maze, point_nd
+from envs import ant, arm, base, point_maze, point_nd
 
 _ENVS: dict[str, Callable[..., base.MjxTaskEnv]] = {}
 
@@ -55,6 +55,9 @@ register('ant_u_maze', functools.partial(
 register('ant_maze_rc', functools.partial(
     ant.Ant, layout='u_maze', goal_center=(2.0, 2.0), goal_half=5.0,
     fixed_goal=(0.0, 4.0), episode_length=2000))
+# Reverse curriculum, 7-DoF arm (ch. 3.7, A.4): fixed goals, eps 0.03.
+register('arm_ring_peg', arm.RingOnPeg)
+register('arm_key', arm.KeyInsertion)
 
 
 def __getattr__(name: str):

@@ -178,7 +178,9 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     last = jp.maximum(jp.sum(traj.valid, 0).astype(jp.int32) - 1, 0)
     final = jp.take_along_axis(traj.metrics['achieved_goal'],
                                last[None, :, None], 0)[0]
-    achieved = jp.zeros(goals.shape).at[goal_index].set(final)
+    # [points, goal_size]: start points (qpos) need not be goal-sized.
+    achieved = jp.zeros((goals.shape[0], final.shape[-1])).at[
+        goal_index].set(final)
     metrics = dict(opt_metrics, train_success=jp.mean(success),
                    valid_steps=jp.sum(traj.valid))
     return (params, opt_state), (hits, tries, achieved, steps_taken, metrics)

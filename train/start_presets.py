@@ -100,6 +100,12 @@ _START_TASKS = {
     # Fig. 3.9b: Ant U-maze, goal (0, 4), eps 0.5, T = 2000.
     'antmaze': dict(task='ant_maze_rc', iterations=300, num_envs=300,
                     ref='ch. 3.7 Fig. 3.9b, A.4'),
+    # Figs. 3.9c-d, 3.10: the 7-DoF arm (envs/arm.py); eps 3 cm, T = 500;
+    # rho_0 is the stored proxy set of A.4 (train/make_start_set.py).
+    'ring': dict(task='arm_ring_peg', iterations=1000,
+                 ref='ch. 3.7 Figs. 3.9c, 3.10a, A.4'),
+    'key': dict(task='arm_key', iterations=2000,
+                ref='ch. 3.7 Figs. 3.9d, 3.10b, A.4'),
 }
 _START_METHODS = {
     'brownian': dict(curriculum='brownian',
