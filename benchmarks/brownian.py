@@ -72,10 +72,7 @@ def main(argv=None) -> int:
   cols = ['task', 'rollouts', 'states_per_s', 'raw_mjx_steps_per_s',
           'fraction_of_raw', 'sample_nearby_s', 'compile_s']
   print(f'\ndevice: {device}  (T_B = {args.horizon}, {args.rounds} waves)')
-  print(' | '.join(f'{c:>19}' for c in cols))
-  for row in rows:
-    print(' | '.join(f'{row[c]:>19.4g}' if isinstance(row[c], float)
-                     else f'{row[c]!s:>19}' for c in cols))
+  throughput.print_rows(rows, cols, 19)
   if args.json:
     with open(args.json, 'w') as f:
       json.dump(rows, f, indent=1)

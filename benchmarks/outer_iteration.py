@@ -92,10 +92,7 @@ def main(argv=None) -> int:
           'first_iteration_s', 'iteration_s', 'env_steps_per_s',
           'raw_mjx_steps_per_s', 'fraction_of_raw']
   print(f'\ndevice: {rows[0]["device"]}')
-  print(' | '.join(f'{c:>18}' for c in cols))
-  for row in rows:
-    print(' | '.join(f'{row[c]:>18.4g}' if isinstance(row[c], float)
-                     else f'{row[c]!s:>18}' for c in cols))
+  throughput.print_rows(rows, cols, 18)
   if args.json:
     with open(args.json, 'w') as f:
       json.dump(rows, f, indent=1)

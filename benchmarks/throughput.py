@@ -180,6 +180,14 @@ def main(argv=None) -> int:
   return 0
 
 
+def print_rows(rows, cols, width: int = 18) -> None:
+  """A plain-text table of `cols` of `rows` (floats to 4 significant digits)."""
+  print(' | '.join(f'{c:>{width}}' for c in cols))
+  for row in rows:
+    print(' | '.join(f'{row[c]:>{width}.4g}' if isinstance(row[c], float)
+                     else f'{row[c]!s:>{width}}' for c in cols))
+
+
 def _print_table(rows) -> None:
   cols = ['task', 'batch', 'raw_mjx', 'task_step', 'brax_wrap', 'brax_ant',
           'train', 'train_over_raw', 'compile_s']
