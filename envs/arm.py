@@ -256,7 +256,7 @@ def _box(name: str, low, high, attrs: str) -> str:
           f'size="{_u(*(high - low) / 2)}" {attrs}/>')
 
 
-class _ArmTask(base.MjxTaskEnv):
+class ArmTask(base.MjxTaskEnv):
   """What both arm tasks share: model assembly, obs, goal, starts."""
 
   config_class = ArmConfig
@@ -265,6 +265,11 @@ class _ArmTask(base.MjxTaskEnv):
   start_set_name: str = ''
   # A joint configuration in the goal set, found by `solve_goal_qpos`.
   goal_qpos: tuple[float, ...] = ()
+
+  @property
+  def site_ids(self) -> np.ndarray:
+    """Model ids of the task's sites (`site_names`)."""
+    return self._sites
 
   def shifted(self, point) -> np.ndarray:
     """A point of the original scene, moved by `scene_shift`."""
@@ -424,7 +429,7 @@ class _ArmTask(base.MjxTaskEnv):
     return starts if num is None else starts[:num]
 
 
-class RingOnPeg(_ArmTask):
+class RingOnPeg(ArmTask):
   """Place the ring on the peg: its centre within 3 cm of the peg bottom."""
 
   config_class = RingOnPegConfig
@@ -434,7 +439,7 @@ class RingOnPeg(_ArmTask):
   goal_qpos = (0.542265, 0.49673, -2.64315, -1.408064, 0.215862, -1.099958,
                -2.798288)
 
-  RING_HALF, HOLE_MIN, RING_THICK = 0.045, 0.02, 0.005  # m (half sizes)
+  RING_HALF, RING_THICK = 0.045, 0.005  # m (half sizes; hole: hole_half)
   HANDLE = (0.01, 0.06)  # ring edge beyond / below the tool point (m)
   TABLE_GAP = 0.001       # ring above the table at the goal (m)
   PEG_HEIGHT = 0.15
@@ -510,7 +515,7 @@ class RingOnPeg(_ArmTask):
                                          + self.PEG_HEIGHT)
 
 
-class KeyInsertion(_ArmTask):
+class KeyInsertion(ArmTask):
   """Insert the key and turn it: heel, top and side within 3 cm (L2 over 9)."""
 
   config_class = KeyInsertionConfig
@@ -615,7 +620,7 @@ class KeyInsertion(_ArmTask):
 # -- the goal state ----------------------------------------------------------
 
 
-def _key_pose_targets(axis_xy, heel_z: float, side_dir) -> np.ndarray:
+def key_pose_targets(axis_xy, heel_z: float, side_dir) -> np.ndarray:
   """[9] heel, top, side of a vertical key with its heel at height heel_z."""
   heel = np.array([axis_xy[0], axis_xy[1], heel_z])
   top = heel + [0.0, 0.0, KeyInsertion.KEY_LENGTH]
@@ -624,7 +629,7 @@ def _key_pose_targets(axis_xy, heel_z: float, side_dir) -> np.ndarray:
   return np.concatenate([heel, top, side])
 
 
-def insertion_path(env: _ArmTask, steps: int = 12) -> np.ndarray:
+def insertion_path(env: ArmTask, steps: int = 12) -> np.ndarray:
   """[P, goal_size] tool targets from the goal state back out of the task.
 
   Ring: lifted 25 cm up the peg. Key: turned 90 deg clockwise back, pulled
@@ -639,18 +644,18 @@ def insertion_path(env: _ArmTask, steps: int = 12) -> np.ndarray:
   out = []
   for t in np.linspace(0, 1, steps):  # goal -> bit along +y (CW back)
     a = t * np.pi / 2
-    out.append(_key_pose_targets(axis, floor, (-np.cos(a), np.sin(a), 0)))
+    out.append(key_pose_targets(axis, floor, (-np.cos(a), np.sin(a), 0)))
   for z in np.linspace(floor, chamber1, steps):
-    out.append(_key_pose_targets(axis, z, (0, 1, 0)))
+    out.append(key_pose_targets(axis, z, (0, 1, 0)))
   for t in np.linspace(1, 0, steps):
     a = t * np.pi / 2
-    out.append(_key_pose_targets(axis, chamber1, (-np.cos(a), np.sin(a), 0)))
+    out.append(key_pose_targets(axis, chamber1, (-np.cos(a), np.sin(a), 0)))
   for z in np.linspace(chamber1, floor + 0.2, steps):
-    out.append(_key_pose_targets(axis, z, (-1, 0, 0)))
+    out.append(key_pose_targets(axis, z, (-1, 0, 0)))
   return np.stack(out)
 
 
-def solve_goal_qpos(env: _ArmTask, seed: int = 0, restarts: int = 64):
+def solve_goal_qpos(env: ArmTask, seed: int = 0, restarts: int = 64):
   """Finds a joint configuration in the goal set by inverse kinematics.
 
   Least squares on MuJoCo C forward kinematics: the ring centre on the peg
@@ -668,7 +673,7 @@ def solve_goal_qpos(env: _ArmTask, seed: int = 0, restarts: int = 64):
   d = mujoco.MjData(m)
   ring = isinstance(env, RingOnPeg)
   ring_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, 'ring_center')
-  sites = env._sites  # pylint: disable=protected-access
+  sites = env.site_ids
 
   def solve(q0, targets):
     def residual(q):

@@ -1,9 +1,11 @@
 """The 7-DoF arm tasks: model, goal state, lock geometry, MJX against C.
 
-Compiling dominates on CPU. The only MJX programs are one float64 env
-rollout per task (reset + 100 `env.step`s from two starts, vmapped), traced
-by a module fixture and compiled on two background threads while the C-only
-tests run, and one small float32 kinematics program per task.
+Compiling dominates on CPU. The only MJX physics programs are one float64
+env rollout per task (reset + 100 `env.step`s from two starts, vmapped),
+traced by a module fixture and compiled on two background threads while the
+C-only tests run; the rest are small kinematics programs. XLA's
+optimisations stay on: with `jax_disable_most_optimizations` this file did
+not finish in 10 minutes.
 """
 
 from __future__ import annotations
@@ -19,10 +21,11 @@ import numpy as np
 import pytest
 import scipy.optimize
 from mujoco import mjx
-from mujoco.mjx._src import collision_driver  # pylint: disable=g-direct-mujoco-access
+from mujoco.mjx._src import collision_driver
 
 import envs
 from envs import arm
+from train import make_start_set
 
 NAMES = ('arm_ring_peg', 'arm_key')
 NUM_STEPS = 100
@@ -30,7 +33,7 @@ MAX_PENETRATION = 0.005  # m
 
 
 @functools.cache
-def _env(name: str) -> arm._ArmTask:  # pylint: disable=protected-access
+def _env(name: str) -> arm.ArmTask:
   return envs.make(name)
 
 
@@ -42,7 +45,7 @@ def _c_data(env, qpos) -> mujoco.MjData:
 
 
 def _sites(env, d) -> np.ndarray:
-  return d.site_xpos[env._sites].ravel() / arm.UNIT  # pylint: disable=protected-access
+  return d.site_xpos[env.site_ids].ravel() / arm.UNIT
 
 
 # -- starts for the MJX-vs-C rollouts -----------------------------------------
@@ -173,9 +176,7 @@ def test_registered_task_settings(name):
   assert cfg.episode_length == 500 and cfg.reward == 'indicator'
   assert env.goal_eps == 0.03 and cfg.start_radius == 0.4
   assert env.action_size == 7
-  sites = len(env.site_names)
-  assert env.goal_size == 3 * sites
-  assert env.observation_size == 14 + 3 * 3 * sites  # qpos qvel s g s-g
+  assert env.goal_size == 3 * len(env.site_names)
   m = env.mj_model
   assert m.opt.timestep == 0.01 and np.all(m.opt.gravity == 0)
   assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
@@ -293,7 +294,7 @@ def test_key_insertion_path_is_free_and_shortcuts_are_blocked():
   plate2 = floor + env.FLOOR_GAP + env.CHAMBER2 + env.PLATE2 / 2
   plate1 = plate2 + env.PLATE2 / 2 + env.CHAMBER1 + env.PLATE1 / 2
   chamber1 = plate2 + env.PLATE2 / 2 + env.CHAMBER1 / 2
-  pose = functools.partial(arm._key_pose_targets, (x, y))  # pylint: disable=protected-access
+  pose = functools.partial(arm.key_pose_targets, (x, y))
   blocked = {
       'no turn: bit through plate 2': pose(plate2 - 0.005, (-1, 0, 0)),
       'inserted along +v': pose(plate1 - 0.01, (0, 1, 0)),
@@ -379,6 +380,11 @@ def test_env_rollout_c_agreement(name, x64):
     want, steps = _c_rollout(env, starts[k], actions[k])
     errs.append(np.abs(qpos[k] - want).max())
     touching.append(steps)
+  # The start-set builder's C engine steps exactly like mj_step here.
+  visited, ok = make_start_set.c_brownian_rollout(
+      env, mujoco.MjData(env.mj_model), starts[1], actions[1])
+  np.testing.assert_allclose(visited, want, rtol=0, atol=1e-12)
+  assert ok.all()
   print(f'{name}: max |dqpos| {errs[0]:.1e} (goal start), {errs[1]:.1e} '
         f'(contact start); steps in contact {touching}')
   assert max(errs) <= 1e-6
@@ -387,11 +393,13 @@ def test_env_rollout_c_agreement(name, x64):
   # goal, sites - goal.
   assert reward[0, 0] == 1.0 and done[0, 0] == 1.0
   g = env.goal_size
+  assert obs.shape == (2, NUM_STEPS, 14 + 3 * g)
   np.testing.assert_array_equal(obs[:, :, :7], qpos)
   np.testing.assert_allclose(obs[:, :, 14 + g:14 + 2 * g],
                              np.broadcast_to(goal[:, None], (2, NUM_STEPS, g)))
-  np.testing.assert_allclose(obs[:, :, 14:14 + g] - obs[:, :, 14 + g:14 + 2 * g],
-                             obs[:, :, 14 + 2 * g:], atol=1e-12)
+  sites, goals = obs[:, :, 14:14 + g], obs[:, :, 14 + g:14 + 2 * g]
+  np.testing.assert_allclose(sites - goals, obs[:, :, 14 + 2 * g:],
+                             atol=1e-12)
   assert np.isfinite(obs).all()
 
 
@@ -430,13 +438,7 @@ def test_brownian_region_and_plot_coordinates(name):
   np.testing.assert_array_equal(task.goal, env.default_goal())
 
 
-@pytest.mark.parametrize('name', [
-    'arm_ring_peg',
-    # Known weakness: Brownian motion from the inserted key barely leaves the
-    # keyway, so the stored key set spreads ~1 cm, not the thesis's "tip
-    # within 40 cm". strict: this fails once a wider set is generated.
-    pytest.param('arm_key', marks=pytest.mark.xfail(
-        strict=True, reason='key rho_0 proxy set spreads ~1 cm'))])
+@pytest.mark.parametrize('name', NAMES)
 def test_stored_rho0_start_set(name):
   env = _env(name)
   starts = env.rho0_starts()
@@ -458,3 +460,44 @@ def test_stored_rho0_start_set(name):
   assert dist.max() <= env.config.start_radius + 1e-6
   spread = np.linalg.norm(points - points.mean(0), axis=1).mean()
   assert spread > 0.02
+
+
+@pytest.mark.parametrize('name', [
+    'arm_ring_peg',
+    # Known weakness: Brownian motion from the turned key rarely finds the
+    # way back out (turn, lift through slot 2, turn, lift through slot 1) and
+    # killed rollouts outside do not come back, so 97% of the stored key
+    # starts have the key in the lock; the thesis's set has 22% (A.16b).
+    # strict: this fails once a wider set is generated.
+    pytest.param('arm_key', marks=pytest.mark.xfail(
+        strict=True, reason='97% of the key rho_0 starts are in the lock'))])
+def test_stored_rho0_set_mostly_leaves_the_task_object(name):
+  """As A.16's sets: most starts have the tool off the task object (thesis:
+  86% of the ring starts, 78% of the key starts) and few already succeed."""
+  env = _env(name)
+  sample = jp.asarray(env.rho0_starts(2000))
+  engaged = np.asarray(jax.jit(env.engaged)(sample))
+  assert np.mean(~engaged) > 0.5
+
+
+def test_start_set_builder_c_engine():
+  """A tiny run of train/make_start_set.py's procedure with the C engine."""
+  qpos, stats = make_start_set.build(
+      'arm_ring_peg', num=40, horizon=100, seed=0, engine='c', rollouts=4,
+      rounds=2, record_every=5, num_seeds=1, log=lambda *_: None)
+  assert qpos.shape == (40, 7) and qpos.dtype == np.float32
+  assert len(np.unique(qpos, axis=0)) == 40
+  assert stats['kept'] == 40 and stats['feasible'] >= 40
+  env = _env('arm_ring_peg')
+  assert env.contact_depth(qpos).min() > -MAX_PENETRATION
+  assert 0.0 <= stats['engaged_frac'] <= 1.0
+  assert stats['tracked_dist_max'] <= env.config.start_radius
+
+
+@pytest.mark.slow
+def test_start_set_builder_mjx_engine():
+  """The same with the curriculum's own (MJX) SampleNearby."""
+  qpos, stats = make_start_set.build(
+      'arm_ring_peg', num=40, horizon=100, seed=0, engine='mjx', rollouts=4,
+      rounds=2, record_every=5, num_seeds=4, log=lambda *_: None)
+  assert qpos.shape == (40, 7) and stats['kept'] == 40

@@ -201,25 +201,24 @@ def build(name: str, *, num: int, horizon: int, seed: int,
 def task_stats(env, qpos: np.ndarray) -> dict:
   """Where the starts lie: tracked point to the target, goal distance, and
   the fraction with the tool in the task object (ring on peg, key in lock)."""
-  qpos = jp.asarray(qpos)
-  points = np.asarray(jax.jit(env.tracked_points)(qpos))
-  dist = np.linalg.norm(points - np.asarray(env.start_center), axis=1)
-  sites = jax.jit(jax.vmap(lambda q: env.achieved_goal(_kinematics(env, q))))(
-      qpos)
-  goal_dist = np.linalg.norm(np.asarray(sites) - np.asarray(
-      env.default_goal()), axis=1)
+
+  def measure(qpos):
+    data = jax.vmap(lambda q: mjx.kinematics(
+        env.mjx_model, mjx.make_data(env.mjx_model).replace(qpos=q)))(qpos)
+    points = jax.vmap(env.tracked_point)(data)
+    sites = jax.vmap(env.achieved_goal)(data)
+    return (jp.linalg.norm(points - jp.asarray(env.start_center), axis=1),
+            jp.linalg.norm(sites - env.default_goal(), axis=1),
+            env.engaged(qpos))
+
+  dist, goal_dist, engaged = map(np.asarray, jax.jit(measure)(
+      jp.asarray(qpos)))
   return {'tracked_dist_mean': float(dist.mean()),
           'tracked_dist_p90': float(np.quantile(dist, 0.9)),
           'tracked_dist_max': float(dist.max()),
           'success_frac': float(np.mean(goal_dist <= env.goal_eps)),
           'goal_dist_median': float(np.median(goal_dist)),
-          'engaged_frac': float(np.mean(np.asarray(
-              jax.jit(env.engaged)(qpos))))}
-
-
-def _kinematics(env, qpos):
-  data = mjx.make_data(env.mjx_model).replace(qpos=qpos)
-  return mjx.kinematics(env.mjx_model, data)
+          'engaged_frac': float(np.mean(engaged))}
 
 
 def main(argv=None) -> None:
