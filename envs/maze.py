@@ -137,6 +137,30 @@ class Maze:
     i, j = np.nonzero(~self.walls)
     return self.cell_center(i, j)
 
+  def path_lengths(self, xy) -> np.ndarray:
+    """[H, W] metres from the free cell holding `xy` to each free cell's
+    centre, moving between 4-neighbours (inf on walls and cut-off cells).
+
+    Cell-to-cell paths bound what an episode must travel, e.g. whether every
+    start can reach the goal within the horizon.
+    """
+    i_r, j_r = self.robot_cell
+    start = (int(round(xy[1] / self.scale)) + i_r,
+             int(round(xy[0] / self.scale)) + j_r)
+    dist = np.full(self.walls.shape, np.inf)
+    dist[start] = 0.0
+    frontier = [start]
+    while frontier:
+      nxt = []
+      for i, j in frontier:
+        for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+          if (0 <= a < dist.shape[0] and 0 <= b < dist.shape[1]
+              and not self.walls[a, b] and dist[a, b] == np.inf):
+            dist[a, b] = dist[i, j] + self.scale
+            nxt.append((a, b))
+      frontier = nxt
+    return dist
+
   def bounds(self) -> tuple[np.ndarray, np.ndarray]:
     """Low and high xy corners of the whole grid, border walls included."""
     h, w = self.walls.shape

@@ -368,6 +368,23 @@ def test_fixed_goals_and_shared_models():
   np.testing.assert_array_equal(_env('point_g_maze').default_goal(), [4., 4.])
 
 
+@pytest.mark.parametrize('name,frm', [
+    ('point_g_maze', 'goal'),  # reverse curriculum: every start to s_g
+    ('point_multi_path_maze', 'start'),  # Goal GAN: the start to every goal
+    ('point_u_maze', 'start')])
+def test_every_free_cell_is_within_an_episode_of_travel(name, frm):
+  """At full speed an episode covers the longest cell-to-cell path (plus a
+  cell, for where in a cell it begins) with room for turns and noise: a
+  target the horizon cannot reach would cap the task's metric."""
+  env = _env(name)
+  where = env.default_goal() if frm == 'goal' else (0.0, 0.0)
+  lengths = env.maze.path_lengths(np.asarray(where))
+  longest = np.max(lengths[np.isfinite(lengths)]) + env.maze.scale
+  c = env.config
+  reach = c.episode_length * c.ctrl_dt * c.max_speed
+  assert longest <= 0.75 * reach, (longest, reach)
+
+
 def _brax_env():
   return brax_training.wrap(_env('point_2d'), episode_length=3,
                             action_repeat=1)
