@@ -71,11 +71,8 @@ def main(argv=None) -> int:
       print(json.dumps(row), flush=True)
   cols = ['task', 'rollouts', 'states_per_s', 'raw_mjx_steps_per_s',
           'fraction_of_raw', 'sample_nearby_s', 'compile_s']
-  print(f'\ndevice: {device}  (T_B = {args.horizon}, {args.rounds} waves)')
-  throughput.print_rows(rows, cols, 19)
-  if args.json:
-    with open(args.json, 'w') as f:
-      json.dump(rows, f, indent=1)
+  throughput.report(rows, cols, f'device: {device}  (T_B = {args.horizon}, '
+                    f'{args.rounds} waves)', args.json, 19)
   return 0
 
 

@@ -91,11 +91,7 @@ def main(argv=None) -> int:
   cols = ['preset', 'seeds', 'num_envs', 'init_compile_s',
           'first_iteration_s', 'iteration_s', 'env_steps_per_s',
           'raw_mjx_steps_per_s', 'fraction_of_raw']
-  print(f'\ndevice: {rows[0]["device"]}')
-  throughput.print_rows(rows, cols, 18)
-  if args.json:
-    with open(args.json, 'w') as f:
-      json.dump(rows, f, indent=1)
+  throughput.report(rows, cols, f'device: {rows[0]["device"]}', args.json)
   return 0
 
 

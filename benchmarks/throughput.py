@@ -173,33 +173,26 @@ def main(argv=None) -> int:
       row['train_over_raw'] = row['train'] / row['raw_mjx']
       rows.append(row)
       print(json.dumps(row), flush=True)
-  _print_table(rows)
-  if args.json:
-    with open(args.json, 'w') as f:
-      json.dump(rows, f, indent=1)
+  report(rows, ['task', 'batch', 'raw_mjx', 'task_step', 'brax_wrap',
+                'brax_ant', 'train', 'train_over_raw', 'compile_s'],
+         f'device: {rows[0]["device"] if rows else "?"} '
+         '(steps/s; train = rollout + GAE + PPO update)', args.json, 14)
   return 0
 
 
-def print_rows(rows, cols, width: int = 18) -> None:
-  """A plain-text table of `cols` of `rows` (floats to 4 significant digits)."""
+def report(rows, cols, header: str, json_path: str | None,
+           width: int = 18) -> None:
+  """Prints `header` and a plain-text table of `cols` of `rows` (floats to 4
+  significant digits, missing cells blank); writes the rows as JSON too."""
+  print(f'\n{header}')
   print(' | '.join(f'{c:>{width}}' for c in cols))
   for row in rows:
-    print(' | '.join(f'{row[c]:>{width}.4g}' if isinstance(row[c], float)
-                     else f'{row[c]!s:>{width}}' for c in cols))
-
-
-def _print_table(rows) -> None:
-  cols = ['task', 'batch', 'raw_mjx', 'task_step', 'brax_wrap', 'brax_ant',
-          'train', 'train_over_raw', 'compile_s']
-  print(f'\ndevice: {rows[0]["device"] if rows else "?"} '
-        '(steps/s; train = rollout + GAE + PPO update)')
-  print(' | '.join(f'{c:>14}' for c in cols))
-  for row in rows:
-    cells = []
-    for c in cols:
-      v = row.get(c, '')
-      cells.append(f'{v:>14.3g}' if isinstance(v, float) else f'{v!s:>14}')
-    print(' | '.join(cells))
+    cells = [row.get(c, '') for c in cols]
+    print(' | '.join(f'{v:>{width}.4g}' if isinstance(v, float)
+                     else f'{v!s:>{width}}' for v in cells))
+  if json_path:
+    with open(json_path, 'w') as f:
+      json.dump(rows, f, indent=1)
 
 
 if __name__ == '__main__':
