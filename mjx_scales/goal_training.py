@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jp
 from flax import struct
 
-from mjx_scales import agent, networks, rollout, task_spaces
+from mjx_scales import agent, networks, normalizer, rollout, task_spaces
 from mjx_scales.curricula.base import Curriculum
 from mjx_scales.ppo import PolicyOptimizer
 
@@ -35,6 +35,9 @@ class GoalTrainingConfig:
   eval_episodes_per_goal: int = 1
   eval_deterministic: bool = False
   bootstrap_points: int = 1000  # visited states that seed the curriculum.
+  # Running mean/std of observations. Off: the networks see raw observations,
+  # as in rllab; the stats' own shift is outside TRPO's trust region.
+  normalize_observations: bool = True
   # 'training': R_g from the policy-training rollouts (the thesis's
   # approximation); 'fresh': `label_episodes` new rollouts per goal with the
   # updated policy (A.3's "Goal GAN true label").
@@ -146,6 +149,8 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
   def init(key: jax.Array) -> GoalTrainState:
     key, param_key, boot_key, cur_key, eval_key = jax.random.split(key, 5)
     params = agent.init_params(nets, obs_size, param_key)
+    if not config.normalize_observations:
+      params = params.replace(obs_stats=normalizer.identity(obs_size))
     points = bootstrap_points(params, boot_key)
     return GoalTrainState(
         params=params, opt_state=optimizer.init(params),
@@ -166,7 +171,8 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                              config.bootstrap_truncation)
     params, opt_state, opt_metrics = optimizer.update(params, opt_state, batch,
                                                       update_key)
-    params = agent.update_obs_stats(params, batch)
+    if config.normalize_observations:
+      params = agent.update_obs_stats(params, batch)
     success = rollout.episode_success(traj)
     num_goals = goals.shape[0]
     hits = jax.ops.segment_sum(success, goal_index, num_goals)

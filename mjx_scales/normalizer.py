@@ -23,6 +23,12 @@ def init(size: int) -> RunningStats:
   return RunningStats(jp.zeros(()), jp.zeros((size,)), jp.zeros((size,)))
 
 
+def identity(size: int) -> RunningStats:
+  """Statistics that normalize to the raw input (mean 0, std 1), for
+  training without observation normalization (rllab's default)."""
+  return RunningStats(jp.ones(()), jp.zeros((size,)), jp.ones((size,)))
+
+
 def update(stats: RunningStats, x: jax.Array, mask: jax.Array) -> RunningStats:
   """Folds the rows of x [N, D] where mask [N] is 1 into the statistics."""
   mask = mask.astype(x.dtype)[:, None]

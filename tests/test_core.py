@@ -71,6 +71,12 @@ def test_normalizer_matches_numpy_on_masked_batches():
   assert float(stats.count) == len(seen)
 
 
+def test_identity_normalizer_passes_observations_through():
+  x = jp.array([[-3.0, 0.5, 9.0], [2.0, -0.25, 4.0]])
+  stats = normalizer.identity(3)
+  np.testing.assert_allclose(normalizer.normalize(stats, x), x)
+
+
 def test_conjugate_gradient_solves_spd_system():
   rng = np.random.default_rng(1)
   a = rng.normal(size=(6, 6))

@@ -47,6 +47,8 @@ class PolicyTraining:
   activation: str = 'tanh'
   init_std: float = 0.5
   learn_std: bool = True
+  # Running mean/std normalization of the observations the networks see.
+  normalize_obs: bool = True
   gamma: float = 0.99
   gae_lambda: float = 0.95
   eval_every: int = 5
@@ -317,6 +319,7 @@ def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
       policy_iterations=config.policy_iterations, gamma=config.gamma,
       gae_lambda=config.gae_lambda, eval_every=config.eval_every,
       label_source=config.label_source, label_episodes=config.label_episodes,
+      normalize_observations=config.normalize_obs,
       update_inputs=update_inputs, propose_inputs=propose_inputs)
   init, step, _ = goal_training.make_goal_trainer(
       env, nets, make_optimizer(config, nets), curriculum, training)

@@ -48,6 +48,13 @@ class StartReach(presets_lib.PolicyTraining):
   value_hidden: tuple[int, ...] = (32, 32)
   init_std: float = 1.0
   learn_std: bool = False
+  # Raw observations, as rllab's TRPO saw them. Starts near s_g give
+  # episodes of a few steps, so the first far starts' long episodes swing
+  # running obs statistics, and the policy with them, outside the trust
+  # region. Measured on the G maze (README): with normalization, train
+  # success fell from 0.98 to 0.31 in one outer iteration; without, the same
+  # run reached success 1.0 from rho_0.
+  normalize_obs: bool = False
   gamma: float = 0.998  # A.4.
   gae_lambda: float = 0.995
   # Algorithm 5 / Procedure 6 (A.4): N_new = 200, N_old = 100, M = 10000
@@ -208,6 +215,7 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
       policy_iterations=config.policy_iterations, gamma=config.gamma,
       gae_lambda=config.gae_lambda, eval_every=config.eval_every,
       bootstrap_points=1, label_episodes=config.label_episodes,
+      normalize_observations=config.normalize_obs,
       update_inputs=update_inputs, propose_inputs=propose_inputs)
   init, step, _ = goal_training.make_goal_trainer(
       env, nets, presets_lib.make_optimizer(config, nets), curriculum,
