@@ -178,9 +178,10 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
   assert step._cache_size() == 1
   assert jax.tree.map(lambda x: (x.shape, x.dtype), state) == shapes
   # Start presets train on raw observations (normalize_obs=False).
-  stats = state.params.obs_stats
+  stats = state.params.obs_stats  # [seeds, ...]: still the identity.
   np.testing.assert_array_equal(stats.mean, 0.0)
-  np.testing.assert_array_equal(stats.std, 1.0)
+  np.testing.assert_array_equal(stats.m2, 1.0)
+  np.testing.assert_array_equal(stats.count, 1.0)
   starts = np.asarray(metrics['starts'])
   assert starts.shape == (2, 24, 2)
   env = presets.make_env(config)
