@@ -72,6 +72,11 @@ def main(argv) -> int:
   except (ValueError, json.JSONDecodeError) as err:
     print(f'error: {err}', file=sys.stderr)
     return 2
+  if not any(curve(g['seeds'], args.metric)[0].size for g in groups.values()):
+    print(f'error: no run has the metric {args.metric!r} (goal runs log '
+          "'coverage', start runs 'success_rho0'; pick one with --metric)",
+          file=sys.stderr)
+    return 2
   os.makedirs(args.out, exist_ok=True)
   fig, ax = plt.subplots(figsize=(6, 4))
   lines = [f'| preset | task | seeds | final {args.metric} (mean +- std) |',

@@ -1,0 +1,52 @@
+"""`python -m train compare`: curves and the final-value table across runs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from train import compare
+
+
+def _run(path, preset, seeds_values, metric='coverage'):
+  path.mkdir()
+  (path / 'config.json').write_text(json.dumps(
+      {'preset': preset, 'config': {'task': 'point_4d'}}))
+  with open(path / 'metrics.jsonl', 'w') as f:
+    for seed, values in seeds_values.items():
+      for it, v in enumerate(values, 1):
+        f.write(json.dumps({'iteration': it, 'seed': seed, metric: v}) + '\n')
+  return str(path)
+
+
+def test_table_is_mean_and_std_over_seeds_of_all_runs(tmp_path, capsys):
+  a = _run(tmp_path / 'a', 'goalgan_point4d', {0: [0.1, 0.5], 1: [0.2, 0.7]})
+  b = _run(tmp_path / 'b', 'goalgan_point4d', {0: [0.0, 0.9]})
+  c = _run(tmp_path / 'c', 'uniform_point4d', {0: [0.1, 0.2]})
+  assert compare.main([a, b, c, '--out', str(tmp_path / 'out')]) == 0
+  table = (tmp_path / 'out' / 'coverage_table.md').read_text()
+  # Seeds 0 and 1 of run a and seed 0 of run b are three curves.
+  assert '| goalgan_point4d | point_4d | 3 | 0.700 +- 0.163 (it 2) |' in table
+  assert '| uniform_point4d | point_4d | 1 | 0.200 +- 0.000 (it 2) |' in table
+  assert (tmp_path / 'out' / 'coverage_curves.png').stat().st_size > 0
+  assert table.strip() in capsys.readouterr().out
+
+
+def test_start_runs_need_their_metric(tmp_path, capsys):
+  run = _run(tmp_path / 'a', 'brownian_gmaze', {0: [0.3, 1.0]},
+             metric='success_rho0')
+  assert compare.main([run, '--out', str(tmp_path / 'o1')]) == 2
+  assert "--metric" in capsys.readouterr().err
+  assert compare.main([run, '--metric', 'success_rho0',
+                       '--out', str(tmp_path / 'o2')]) == 0
+
+
+def test_a_folder_that_is_not_a_run_is_one_line(tmp_path, capsys):
+  assert compare.main([str(tmp_path), '--out', str(tmp_path / 'o')]) == 2
+  err = capsys.readouterr().err
+  assert err.startswith('error:') and err.count('\n') == 1
+
+
+if __name__ == '__main__':
+  raise SystemExit(pytest.main([__file__]))
