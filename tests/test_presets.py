@@ -19,6 +19,7 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   assert config.policy_iterations == 5  # 5 policy iterations per outer one
   assert config.num_envs == 100  # "each of which consists of 100 episodes"
   assert config.hidden == (32, 32) and config.activation == 'tanh'
+  assert config.init_std == 1.0  # rllab's GaussianMLPPolicy (environments.md)
   assert config.gan_iterations == 200
   assert (config.num_goals, config.num_new_goals) == (300, 200)  # 2/3, 1/3
   assert (config.r_min, config.r_max) == (0.1, 0.9)
