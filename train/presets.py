@@ -307,6 +307,20 @@ def make_nets(config: PolicyTraining, env) -> networks.ActorCritic:
                          config.activation))
 
 
+def training_config(config: PolicyTraining, horizon: int,
+                    update_inputs: tuple[str, ...],
+                    propose_inputs: tuple[str, ...],
+                    **extra) -> goal_training.GoalTrainingConfig:
+  """The curriculum trainer's settings from a goal or start preset."""
+  return goal_training.GoalTrainingConfig(
+      num_envs=config.num_envs, horizon=horizon,
+      policy_iterations=config.policy_iterations, gamma=config.gamma,
+      gae_lambda=config.gae_lambda, eval_every=config.eval_every,
+      label_episodes=config.label_episodes,
+      normalize_observations=config.normalize_obs,
+      update_inputs=update_inputs, propose_inputs=propose_inputs, **extra)
+
+
 def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
   """The launcher's Experiment for a goal (Goal GAN) or start (reverse
   curriculum) preset."""
@@ -318,13 +332,8 @@ def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
   horizon = config.horizon or env.config.episode_length
   nets = make_nets(config, env)
   curriculum, update_inputs, propose_inputs = make_curriculum(config, env)
-  training = goal_training.GoalTrainingConfig(
-      num_envs=config.num_envs, horizon=horizon,
-      policy_iterations=config.policy_iterations, gamma=config.gamma,
-      gae_lambda=config.gae_lambda, eval_every=config.eval_every,
-      label_source=config.label_source, label_episodes=config.label_episodes,
-      normalize_observations=config.normalize_obs,
-      update_inputs=update_inputs, propose_inputs=propose_inputs)
+  training = training_config(config, horizon, update_inputs, propose_inputs,
+                             label_source=config.label_source)
   init, step, _ = goal_training.make_goal_trainer(
       env, nets, make_optimizer(config, nets), curriculum, training)
   return Experiment(

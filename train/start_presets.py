@@ -210,13 +210,8 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
                                                    config.num_eval_starts))
   curriculum, update_inputs, propose_inputs = make_curriculum(
       config, env, space)
-  training = goal_training.GoalTrainingConfig(
-      num_envs=config.num_envs, horizon=horizon,
-      policy_iterations=config.policy_iterations, gamma=config.gamma,
-      gae_lambda=config.gae_lambda, eval_every=config.eval_every,
-      bootstrap_points=1, label_episodes=config.label_episodes,
-      normalize_observations=config.normalize_obs,
-      update_inputs=update_inputs, propose_inputs=propose_inputs)
+  training = presets_lib.training_config(config, horizon, update_inputs,
+                                         propose_inputs, bootstrap_points=1)
   init, step, _ = goal_training.make_goal_trainer(
       env, nets, presets_lib.make_optimizer(config, nets), curriculum,
       training, space)
