@@ -156,14 +156,6 @@ def _compile_all(request):
   _PROGRAMS.close()
 
 
-@pytest.fixture
-def x64():
-  prev = jax.config.read('jax_enable_x64')
-  jax.config.update('jax_enable_x64', True)
-  yield
-  jax.config.update('jax_enable_x64', prev)
-
-
 # -- the model ---------------------------------------------------------------
 
 

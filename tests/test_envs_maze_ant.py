@@ -33,14 +33,6 @@ BATCH = 4
 ROLLOUT = 3
 
 
-@pytest.fixture
-def x64():
-  prev = jax.config.read('jax_enable_x64')
-  jax.config.update('jax_enable_x64', True)
-  yield
-  jax.config.update('jax_enable_x64', prev)
-
-
 # -- the compiled programs ---------------------------------------------------
 
 
