@@ -5,12 +5,24 @@
 # launcher turns into a checkpointed stop, so its metrics and plots so far
 # are kept. Usage:
 #   bash train/run_gpu_sweep.sh OUT_DIR SECONDS 'PRESET [--FIELD VALUE ...]' ...
+# RESUME=1 instead continues every run folder already in /tmp/gpu_runs (on a
+# still-warm machine, or after unpacking a KEEP_CHECKPOINTS=1 tarball there):
+#   RESUME=1 bash train/run_gpu_sweep.sh OUT_DIR SECONDS
 set -uo pipefail
+shopt -s nullglob
 out=${1:?out dir}; budget=${2:?seconds}; shift 2
 export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
 export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1
 runs=/tmp/gpu_runs
 mkdir -p "$runs" "$out"
+if [ "${RESUME:-0}" = 1 ]; then
+  for dir in "$runs"/*/; do
+    dir=${dir%/}
+    timeout -s TERM -k 60 "$budget" python -m train --resume "$dir" \
+      --log-every 5 >> "$dir.log" 2>&1 &
+  done
+  set --
+fi
 i=0
 for spec in "$@"; do
   i=$((i + 1))
