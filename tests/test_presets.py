@@ -2,6 +2,7 @@
 
 import inspect
 
+import jax
 import numpy as np
 import pytest
 
@@ -69,3 +70,14 @@ def test_inconsistent_goal_budget_is_rejected_before_building():
   config = presets.PRESETS['goalgan_point2d'](num_envs=10)
   with pytest.raises(ValueError, match='num_envs \\* policy_iterations'):
     config.validate()
+
+
+@pytest.mark.parametrize('target', [0.0, 1.0])
+def test_generator_target_reaches_the_gan(target):
+  # Eq. 3.5's c is 0 by default; the original code trained G towards 1.
+  config = presets.PRESETS['goalgan_point2d'](gan_generator_target=target,
+                                                gan_pretrain_iterations=1)
+  env = presets.make_env(config)
+  curriculum, _, _ = presets.make_curriculum(config, env)
+  state = curriculum.init(jax.random.PRNGKey(0), np.zeros((8, 2), np.float32))
+  assert state.gan.config.c == target

@@ -112,6 +112,7 @@ class GoalReach(PolicyTraining):
   goal_noise: float = 1.0  # A.3: unit-variance noise on generated goals.
   gan_iterations: int = 200  # A.3.
   gan_pretrain_iterations: int = 500
+  gan_generator_target: float = 0.0  # c of Eq. 3.5 (a = -1, b = 1).
   replay_eps: float = 0.0  # 0: the task's success radius (A.3).
   # 'training' (the thesis's approximation) or 'fresh' (A.3's true labels).
   label_source: str = 'training'
@@ -279,6 +280,7 @@ def make_curriculum(config: GoalReach, env):
       r_max=config.r_max, goal_noise=config.goal_noise,
       gan_iterations=config.gan_iterations,
       pretrain_iterations=config.gan_pretrain_iterations,
+      generator_target=config.gan_generator_target,
       replay_eps=config.replay_eps or env.goal_eps, label_mode=label_mode)
   update_inputs = ('returns_before',) if label_mode == 'learning_progress' \
       else ()

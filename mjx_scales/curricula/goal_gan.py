@@ -75,7 +75,8 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
                   generator_hidden=(128, 128),
                   discriminator_hidden=(256, 256),
                   learning_rate: float = 1e-3,
-                  batch_size: int = 64) -> Curriculum:
+                  batch_size: int = 64,
+                  generator_target: float = 0.0) -> Curriculum:
   """Builds the Goal GAN curriculum.
 
   Args:
@@ -99,6 +100,8 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
     lp_threshold: label threshold of 'learning_progress' (no thesis value).
     noise_dim, generator_hidden, discriminator_hidden, learning_rate,
       batch_size: GAN settings (lsgan.GanConfig).
+    generator_target: c of Eq. 3.5, the score G is trained towards (thesis
+      0; the original code's generator loss used 1, environments.md).
 
   Returns:
     A Curriculum proposing [num_new + num_replay, d] goals. Its update takes
@@ -112,7 +115,7 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
       goal_low=goal_low, goal_high=goal_high, noise_dim=noise_dim,
       generator_hidden=generator_hidden,
       discriminator_hidden=discriminator_hidden, learning_rate=learning_rate,
-      batch_size=batch_size)
+      batch_size=batch_size, c=generator_target)
   num_goals = num_new + num_replay
 
   def init(key, bootstrap):
