@@ -25,8 +25,11 @@ from mjx_scales.ppo import PolicyOptimizer
 
 @dataclasses.dataclass(frozen=True)
 class GoalTrainingConfig:
-  num_envs: int = 256  # episodes per policy iteration.
+  num_envs: int = 256  # envs per policy iteration, each `horizon` steps.
   horizon: int = 400
+  # Tasks queued per env: an env whose episode ends early starts the next
+  # (rllab's batch of steps, not of episodes). 1: one episode per env.
+  episodes_per_env: int = 1
   policy_iterations: int = 5  # A.3: 5 policy iterations per outer iteration.
   gamma: float = 0.998  # A.3.
   gae_lambda: float = 0.995  # A.3.
@@ -162,33 +165,44 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     params, opt_state = carry
     key, offset = inputs
     task_key, run_key, update_key = jax.random.split(key, 3)
-    goal_index = (jp.arange(config.num_envs) + offset) % goals.shape[0]
-    tasks = space.to_tasks(task_key, goals[goal_index])
-    traj, final, alive = rollout.run_episodes(env, policy, params, tasks,
-                                              run_key, config.horizon)
-    batch = agent.make_batch(nets, params, traj, final.obs, alive,
-                             config.gamma, config.gae_lambda,
-                             config.bootstrap_truncation)
+    num_goals, queue = goals.shape[0], config.episodes_per_env
+    # Env b's first episode cycles through the goals as the policy
+    # iterations go; its queued ones continue the cycle after all of them.
+    slots = jp.arange(config.num_envs)[:, None]
+    later = jp.arange(queue)[None, :] * config.num_envs * (
+        config.policy_iterations)
+    goal_index = (slots + offset + later) % num_goals  # [B, E]
+    tasks = space.to_tasks(task_key, goals[goal_index.reshape(-1)])
+    tasks = jax.tree.map(
+        lambda x: x.reshape(goal_index.shape + x.shape[1:]), tasks)
+    traj, final, alive = rollout.run_task_queues(env, policy, params, tasks,
+                                                 run_key, config.horizon)
+    cut = rollout.cut_episode(traj, alive)
+    # rllab ends the return at the time limit; an episode cut by the batch
+    # instead continues past it, so its value is bootstrapped.
+    bootstrap = alive if config.bootstrap_truncation else cut[-1]
+    batch = agent.make_batch(nets, params, traj, final.obs, bootstrap,
+                             config.gamma, config.gae_lambda, True)
     params, opt_state, opt_metrics = optimizer.update(params, opt_state, batch,
                                                       update_key)
     if config.normalize_observations:
       params = agent.update_obs_stats(params, batch)
-    success = rollout.episode_success(traj)
-    num_goals = goals.shape[0]
-    hits = jax.ops.segment_sum(success, goal_index, num_goals)
-    tries = jax.ops.segment_sum(jp.ones_like(success), goal_index, num_goals)
-    # Steps each episode ran (to success, failure or the horizon): t_B.
-    steps_taken = jax.ops.segment_sum(jp.sum(traj.valid, 0), goal_index,
-                                      num_goals)
-    # Where each goal's latest episode ended, in goal space (SAGG-RIAC's y_f).
-    last = jp.maximum(jp.sum(traj.valid, 0).astype(jp.int32) - 1, 0)
-    final = jp.take_along_axis(traj.metrics['achieved_goal'],
-                               last[None, :, None], 0)[0]
-    # [points, goal_size]: start points (qpos) need not be goal-sized.
-    achieved = jp.zeros((goals.shape[0], final.shape[-1])).at[
-        goal_index].set(final)
-    metrics = dict(opt_metrics, train_success=jp.mean(success),
-                   valid_steps=jp.sum(traj.valid))
+    ends = rollout.episode_ends(traj, alive)
+    step_goal = jp.take_along_axis(goal_index, traj.episode.T, 1).T  # [T, B]
+    count = lambda x: jax.ops.segment_sum(x.reshape(-1), step_goal.reshape(-1),
+                                          num_goals)
+    hits, tries = count(traj.hit * ends), count(ends)
+    # Steps each finished episode ran (to success, failure or the horizon).
+    steps_taken = count(traj.valid * (1.0 - cut))
+    # Where each goal's latest finished episode ended, in goal space
+    # (SAGG-RIAC's y_f); start points (qpos) need not be goal-sized.
+    final_points = traj.metrics['achieved_goal']
+    where = jp.where(ends > 0, step_goal, num_goals).reshape(-1)
+    achieved = jp.zeros((num_goals, final_points.shape[-1])).at[where].set(
+        final_points.reshape(-1, final_points.shape[-1]), mode='drop')
+    metrics = dict(opt_metrics, train_success=jp.sum(hits) / jp.maximum(
+        jp.sum(tries), 1.0), valid_steps=jp.sum(traj.valid),
+                   episodes=jp.sum(tries))
     return (params, opt_state), (hits, tries, achieved, steps_taken, metrics)
 
   def propose(state: GoalTrainState, key):

@@ -57,3 +57,31 @@ def test_goal_methods_with_extra_inputs_step(method):
                                     'goalgan_true_labels'])
 def test_other_goal_methods_step(method):
   _one_iteration(method)
+
+
+def test_queued_episodes_give_fast_goals_more_tries():
+  """rllab's batch of steps: a goal reached at once is tried again and again,
+  an unreachable one once per env that starts on it; cut episodes don't count."""
+  from mjx_scales import curricula, goal_training
+  config = presets.PRESETS['uniform_point2d'](num_envs=8, horizon=10,
+                                             policy_iterations=2)
+  env = presets.make_env(config)
+  # Four goals on the start (reached at step 0), four out of reach.
+  goals = np.array([[0.0, 0.0]] * 4 + [[4.0, 0.5]] * 4, np.float32)
+  curriculum = curricula.make_uniform(lambda key, num: jax.numpy.asarray(goals),
+                                      num_goals=8)
+  training = goal_training.GoalTrainingConfig(
+      num_envs=8, horizon=10, policy_iterations=2, episodes_per_env=4,
+      eval_every=100, bootstrap_points=8)
+  init, step, _ = goal_training.make_goal_trainer(
+      env, presets.make_nets(config, env), presets.make_optimizer(
+          config, presets.make_nets(config, env)), curriculum, training)
+  state, metrics = jax.jit(step)(jax.jit(init)(jax.random.PRNGKey(0)))
+  tries = np.asarray(metrics['goal_tries'])
+  returns = np.asarray(metrics['goal_returns'])
+  # 16 first episodes cycle over the 8 goals: 2 each. A far goal's queued
+  # episodes are always cut by the horizon, so it keeps exactly those 2.
+  np.testing.assert_array_equal(tries[4:], 2)
+  assert (tries[:4] > 2).all()
+  np.testing.assert_array_equal(returns, [1] * 4 + [0] * 4)
+  assert float(metrics['episodes']) * 2 == tries.sum()

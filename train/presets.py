@@ -40,6 +40,9 @@ class PolicyTraining:
   # iteration (A.3: 5). 64 episodes x 400 steps is close to rllab's 20k batch.
   num_envs: int = 64
   horizon: int = 0  # 0: the task's own episode length.
+  # Episodes queued per env: one that ends early starts the next, as in
+  # rllab's batch of env steps. 1: exactly num_envs episodes per iteration.
+  episodes_per_env: int = 1
   policy_iterations: int = 5
   # Networks (A.3: policy 32x32 tanh).
   hidden: tuple[int, ...] = (32, 32)
@@ -74,8 +77,8 @@ class PolicyTraining:
     _check_choice('algo', self.algo, ALGOS)
     _check_choice('reward', self.reward, ('indicator', 'l2'))
     _check_choice('activation', self.activation, ('tanh', 'relu', 'swish'))
-    for name in ('iterations', 'num_envs', 'policy_iterations',
-                 'eval_every', 'ppo_epochs', 'ppo_minibatches',
+    for name in ('iterations', 'num_envs', 'episodes_per_env',
+                 'policy_iterations', 'eval_every', 'ppo_epochs', 'ppo_minibatches',
                  'cg_iterations', 'value_epochs'):
       _check_positive(name, getattr(self, name))
     if self.horizon < 0:
@@ -316,6 +319,7 @@ def training_config(config: PolicyTraining, horizon: int,
   """The curriculum trainer's settings from a goal or start preset."""
   return goal_training.GoalTrainingConfig(
       num_envs=config.num_envs, horizon=horizon,
+      episodes_per_env=config.episodes_per_env,
       policy_iterations=config.policy_iterations, gamma=config.gamma,
       gae_lambda=config.gae_lambda, eval_every=config.eval_every,
       label_episodes=config.label_episodes,
