@@ -9,10 +9,10 @@ import pytest
 from train import compare
 
 
-def _run(path, preset, seeds_values, metric='coverage'):
+def _run(path, preset, seeds_values, metric='coverage', **fields):
   path.mkdir()
   (path / 'config.json').write_text(json.dumps(
-      {'preset': preset, 'config': {'task': 'point_4d'}}))
+      {'preset': preset, 'config': {'task': 'point_4d', **fields}}))
   with open(path / 'metrics.jsonl', 'w') as f:
     for seed, values in seeds_values.items():
       for it, v in enumerate(values, 1):
@@ -31,6 +31,23 @@ def test_table_is_mean_and_std_over_seeds_of_all_runs(tmp_path, capsys):
   assert '| uniform_point4d | point_4d | 1 | 0.200 +- 0.000 (it 2) |' in table
   assert (tmp_path / 'out' / 'coverage_curves.png').stat().st_size > 0
   assert table.strip() in capsys.readouterr().out
+
+
+def test_runs_of_one_preset_with_other_overrides_are_other_curves(tmp_path):
+  a = _run(tmp_path / 'a', 'goalgan_point6d', {0: [0.1, 0.5]},
+           goal_noise=1.0, seed=0)
+  b = _run(tmp_path / 'b', 'goalgan_point6d', {0: [0.3, 0.9]},
+           goal_noise=0.1, seed=0)
+  c = _run(tmp_path / 'c', 'goalgan_point6d', {1: [0.2, 0.7]},
+           goal_noise=0.1, seed=1)
+  # An older run folder without the field keeps the bare preset name.
+  d = _run(tmp_path / 'd', 'goalgan_point6d', {0: [0.0, 0.1]})
+  assert compare.main([a, b, c, d, '--out', str(tmp_path / 'out')]) == 0
+  table = (tmp_path / 'out' / 'coverage_table.md').read_text()
+  assert '| goalgan_point6d goal_noise=1.0 | point_4d | 1 | 0.500' in table
+  # Seeds are not variants: b and c are one curve of two seeds.
+  assert '| goalgan_point6d goal_noise=0.1 | point_4d | 2 | 0.800' in table
+  assert '| goalgan_point6d | point_4d | 1 | 0.100' in table
 
 
 def test_start_runs_need_their_metric(tmp_path, capsys):

@@ -1,6 +1,8 @@
 """`python -m train compare RUN_DIR ... --out DIR`: curves and tables across runs.
 
-Runs are grouped by preset (config.json); each group's task-metric curve is
+Runs are grouped by preset (config.json) and, where runs of one preset were
+launched with different overrides, by those overrides too (the group's
+label names them: `goalgan_point6d goal_noise=0.1`). Each group's curve is
 drawn as the mean over its seeds (every seed of every run folder) with a
 one-standard-deviation band, against outer iterations. The table lists each
 group's final value as mean +- std, plus the task, which gives the thesis's
@@ -22,8 +24,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+# Fields that tell seeds and run lengths apart, not variants.
+_NOT_A_VARIANT = frozenset({'seed', 'iterations', 'eval_every'})
+
+
 def load_run(run_dir: str):
-  """(preset, task, {seed: {iteration: metrics}}) of one run folder."""
+  """(preset, config fields, {seed: {iteration: metrics}}) of one run folder."""
   config_path = os.path.join(run_dir, 'config.json')
   metrics_path = os.path.join(run_dir, 'metrics.jsonl')
   if not (os.path.isfile(config_path) and os.path.isfile(metrics_path)):
@@ -38,15 +44,40 @@ def load_run(run_dir: str):
       if line:
         row = json.loads(line)
         per_seed[(run_dir, row.get('seed', 0))][row['iteration']] = row
-  task = config.get('config', {}).get('task', '')
-  return config.get('preset', os.path.basename(run_dir)), task, per_seed
+  return (config.get('preset', os.path.basename(run_dir)),
+          config.get('config', {}), per_seed)
+
+
+def _variant_labels(runs):
+  """One label per run: its preset, plus the fields its preset's runs differ in.
+
+  A field a run's config lacks (an older run folder) is left out of its label.
+  """
+  fields = collections.defaultdict(dict)
+  for preset, config, _ in runs:
+    for key, value in config.items():
+      if key not in _NOT_A_VARIANT:
+        fields[preset].setdefault(key, set()).add(json.dumps(value))
+  labels = []
+  for preset, config, _ in runs:
+    differ = sorted(k for k, v in fields[preset].items() if len(v) > 1)
+    extra = [f'{k}={_short(config[k])}' for k in differ if k in config]
+    labels.append(' '.join([preset] + extra))
+  return labels
+
+
+def _short(value):
+  if isinstance(value, list):
+    return ','.join(str(v) for v in value)
+  return str(value)
 
 
 def group_runs(run_dirs):
+  runs = [load_run(run_dir) for run_dir in run_dirs]
   groups = collections.OrderedDict()
-  for run_dir in run_dirs:
-    preset, task, per_seed = load_run(run_dir)
-    group = groups.setdefault(preset, {'task': task, 'seeds': {}})
+  for label, (_, config, per_seed) in zip(_variant_labels(runs), runs):
+    group = groups.setdefault(label, {'task': config.get('task', ''),
+                                      'seeds': {}})
     group['seeds'].update(per_seed)
   return groups
 
