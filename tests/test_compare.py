@@ -40,14 +40,24 @@ def test_runs_of_one_preset_with_other_overrides_are_other_curves(tmp_path):
            goal_noise=0.1, seed=0)
   c = _run(tmp_path / 'c', 'goalgan_point6d', {1: [0.2, 0.7]},
            goal_noise=0.1, seed=1)
-  # An older run folder without the field keeps the bare preset name.
-  d = _run(tmp_path / 'd', 'goalgan_point6d', {0: [0.0, 0.1]})
-  assert compare.main([a, b, c, d, '--out', str(tmp_path / 'out')]) == 0
+  assert compare.main([a, b, c, '--out', str(tmp_path / 'out')]) == 0
   table = (tmp_path / 'out' / 'coverage_table.md').read_text()
   assert '| goalgan_point6d goal_noise=1.0 | point_4d | 1 | 0.500' in table
   # Seeds are not variants: b and c are one curve of two seeds.
   assert '| goalgan_point6d goal_noise=0.1 | point_4d | 2 | 0.800' in table
-  assert '| goalgan_point6d | point_4d | 1 | 0.100' in table
+
+
+def test_a_run_older_than_a_field_ran_with_its_base_default(tmp_path):
+  # The old run predates both fields: it ran one episode per env and c = 0.
+  old = _run(tmp_path / 'old', 'goalgan_multipath', {0: [0.2, 0.4]})
+  same = _run(tmp_path / 'same', 'goalgan_multipath', {1: [0.2, 0.6]},
+              episodes_per_env=1, gan_generator_target=0.0)
+  new = _run(tmp_path / 'new', 'goalgan_multipath', {0: [0.3, 0.9]},
+             episodes_per_env=4, gan_generator_target=0.0)
+  assert compare.main([old, same, new, '--out', str(tmp_path / 'out')]) == 0
+  table = (tmp_path / 'out' / 'coverage_table.md').read_text()
+  assert '| goalgan_multipath episodes_per_env=1 | point_4d | 2 | 0.500' in table
+  assert '| goalgan_multipath episodes_per_env=4 | point_4d | 1 | 0.900' in table
 
 
 def test_start_runs_need_their_metric(tmp_path, capsys):

@@ -51,19 +51,40 @@ def load_run(run_dir: str):
 def _variant_labels(runs):
   """One label per run: its preset, plus the fields its preset's runs differ in.
 
-  A field a run's config lacks (an older run folder) is left out of its label.
+  A field a run's config lacks (an older run folder) counts as the value it
+  ran with, the base config's default.
   """
+  keys = collections.defaultdict(set)
+  for preset, config, _ in runs:
+    keys[preset].update(k for k in config if k not in _NOT_A_VARIANT)
   fields = collections.defaultdict(dict)
   for preset, config, _ in runs:
-    for key, value in config.items():
-      if key not in _NOT_A_VARIANT:
-        fields[preset].setdefault(key, set()).add(json.dumps(value))
+    for key in keys[preset]:
+      value = config[key] if key in config else _introduced_default(key)
+      fields[preset].setdefault(key, set()).add(json.dumps(value))
   labels = []
   for preset, config, _ in runs:
     differ = sorted(k for k, v in fields[preset].items() if len(v) > 1)
-    extra = [f'{k}={_short(config[k])}' for k in differ if k in config]
+    extra = [f'{k}={_short(config.get(k, _introduced_default(k)))}'
+             for k in differ]
     labels.append(' '.join([preset] + extra))
   return labels
+
+
+def _introduced_default(key):
+  """The value a run folder older than field `key` ran with.
+
+  A new config field enters with the base config's default, which keeps the
+  old behaviour; a preset may change it later (point6d's episodes_per_env),
+  so the base class's value is used, not the preset's.
+  """
+  import dataclasses  # pylint: disable=import-outside-toplevel
+  from train import presets, start_presets  # pylint: disable=import-outside-toplevel
+  for base in (presets.GoalReach, start_presets.StartReach):
+    for field in dataclasses.fields(base):
+      if field.name == key:
+        return field.default
+  return None
 
 
 def _short(value):
