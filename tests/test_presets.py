@@ -65,6 +65,15 @@ def test_ant_tasks_match_chapter_3_5():
   np.testing.assert_array_equal(high, [5, 5])
 
 
+def test_multipath_gives_each_goal_up_to_four_attempts():
+  # A.3: "the success rate of most goals is computed as an average of at
+  # most four attempts"; measured better (README, session 5).
+  for method in ('goalgan', 'uniform', 'sagg_riac'):
+    config = presets.PRESETS[f'{method}_multipath']()
+    assert config.episodes_per_env == 4 and config.num_envs == 100
+    assert not config.learn_std  # environments.md: fixed std
+
+
 def test_every_preset_validates_and_cites_the_thesis():
   for name, cls in presets.PRESETS.items():
     cls().validate()

@@ -175,9 +175,11 @@ _GOAL_TASKS = {
                     goal_noise=0.1, episodes_per_env=4,
                     ref='ch. 3.5 Fig. 3.7, A.3'),
     # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (environments.md:
-    # horizon 500, batch 20k, fixed std).
+    # horizon 500, batch 20k, fixed std). 4 queued episodes per env give
+    # A.3's "at most four attempts" per goal; measured on CPU, seeds 0 and 1:
+    # coverage 0.977 +- 0.020 at 100 against 0.887 +- 0.061 with one.
     'multipath': dict(task='point_multi_path_maze', iterations=100,
-                      num_envs=100, learn_std=False,
+                      num_envs=100, learn_std=False, episodes_per_env=4,
                       ref='ch. 3.5 Figs. 3.5, 3.6, A.13'),
     # Figs. 3.2a, A.11, A.12: Free Ant; 3.2b, 3.3, 3.4: Ant U-maze
     # (environments.md: horizon 500, batch 100k = 200 episodes, policy 64x64).
