@@ -161,17 +161,22 @@ def test_rollout_masks_after_termination(point_env):
   np.testing.assert_array_equal(rollout.episode_success(traj), [1.0, 0.0])
 
 
-def test_task_queue_starts_the_next_episode_when_one_ends(point_env):
-  env = point_env
-  # Env 0 queues three goals at its start, each reached at its first step;
-  # env 1 queues an unreachable goal, then one at the start.
-  goals = jp.array([[0.0, 0.0]] * 3 + [[4.0, 0.5], [0.0, 0.0], [0.0, 0.0]])
-  tasks = env.make_tasks(jax.random.PRNGKey(0), goals)
-  tasks = jax.tree.map(lambda x: x.reshape((2, 3) + x.shape[1:]), tasks)
+def _run_still_queues(env, goals, queues, horizon):
+  """A policy that never moves, on `goals` [B * E, 2] queued as [B, E]."""
+  tasks = env.make_tasks(jax.random.PRNGKey(0), jp.array(goals))
+  tasks = jax.tree.map(lambda x: x.reshape(queues + x.shape[1:]), tasks)
   policy = rollout.stateless(
       lambda p, obs, k: (jp.zeros((obs.shape[0], 2)), {}))
-  traj, _, alive = rollout.run_task_queues(env, policy, None, tasks,
-                                           jax.random.PRNGKey(1), 6)
+  return rollout.run_task_queues(env, policy, None, tasks,
+                                 jax.random.PRNGKey(1), horizon)
+
+
+def test_task_queue_starts_the_next_episode_when_one_ends(point_env):
+  # Env 0 queues three goals at its start, each reached at its first step;
+  # env 1 queues an unreachable goal, then one at the start.
+  traj, _, alive = _run_still_queues(
+      point_env, [[0.0, 0.0]] * 3 + [[4.0, 0.5], [0.0, 0.0], [0.0, 0.0]],
+      (2, 3), 6)
   np.testing.assert_array_equal(traj.episode[:, 0], [0, 1, 2, 2, 2, 2])
   np.testing.assert_array_equal(traj.valid[:, 0], [1, 1, 1, 0, 0, 0])
   np.testing.assert_array_equal(traj.reward[:, 0], [1, 1, 1, 0, 0, 0])
@@ -186,16 +191,10 @@ def test_task_queue_starts_the_next_episode_when_one_ends(point_env):
 
 
 def test_task_queue_leaves_out_the_episode_the_horizon_cut(point_env):
-  env = point_env
   # Env 0 reaches its first goal at once, then chases an unreachable one
   # until the horizon cuts it: that episode has no outcome.
-  goals = jp.array([[0.0, 0.0], [4.0, 0.5]])
-  tasks = env.make_tasks(jax.random.PRNGKey(0), goals)
-  tasks = jax.tree.map(lambda x: x.reshape((1, 2) + x.shape[1:]), tasks)
-  policy = rollout.stateless(
-      lambda p, obs, k: (jp.zeros((obs.shape[0], 2)), {}))
-  traj, _, alive = rollout.run_task_queues(env, policy, None, tasks,
-                                           jax.random.PRNGKey(1), 4)
+  traj, _, alive = _run_still_queues(point_env, [[0.0, 0.0], [4.0, 0.5]],
+                                     (1, 2), 4)
   ends = rollout.episode_ends(traj, alive)
   np.testing.assert_array_equal(ends[:, 0], [1, 0, 0, 0])
   np.testing.assert_array_equal(rollout.cut_episode(traj, alive)[:, 0],
