@@ -78,8 +78,8 @@ class PolicyTraining:
     _check_choice('reward', self.reward, ('indicator', 'l2'))
     _check_choice('activation', self.activation, ('tanh', 'relu', 'swish'))
     for name in ('iterations', 'num_envs', 'episodes_per_env',
-                 'policy_iterations', 'eval_every', 'ppo_epochs', 'ppo_minibatches',
-                 'cg_iterations', 'value_epochs'):
+                 'policy_iterations', 'eval_every', 'ppo_epochs',
+                 'ppo_minibatches', 'cg_iterations', 'value_epochs'):
       _check_positive(name, getattr(self, name))
     if self.horizon < 0:
       raise ValueError(f'horizon must be >= 0 (0: task default), got '
@@ -170,7 +170,7 @@ _GOAL_TASKS = {
     # unit goal noise throws 99.5 % of generated goals off the four +-0.3
     # slabs (0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
     # thesis's ~20 % (0.91 at 200); and 4 queued episodes per env give each
-    # goal A.3's "at most four attempts" (0.98 at 100).
+    # goal A.3's "at most four attempts" (0.98 at 100, 0.90 at 200).
     'point6d': dict(task='point_6d', iterations=200, num_envs=100,
                     goal_noise=0.1, episodes_per_env=4,
                     ref='ch. 3.5 Fig. 3.7, A.3'),
