@@ -73,9 +73,9 @@ def test_queued_episodes_give_fast_goals_more_tries():
   training = goal_training.GoalTrainingConfig(
       num_envs=8, horizon=10, policy_iterations=2, episodes_per_env=4,
       eval_every=100, bootstrap_points=8)
+  nets = presets.make_nets(config, env)
   init, step, _ = goal_training.make_goal_trainer(
-      env, presets.make_nets(config, env), presets.make_optimizer(
-          config, presets.make_nets(config, env)), curriculum, training)
+      env, nets, presets.make_optimizer(config, nets), curriculum, training)
   state, metrics = jax.jit(step)(jax.jit(init)(jax.random.PRNGKey(0)))
   tries = np.asarray(metrics['goal_tries'])
   returns = np.asarray(metrics['goal_returns'])

@@ -60,15 +60,19 @@ def _variant_labels(runs):
   fields = collections.defaultdict(dict)
   for preset, config, _ in runs:
     for key in keys[preset]:
-      value = config[key] if key in config else _introduced_default(key)
-      fields[preset].setdefault(key, set()).add(json.dumps(value))
+      fields[preset].setdefault(key, set()).add(
+          json.dumps(_value(config, key)))
   labels = []
   for preset, config, _ in runs:
     differ = sorted(k for k, v in fields[preset].items() if len(v) > 1)
-    extra = [f'{k}={_short(config.get(k, _introduced_default(k)))}'
-             for k in differ]
+    extra = [f'{k}={_short(_value(config, k))}' for k in differ]
     labels.append(' '.join([preset] + extra))
   return labels
+
+
+def _value(config, key):
+  # Only a run that lacks the field pays for importing the presets.
+  return config[key] if key in config else _introduced_default(key)
 
 
 def _introduced_default(key):
