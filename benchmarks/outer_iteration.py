@@ -25,6 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
+from mjx_scales import sweep  # noqa: E402
 from train import presets  # noqa: E402
 
 
@@ -42,8 +43,8 @@ def bench_preset(name: str, overrides: dict, seeds: int, repeats: int):
   config = presets.PRESETS[name](**overrides)
   exp = presets.build_experiment(config, name)
   keys = jax.random.split(jax.random.PRNGKey(config.seed), seeds)
-  init = jax.jit(jax.vmap(exp.init))
-  step = jax.jit(jax.vmap(exp.step))
+  init = jax.jit(jax.vmap(exp.init, axis_name=sweep.AXIS))
+  step = jax.jit(jax.vmap(exp.step, axis_name=sweep.AXIS))
   start = time.perf_counter()
   state = jax.block_until_ready(init(keys))
   init_s = time.perf_counter() - start

@@ -18,7 +18,8 @@ import jax
 import jax.numpy as jp
 from flax import struct
 
-from mjx_scales import agent, networks, normalizer, rollout, task_spaces
+from mjx_scales import agent, networks, normalizer, rollout, sweep
+from mjx_scales import task_spaces
 from mjx_scales.curricula.base import Curriculum
 from mjx_scales.ppo import PolicyOptimizer
 
@@ -246,7 +247,8 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     cur_state, cur_metrics = curriculum.update(cur_state, update_key, goals,
                                                returns, **extra)
     iteration = state.iteration + 1
-    eval_success = jax.lax.cond(
+    # sweep.cond: a seed sweep evaluates only on eval iterations too.
+    eval_success = sweep.cond(
         iteration % config.eval_every == 0,
         lambda: evaluate(params, eval_key), lambda: state.eval_success)
     env_steps = state.env_steps + steps

@@ -4,6 +4,7 @@ import jax
 import numpy as np
 import pytest
 
+from mjx_scales import sweep
 from train import presets
 
 _TINY = dict(iterations=3, num_envs=16, num_goals=48, num_new_goals=32,
@@ -12,13 +13,18 @@ _TINY = dict(iterations=3, num_envs=16, num_goals=48, num_new_goals=32,
 
 
 def test_goal_gan_sweep_compiles_once_and_keeps_state_fixed():
-  config = presets.PRESETS['goalgan_point2d'](**_TINY)
+  config = presets.PRESETS['goalgan_point2d'](**dict(_TINY, eval_every=2))
   exp = presets.build_experiment(config, 'goalgan_point2d')
   keys = jax.random.split(jax.random.PRNGKey(0), 2)
-  state = jax.jit(jax.vmap(exp.init))(keys)
+  # As the launcher runs a sweep: seeds on the named axis.
+  state = jax.jit(jax.vmap(exp.init, axis_name=sweep.AXIS))(keys)
   shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
-  step = jax.jit(jax.vmap(exp.step))
-  for _ in range(3):
+  step = jax.jit(jax.vmap(exp.step, axis_name=sweep.AXIS))
+  initial_eval = np.asarray(state.eval_success)
+  state, _ = step(state)
+  # Not an eval iteration: each seed keeps its evaluation.
+  np.testing.assert_array_equal(state.eval_success, initial_eval)
+  for _ in range(2):
     state, metrics = step(state)
   # One XLA program serves every outer iteration: the state's shapes and
   # dtypes never change, so nothing retraces.

@@ -10,6 +10,7 @@ import pytest
 
 import envs
 from envs import point_maze
+from mjx_scales import sweep
 from mjx_scales.curricula import brownian
 from train import presets, start_plots
 
@@ -141,6 +142,13 @@ def test_escape_climbs_to_longer_expansions_and_resets():
   # All mastered three times: 10 T_B, then 100 T_B (capped); a good start
   # brings back plain SampleNearby.
   assert firsts == [9.0, 99.0, 99.0, 1.0]
+  # In a named seed sweep, each seed still gets its own level's expansion.
+  levels = [state.replace(escape_level=jp.array(k, jp.int32))
+            for k in (2, 0)]
+  stacked = jax.tree.map(lambda *x: jp.stack(x), *levels)
+  new, _ = jax.jit(jax.vmap(cur.propose, axis_name=sweep.AXIS))(
+      stacked, jax.random.split(jax.random.PRNGKey(2), 2))
+  assert new[:, 0, 0].tolist() == [99.0, 1.0]
 
 
 def test_brownian_from_all_starts_selects_everything():
@@ -167,9 +175,9 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
   exp = presets.build_experiment(config, 'brownian_gmaze')
   assert exp.task_metric == 'success_rho0'
   keys = jax.random.split(jax.random.PRNGKey(0), 2)
-  state = jax.jit(jax.vmap(exp.init))(keys)
+  state = jax.jit(jax.vmap(exp.init, axis_name=sweep.AXIS))(keys)
   shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
-  step = jax.jit(jax.vmap(exp.step))
+  step = jax.jit(jax.vmap(exp.step, axis_name=sweep.AXIS))
   history = []
   for _ in range(2):
     state, metrics = step(state)

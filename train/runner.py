@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_scales import sweep
 from train import checkpoints as checkpoints_lib
 from train import configs
 from train import learning_curve
@@ -151,7 +152,9 @@ def _programs(exp: Experiment, num_seeds: int):
     return _strong(state), metrics
 
   if num_seeds > 1:
-    return jax.vmap(init), jax.vmap(step)
+    # The named axis lets rare branches (evaluation) stay branches.
+    return (jax.vmap(init, axis_name=sweep.AXIS),
+            jax.vmap(step, axis_name=sweep.AXIS))
   return init, step
 
 

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from envs import base as env_base
+from mjx_scales import sweep
 from mjx_scales.curricula import goal_replay
 from mjx_scales.curricula import labels as labels_lib
 from mjx_scales.curricula.base import Curriculum
@@ -217,10 +218,13 @@ def make_brownian(sample_nearby: SampleNearby, *,
 
   def propose(state, key):
     new_key, old_key = jax.random.split(key)
-    new, _ = jax.lax.switch(
+    # sweep.switch: in a seed sweep, an escape expansion runs only when a
+    # seed needs it (lax.switch would run them all for every seed).
+    new, _ = sweep.switch(
         state.escape_level,
         [lambda f=f: f(new_key, state.seeds, state.seed_valid, num_new)
-         for f in expansions])
+         for f in expansions],
+        like=(state.seeds[:num_new], state.seed_valid[:num_new]))
     old, _ = goal_replay.sample(state.replay, old_key, num_old)
     return jnp.concatenate([new, old]), state
 
