@@ -1,5 +1,7 @@
 """Property and hand-computed tests of the learning core."""
 
+import functools
+
 import jax
 import jax.numpy as jp
 import numpy as np
@@ -145,15 +147,17 @@ def point_env():
   return envs.make('point_2d')
 
 
+# A policy that never moves.
+_STILL = rollout.stateless(lambda p, obs, k: (jp.zeros((obs.shape[0], 2)), {}))
+
+
 def test_rollout_masks_after_termination(point_env):
   env = point_env
   # Start the first env on its goal: it succeeds at step 0 and is masked.
   goals = jp.array([[0.0, 0.0], [4.0, 0.5]])
   tasks = env.make_tasks(jax.random.PRNGKey(0), goals)
-  policy = rollout.stateless(
-      lambda p, obs, k: (jp.zeros((obs.shape[0], 2)), {}))
-  traj, _, alive = rollout.run_episodes(env, policy, None, tasks,
-                                        jax.random.PRNGKey(1), 10)
+  traj, _, alive = jax.jit(lambda t: rollout.run_episodes(
+      env, _STILL, None, t, jax.random.PRNGKey(1), 10))(tasks)
   np.testing.assert_array_equal(traj.valid[:, 0], [1] + [0] * 9)
   np.testing.assert_array_equal(traj.reward[:, 0], [1] + [0] * 9)
   np.testing.assert_array_equal(traj.valid[:, 1], [1] * 10)
@@ -161,22 +165,25 @@ def test_rollout_masks_after_termination(point_env):
   np.testing.assert_array_equal(rollout.episode_success(traj), [1.0, 0.0])
 
 
-def _run_still_queues(env, goals, queues, horizon):
-  """A policy that never moves, on `goals` [B * E, 2] queued as [B, E]."""
+@functools.cache
+def _still_queues_program(env, horizon):
+  # One compiled program for both queue tests (a compile is ~15 s on CI).
+  return jax.jit(lambda tasks: rollout.run_task_queues(
+      env, _STILL, None, tasks, jax.random.PRNGKey(1), horizon))
+
+
+def _run_still_queues(env, goals):
+  """A policy that never moves, on 6 `goals` queued as [2 envs, 3 each]."""
   tasks = env.make_tasks(jax.random.PRNGKey(0), jp.array(goals))
-  tasks = jax.tree.map(lambda x: x.reshape(queues + x.shape[1:]), tasks)
-  policy = rollout.stateless(
-      lambda p, obs, k: (jp.zeros((obs.shape[0], 2)), {}))
-  return rollout.run_task_queues(env, policy, None, tasks,
-                                 jax.random.PRNGKey(1), horizon)
+  tasks = jax.tree.map(lambda x: x.reshape((2, 3) + x.shape[1:]), tasks)
+  return _still_queues_program(env, 6)(tasks)
 
 
 def test_task_queue_starts_the_next_episode_when_one_ends(point_env):
   # Env 0 queues three goals at its start, each reached at its first step;
   # env 1 queues an unreachable goal, then one at the start.
   traj, _, alive = _run_still_queues(
-      point_env, [[0.0, 0.0]] * 3 + [[4.0, 0.5], [0.0, 0.0], [0.0, 0.0]],
-      (2, 3), 6)
+      point_env, [[0.0, 0.0]] * 3 + [[4.0, 0.5], [0.0, 0.0], [0.0, 0.0]])
   np.testing.assert_array_equal(traj.episode[:, 0], [0, 1, 2, 2, 2, 2])
   np.testing.assert_array_equal(traj.valid[:, 0], [1, 1, 1, 0, 0, 0])
   np.testing.assert_array_equal(traj.reward[:, 0], [1, 1, 1, 0, 0, 0])
@@ -193,12 +200,15 @@ def test_task_queue_starts_the_next_episode_when_one_ends(point_env):
 def test_task_queue_leaves_out_the_episode_the_horizon_cut(point_env):
   # Env 0 reaches its first goal at once, then chases an unreachable one
   # until the horizon cuts it: that episode has no outcome.
-  traj, _, alive = _run_still_queues(point_env, [[0.0, 0.0], [4.0, 0.5]],
-                                     (1, 2), 4)
+  traj, _, alive = _run_still_queues(
+      point_env, [[0.0, 0.0], [4.0, 0.5], [0.0, 0.0]] + [[4.0, 0.5]] * 3)
   ends = rollout.episode_ends(traj, alive)
-  np.testing.assert_array_equal(ends[:, 0], [1, 0, 0, 0])
+  np.testing.assert_array_equal(ends[:, 0], [1, 0, 0, 0, 0, 0])
   np.testing.assert_array_equal(rollout.cut_episode(traj, alive)[:, 0],
-                                [0, 1, 1, 1])
+                                [0, 1, 1, 1, 1, 1])
+  # Env 1 chased one unreachable goal the whole horizon: finished, not cut.
+  np.testing.assert_array_equal(ends[:, 1], [0, 0, 0, 0, 0, 1])
+  np.testing.assert_array_equal(rollout.cut_episode(traj, alive)[:, 1], 0)
 
 
 def test_rollout_threads_a_hierarchical_carry(point_env):
