@@ -172,6 +172,7 @@ def test_stop_at_once_or_never(stop_mean, expected_t):
       np.mean(np.asarray(t_bob) - expected_t <= 0))
 
 
+@pytest.mark.optimized
 def test_alice_learns_against_synthetic_bob():
   """Bob knows r_B = 0.3 around the start: Alice learns to go beyond it."""
   num, horizon, max_time = 64, 40, 40.0

@@ -430,6 +430,7 @@ def test_brownian_region_and_plot_coordinates(name):
   np.testing.assert_array_equal(task.goal, env.default_goal())
 
 
+@pytest.mark.optimized  # runs kinematics on 300 stored starts
 @pytest.mark.parametrize('name', NAMES)
 def test_stored_rho0_start_set(name):
   env = _env(name)
@@ -454,6 +455,7 @@ def test_stored_rho0_start_set(name):
   assert spread > 0.02
 
 
+@pytest.mark.optimized  # collision checks on 2000 stored starts
 @pytest.mark.parametrize('name', [
     'arm_ring_peg',
     # Known weakness: Brownian motion from the turned key rarely finds the

@@ -23,7 +23,11 @@ from mujoco import mjx
 
 import envs
 
-NAMES = envs.ALL_ENVS
+# point_3d..point_5d differ from point_2d and point_6d only in how many
+# slide joints they have; their four compiles each run with `-m slow`.
+_MIDDLE_DIMS = ('point_3d', 'point_4d', 'point_5d')
+NAMES = [pytest.param(n, marks=pytest.mark.slow) if n in _MIDDLE_DIMS else n
+         for n in envs.ALL_ENVS]
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = ('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
           'point_four_rooms', 'ant_u_maze')

@@ -34,6 +34,10 @@ from train import metrics_log
 from train import runner
 # pylint: enable=g-import-not-at-top,wrong-import-position
 
+# Runs here are compared with runs in subprocesses, which compile with XLA's
+# optimisations on: so do these.
+pytestmark = pytest.mark.optimized
+
 ITERS = 12
 COMMON = ('--iterations', str(ITERS), '--checkpoint-every', '4',
           '--plot-every', '0')

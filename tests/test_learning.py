@@ -20,10 +20,12 @@ def _final_coverage(name: str) -> float:
   return float(metrics['coverage'])
 
 
+@pytest.mark.optimized
 def test_ppo_point_mass_reaches_coverage_0_9():
   assert _final_coverage('point_ppo') >= 0.9
 
 
 @pytest.mark.slow
+@pytest.mark.optimized
 def test_trpo_point_mass_reaches_coverage_0_9():
   assert _final_coverage('point_trpo') >= 0.9

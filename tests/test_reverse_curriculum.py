@@ -171,7 +171,10 @@ _TINY = dict(iterations=2, num_envs=12, policy_iterations=2,
 
 
 def test_start_sweep_compiles_once_and_plots(tmp_path):
-  config = presets.PRESETS['brownian_gmaze'](**_TINY)
+  # No escape expansions: each would trace and compile another Brownian
+  # rollout (test_escape_climbs_to_longer_expansions_and_resets covers them).
+  config = presets.PRESETS['brownian_gmaze'](**_TINY,
+                                             brownian_escape_factor=1)
   exp = presets.build_experiment(config, 'brownian_gmaze')
   assert exp.task_metric == 'success_rho0'
   keys = jax.random.split(jax.random.PRNGKey(0), 2)
