@@ -165,15 +165,17 @@ _GOAL_TASKS = {
     # Fig. 3.7: N-dim point mass; A.3: horizon 400, 100 episodes per policy
     # iteration, policy 32x32 tanh, discount 0.998, GAE lambda 0.995.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
-                          ref='ch. 3.5 Fig. 3.7, A.3') for n in range(2, 6)},
-    # N = 6 departs from A.3 in two measured ways (CPU, seed 0; README):
-    # unit goal noise throws 99.5 % of generated goals off the four +-0.3
-    # slabs (0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
-    # thesis's ~20 % (0.91 at 200); and 4 queued episodes per env give each
-    # goal A.3's "at most four attempts" (0.98 at 100, 0.90 at 200).
-    'point6d': dict(task='point_6d', iterations=200, num_envs=100,
-                    goal_noise=0.1, episodes_per_env=4,
-                    ref='ch. 3.5 Fig. 3.7, A.3'),
+                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3)},
+    # N >= 4 departs from A.3 in two measured ways (CPU, seed 0; README):
+    # unit goal noise throws most generated goals off the N - 2 +-0.3 slabs
+    # (N = 6: 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them
+    # GOID, the thesis's ~20 %; and 4 queued episodes per env give each goal
+    # A.3's "at most four attempts". Coverage at 200 with both: N = 4 0.91
+    # (A.3: 0.80), N = 5 1.0, N = 6 0.90 (A.3: 0.53). Noise 0.1 alone
+    # collapsed N = 4 (0.35 at 60).
+    **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
+                          goal_noise=0.1, episodes_per_env=4,
+                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (4, 5, 6)},
     # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (environments.md:
     # horizon 500, batch 20k, fixed std). 4 queued episodes per env give
     # A.3's "at most four attempts" per goal; measured on CPU, seeds 0 and 1:
