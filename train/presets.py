@@ -166,13 +166,13 @@ _GOAL_TASKS = {
     # iteration, policy 32x32 tanh, discount 0.998, GAE lambda 0.995.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3)},
-    # N >= 4 departs from A.3 in two measured ways (CPU, seed 0; README):
-    # unit goal noise throws most generated goals off the N - 2 +-0.3 slabs
-    # (N = 6: 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them
-    # GOID, the thesis's ~20 %; and 4 queued episodes per env give each goal
-    # A.3's "at most four attempts". Coverage at 200 with both: N = 4 0.91
-    # (A.3: 0.80), N = 5 1.0, N = 6 0.90 (A.3: 0.53). Noise 0.1 alone
-    # collapsed N = 4 (0.35 at 60).
+    # N >= 4 departs from A.3 in two measured ways (CPU; README): unit goal
+    # noise throws most generated goals off the N - 2 +-0.3 slabs (N = 6:
+    # 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
+    # thesis's ~20 %; and 4 queued episodes per env give each goal A.3's "at
+    # most four attempts". Coverage at 200 with both: N = 4 0.94 +- 0.02
+    # (seeds 0, 1; A.3 on seed 0: 0.80), N = 5 1.0 (seeds 0, 1), N = 6 0.90
+    # (seed 0; A.3: 0.53). Noise 0.1 alone collapsed N = 4 (0.35 at 60).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (4, 5, 6)},
