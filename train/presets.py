@@ -171,7 +171,7 @@ _GOAL_TASKS = {
     # 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
     # thesis's ~20 %; and 4 queued episodes per env give each goal A.3's "at
     # most four attempts". Coverage at 200 with both: N = 4 0.94 +- 0.02
-    # (seeds 0, 1; A.3 on seed 0: 0.80), N = 5 1.0 (seeds 0, 1), N = 6 0.90
+    # (seeds 0-2; A.3 on seed 0: 0.80), N = 5 1.0 (seeds 0-2), N = 6 0.90
     # (seed 0; A.3: 0.53). Noise 0.1 alone collapsed N = 4 (0.35 at 60).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
