@@ -166,17 +166,18 @@ def test_rollout_masks_after_termination(point_env):
 
 
 @functools.cache
-def _still_queues_program(env, horizon):
+def _still_queues_program(env):
   # One compiled program for both queue tests (a compile is ~15 s on CI).
   return jax.jit(lambda tasks: rollout.run_task_queues(
-      env, _STILL, None, tasks, jax.random.PRNGKey(1), horizon))
+      env, _STILL, None, tasks, jax.random.PRNGKey(1), 6))
 
 
 def _run_still_queues(env, goals):
-  """A policy that never moves, on 6 `goals` queued as [2 envs, 3 each]."""
+  """A policy that never moves, on 6 `goals` queued as [2 envs, 3 each],
+  for 6 steps."""
   tasks = env.make_tasks(jax.random.PRNGKey(0), jp.array(goals))
   tasks = jax.tree.map(lambda x: x.reshape((2, 3) + x.shape[1:]), tasks)
-  return _still_queues_program(env, 6)(tasks)
+  return _still_queues_program(env)(tasks)
 
 
 def test_task_queue_starts_the_next_episode_when_one_ends(point_env):
