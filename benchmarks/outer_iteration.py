@@ -43,8 +43,8 @@ def bench_preset(name: str, overrides: dict, seeds: int, repeats: int):
   config = presets.PRESETS[name](**overrides)
   exp = presets.build_experiment(config, name)
   keys = jax.random.split(jax.random.PRNGKey(config.seed), seeds)
-  init = jax.jit(jax.vmap(exp.init, axis_name=sweep.AXIS))
-  step = jax.jit(jax.vmap(exp.step, axis_name=sweep.AXIS))
+  init = jax.jit(sweep.vmap(exp.init))
+  step = jax.jit(sweep.vmap(exp.step))
   start = time.perf_counter()
   state = jax.block_until_ready(init(keys))
   init_s = time.perf_counter() - start

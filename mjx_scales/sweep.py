@@ -3,11 +3,12 @@
 Under `jax.vmap`, a `lax.cond` whose predicate differs per seed becomes a
 `select` of both branches, so a sweep would run the evaluation of every
 `eval_every`-th iteration on every iteration. Vmap the seeds with
-`axis_name=AXIS` and branch with `cond`: the predicate is then reduced over
-the seeds to one value, so the branch runs only when some seed takes it, and
-each seed still keeps the result of its own branch.
+`sweep.vmap` (which names the axis `AXIS`) and branch with `cond`: the
+predicate is then reduced over the seeds to one value, so the branch runs only
+when some seed takes it, and each seed still keeps the result of its own
+branch.
 
-    step = jax.vmap(train_step, axis_name=sweep.AXIS)
+    step = jax.jit(sweep.vmap(train_step))
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ import jax
 import jax.numpy as jnp
 
 AXIS = 'seed'
+
+
+def vmap(fn: Callable[..., Any]) -> Callable[..., Any]:
+  """`jax.vmap(fn)` over seeds, on the axis that `cond` and `switch` reduce."""
+  return jax.vmap(fn, axis_name=AXIS)
 
 
 def _bound() -> bool:

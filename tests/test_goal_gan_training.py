@@ -17,9 +17,9 @@ def test_goal_gan_sweep_compiles_once_and_keeps_state_fixed():
   exp = presets.build_experiment(config, 'goalgan_point2d')
   keys = jax.random.split(jax.random.PRNGKey(0), 2)
   # As the launcher runs a sweep: seeds on the named axis.
-  state = jax.jit(jax.vmap(exp.init, axis_name=sweep.AXIS))(keys)
+  state = jax.jit(sweep.vmap(exp.init))(keys)
   shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
-  step = jax.jit(jax.vmap(exp.step, axis_name=sweep.AXIS))
+  step = jax.jit(sweep.vmap(exp.step))
   initial_eval = np.asarray(state.eval_success)
   state, _ = step(state)
   # Not an eval iteration: each seed keeps its evaluation.

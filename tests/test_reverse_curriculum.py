@@ -146,7 +146,7 @@ def test_escape_climbs_to_longer_expansions_and_resets():
   levels = [state.replace(escape_level=jp.array(k, jp.int32))
             for k in (2, 0)]
   stacked = jax.tree.map(lambda *x: jp.stack(x), *levels)
-  new, _ = jax.jit(jax.vmap(cur.propose, axis_name=sweep.AXIS))(
+  new, _ = jax.jit(sweep.vmap(cur.propose))(
       stacked, jax.random.split(jax.random.PRNGKey(2), 2))
   assert new[:, 0, 0].tolist() == [99.0, 1.0]
 
@@ -178,9 +178,9 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
   exp = presets.build_experiment(config, 'brownian_gmaze')
   assert exp.task_metric == 'success_rho0'
   keys = jax.random.split(jax.random.PRNGKey(0), 2)
-  state = jax.jit(jax.vmap(exp.init, axis_name=sweep.AXIS))(keys)
+  state = jax.jit(sweep.vmap(exp.init))(keys)
   shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
-  step = jax.jit(jax.vmap(exp.step, axis_name=sweep.AXIS))
+  step = jax.jit(sweep.vmap(exp.step))
   history = []
   for _ in range(2):
     state, metrics = step(state)

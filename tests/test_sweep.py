@@ -20,8 +20,7 @@ def _program(calls, named):
   def one_seed(pred, x):
     return sweep.cond(pred, lambda: branch(x), lambda: x)
 
-  axis = {'axis_name': sweep.AXIS} if named else {}
-  return jax.jit(jax.vmap(one_seed, **axis))
+  return jax.jit(sweep.vmap(one_seed) if named else jax.vmap(one_seed))
 
 
 def test_cond_in_a_named_sweep_skips_a_branch_no_seed_takes():
@@ -63,7 +62,7 @@ def test_switch_in_a_named_sweep_runs_only_the_taken_branches():
     return sweep.switch(index, [lambda b=b: b(x) for b in branches], like=x)
 
   index, x = jnp.array([0, 0, 5]), jnp.array([1.0, 2.0, 3.0])
-  out = jax.jit(jax.vmap(one_seed, axis_name=sweep.AXIS))(index, x)
+  out = jax.jit(sweep.vmap(one_seed))(index, x)
   # Index 5 is clamped to the last branch, as lax.switch does.
   np.testing.assert_allclose(out, [1.0, 2.0, 9.0])
   assert ran[0] and ran[2] and not ran[1]

@@ -153,8 +153,8 @@ def _programs(exp: Experiment, num_seeds: int):
 
   if num_seeds > 1:
     # The named axis lets rare branches (evaluation) stay branches.
-    return (jax.vmap(init, axis_name=sweep.AXIS),
-            jax.vmap(step, axis_name=sweep.AXIS))
+    return (sweep.vmap(init),
+            sweep.vmap(step))
   return init, step
 
 
