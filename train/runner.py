@@ -153,8 +153,7 @@ def _programs(exp: Experiment, num_seeds: int):
 
   if num_seeds > 1:
     # The named axis lets rare branches (evaluation) stay branches.
-    return (sweep.vmap(init),
-            sweep.vmap(step))
+    return sweep.vmap(init), sweep.vmap(step)
   return init, step
 
 
