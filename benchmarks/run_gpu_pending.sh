@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Every GPU measurement that issues 3 and 4 still lack, in one device call
+# (benchmarks/RESULTS.md, "Not measured on a GPU yet"): the outer-iteration
+# and Brownian benchmarks first, each alone on the GPU and time-boxed, then
+# training runs side by side until the deadline (train/run_gpu_sweep.sh,
+# whose checkpoints stay in /tmp/gpu_runs for RESUME=1 on a warm machine).
+# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS
+set -uo pipefail
+out=${1:?out dir}; budget=${2:?seconds}
+export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
+export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1
+mkdir -p "$out"
+log=$out/bench.log
+nvidia-smi -L | tee "$log"
+
+boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
+  local limit=$1; shift
+  echo "== $*" >> "$log"
+  timeout -s TERM "$limit" "$@" 2>&1 | grep -v -i warp >> "$log"
+}
+
+for preset in goalgan_ant_maze goalgan_point4d; do
+  boxed 130 python benchmarks/outer_iteration.py "$preset" --seeds 5 \
+    --repeats 2 --json "$out/outer_$preset.json"
+done
+boxed 130 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
+  --json "$out/outer_brownian_key.json"
+boxed 70 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
+  --rollouts 200,2000 --json "$out/brownian.json"
+echo "== benchmarks done at ${SECONDS} s" >> "$log"
+
+left=$((budget - SECONDS - 40))
+if [ "$left" -gt 60 ]; then
+  KEEP_CHECKPOINTS=0 bash train/run_gpu_sweep.sh "$out" "$left" \
+    'uniform_point4d --seeds 5' 'uniform_point6d --seeds 5' \
+    'goalgan_ant_maze --seeds 3' 'goalgan_free_ant --seeds 3'
+fi
+cat "$log"
