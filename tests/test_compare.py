@@ -33,6 +33,22 @@ def test_table_is_mean_and_std_over_seeds_of_all_runs(tmp_path, capsys):
   assert table.strip() in capsys.readouterr().out
 
 
+def test_point_nd_runs_give_fig_3_7_by_method_and_dimension(tmp_path):
+  runs = [_run(tmp_path / name, preset, values, task=task)
+          for name, preset, task, values in [
+              ('g2', 'goalgan_point2d', 'point_2d', {0: [0.9], 1: [1.0]}),
+              ('g4', 'goalgan_point4d', 'point_4d', {0: [0.8]}),
+              ('u4', 'uniform_point4d', 'point_4d', {0: [0.1], 1: [0.3]}),
+              ('m', 'goalgan_multipath', 'point_multi_path_maze', {0: [0.5]})]]
+  assert compare.main(runs + ['--out', str(tmp_path / 'out')]) == 0
+  table = (tmp_path / 'out' / 'coverage_table.md').read_text()
+  assert '| method | N = 2 | N = 4 |' in table
+  assert '| goalgan | 0.950 +- 0.050 | 0.800 +- 0.000 |' in table
+  assert '| uniform | - | 0.200 +- 0.100 |' in table
+  assert 'multipath |' not in table.split('| method |')[1]
+  assert (tmp_path / 'out' / 'coverage_by_dimension.png').stat().st_size > 0
+
+
 def test_runs_of_one_preset_with_other_overrides_are_other_curves(tmp_path):
   a = _run(tmp_path / 'a', 'goalgan_point6d', {0: [0.1, 0.5]},
            goal_noise=1.0, seed=0)

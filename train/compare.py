@@ -5,8 +5,9 @@ launched with different overrides, by those overrides too (the group's
 label names them: `goalgan_point6d goal_noise=0.1`). Each group's curve is
 drawn as the mean over its seeds (every seed of every run folder) with a
 one-standard-deviation band, against outer iterations. The table lists each
-group's final value as mean +- std, plus the task, which gives the thesis's
-N-dimensional coverage table (Fig. 3.7) when the runs are the point_Nd ones.
+group's final value as mean +- std, plus the task. Runs on the N-dimensional
+point mass (tasks point_Nd) also give Fig. 3.7: final values by method and N,
+as grouped bars and as a table with one column per N.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import argparse
 import collections
 import json
 import os
+import re
 import sys
 
 import matplotlib
@@ -116,6 +118,50 @@ def curve(seeds: dict, metric: str):
   return np.array(common), values
 
 
+def by_dimension(finals):
+  """{method: {N: (mean, std)}} of the point_Nd groups, for Fig. 3.7.
+
+  finals: {group label: (task, mean, std)}; a group's method is its label
+  without the `_pointNd` of its preset (overrides stay in the label).
+  """
+  table = collections.OrderedDict()
+  for label, (task, mean, std) in finals.items():
+    match = re.fullmatch(r'point_(\d+)d', task)
+    if not match:
+      continue
+    n = int(match.group(1))
+    method = re.sub(rf'_point{n}d\b', '', label, count=1)
+    table.setdefault(method, {})[n] = (mean, std)
+  return table
+
+
+def _plot_by_dimension(table, metric, out_dir):
+  dims = sorted({n for row in table.values() for n in row})
+  width = 0.8 / len(table)
+  fig, ax = plt.subplots(figsize=(6, 4))
+  for k, (method, row) in enumerate(table.items()):
+    xs = [i + (k - (len(table) - 1) / 2) * width
+          for i, n in enumerate(dims) if n in row]
+    ax.bar(xs, [row[n][0] for n in dims if n in row], width,
+           yerr=[row[n][1] for n in dims if n in row], capsize=3,
+           label=method)
+  ax.set_xticks(range(len(dims)), [f'N = {n}' for n in dims])
+  ax.set_ylabel(f'final {metric}')
+  ax.set_ylim(0, 1.05)
+  ax.grid(alpha=0.3, axis='y')
+  ax.legend(fontsize=7)
+  fig.tight_layout()
+  fig.savefig(os.path.join(out_dir, f'{metric}_by_dimension.png'), dpi=110)
+  plt.close(fig)
+  lines = ['| method | ' + ' | '.join(f'N = {n}' for n in dims) + ' |',
+           '|---|' + '---|' * len(dims)]
+  for method, row in table.items():
+    cells = [f'{row[n][0]:.3f} +- {row[n][1]:.3f}' if n in row else '-'
+             for n in dims]
+    lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
+  return '\n'.join(lines)
+
+
 def main(argv) -> int:
   parser = argparse.ArgumentParser(prog='python -m train compare',
                                    description=__doc__.splitlines()[0])
@@ -137,6 +183,7 @@ def main(argv) -> int:
   fig, ax = plt.subplots(figsize=(6, 4))
   lines = [f'| preset | task | seeds | final {args.metric} (mean +- std) |',
            '|---|---|---|---|']
+  finals = {}
   for preset, group in groups.items():
     iters, values = curve(group['seeds'], args.metric)
     if not len(iters):
@@ -146,6 +193,7 @@ def main(argv) -> int:
     ax.fill_between(iters, mean - std, mean + std, alpha=0.2)
     lines.append(f'| {preset} | {group["task"]} | {values.shape[0]} | '
                  f'{mean[-1]:.3f} +- {std[-1]:.3f} (it {iters[-1]}) |')
+    finals[preset] = (group['task'], float(mean[-1]), float(std[-1]))
   ax.set_xlabel('outer iteration')
   ax.set_ylabel(args.metric)
   ax.grid(alpha=0.3)
@@ -154,6 +202,9 @@ def main(argv) -> int:
   fig.savefig(os.path.join(args.out, f'{args.metric}_curves.png'), dpi=110)
   plt.close(fig)
   table = '\n'.join(lines)
+  dims = by_dimension(finals)
+  if dims:
+    table += '\n\n' + _plot_by_dimension(dims, args.metric, args.out)
   with open(os.path.join(args.out, f'{args.metric}_table.md'), 'w') as f:
     f.write(table + '\n')
   print(table)
