@@ -4,7 +4,8 @@
 # and Brownian benchmarks first, each alone on the GPU and time-boxed, then
 # training runs side by side until the deadline (train/run_gpu_sweep.sh,
 # whose checkpoints stay in /tmp/gpu_runs for RESUME=1 on a warm machine).
-# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS
+# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS (600 fits all three
+# benchmarks; training starts only with time left over)
 set -uo pipefail
 out=${1:?out dir}; budget=${2:?seconds}
 export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
@@ -19,20 +20,20 @@ boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
   timeout -s TERM "$limit" "$@" 2>&1 | grep -v -i warp >> "$log"
 }
 
-for preset in goalgan_ant_maze goalgan_point4d; do
-  boxed 130 python benchmarks/outer_iteration.py "$preset" --seeds 5 \
-    --repeats 2 --json "$out/outer_$preset.json"
-done
-boxed 130 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
+# On a cold H100 (session 7) 130 s boxes were too short for the Ant and arm
+# compiles; goalgan_point4d (done then) is in benchmarks/RESULTS.md.
+boxed 240 python benchmarks/outer_iteration.py goalgan_ant_maze --seeds 5 \
+  --repeats 2 --json "$out/outer_goalgan_ant_maze.json"
+boxed 200 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
   --json "$out/outer_brownian_key.json"
-boxed 70 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
+boxed 120 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
   --rollouts 200,2000 --json "$out/brownian.json"
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
 
 left=$((budget - SECONDS - 40))
 if [ "$left" -gt 60 ]; then
   KEEP_CHECKPOINTS=0 bash train/run_gpu_sweep.sh "$out" "$left" \
-    'uniform_point4d --seeds 5' 'uniform_point6d --seeds 5' \
-    'goalgan_ant_maze --seeds 3' 'goalgan_free_ant --seeds 3'
+    'uniform_point6d --seeds 5' 'goalgan_ant_maze --seeds 3' \
+    'goalgan_free_ant --seeds 3'
 fi
 cat "$log"
