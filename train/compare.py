@@ -159,6 +159,8 @@ def _plot_by_dimension(table, metric, out_dir):
     cells = [f'{row[n][0]:.3f} +- {row[n][1]:.3f}' if n in row else '-'
              for n in dims]
     lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
+  lines.append('\nEach value is at the last iteration all seeds of its group '
+               'reached (the table above gives it).')
   return '\n'.join(lines)
 
 
