@@ -149,6 +149,10 @@ class PointMassPPO(GoalReach):
   description: ClassVar[str] = ('PPO, 2-D point mass, goals uniform over the '
                                 'feasible strip: the quick-start run')
   algo: str = 'ppo'
+  # Seed 0 reached 0.98 at 40 on one CPU kind and 0.58 at 40 (0.90 at 50,
+  # 1.0 at 60) on another, whose float rounding differs; seeds 1-3 there
+  # reached 1.0 by 30. 60 leaves margin on both.
+  iterations: int = 60
 
 
 @dataclasses.dataclass(frozen=True)
