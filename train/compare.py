@@ -153,6 +153,10 @@ def _plot_by_dimension(table, metric, out_dir):
   fig.tight_layout()
   fig.savefig(os.path.join(out_dir, f'{metric}_by_dimension.png'), dpi=110)
   plt.close(fig)
+
+
+def _dimension_table(table):
+  dims = sorted({n for row in table.values() for n in row})
   lines = ['| method | ' + ' | '.join(f'N = {n}' for n in dims) + ' |',
            '|---|' + '---|' * len(dims)]
   for method, row in table.items():
@@ -206,7 +210,8 @@ def main(argv) -> int:
   table = '\n'.join(lines)
   dims = by_dimension(finals)
   if dims:
-    table += '\n\n' + _plot_by_dimension(dims, args.metric, args.out)
+    _plot_by_dimension(dims, args.metric, args.out)
+    table += '\n\n' + _dimension_table(dims)
   with open(os.path.join(args.out, f'{args.metric}_table.md'), 'w') as f:
     f.write(table + '\n')
   print(table)
