@@ -94,7 +94,7 @@ def build_experiment(config: QuickConfig) -> Experiment:
                'counter': new['iteration'], 'errors': err}
     return new, metrics
 
-  def plot(run_dir, history, arrays):
+  def plot(plots_dir, history, arrays):
     import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
     # What a single-run plot relies on, sweeps included (the launcher warns
     # on a failing plot; the tests check for warnings).
@@ -102,7 +102,7 @@ def build_experiment(config: QuickConfig) -> Experiment:
     assert len({r['seed'] for r in history}) == 1
     fig, ax = plt.subplots()
     ax.plot([r['loss'] for r in history])
-    fig.savefig(pathlib.Path(run_dir) / 'plots' / 'toy_loss.png')
+    fig.savefig(pathlib.Path(plots_dir) / 'toy_loss.png')
     plt.close(fig)
 
   return Experiment(name=type(config).__name__, config=config, init=init,

@@ -261,8 +261,8 @@ def test_sigkill_mid_run_resumes_from_last_checkpoint(tmp_path):
 def test_sigterm_checkpoints_last_iteration_and_exits_130(base_run, tmp_path):
   sent, shapes = [], []
 
-  def plot(run_dir, history, arrays):
-    del run_dir
+  def plot(plots_dir, history, arrays):
+    del plots_dir
     shapes.append(arrays['errors'].shape)  # the latest non-scalar metrics
     if len(history) == 6 and not sent:
       sent.append(True)
@@ -310,7 +310,10 @@ def test_three_seeds_run_as_one_vmapped_program(base_run, tmp_path):
                           *COMMON)
   assert code == 0, err
   assert 'warning' not in err  # the toy's plot got one seed's arrays
-  assert (run_dir / 'plots' / 'toy_loss.png').exists()
+  assert (run_dir / 'plots' / 'learning_curve.png').exists()  # every seed
+  for seed in range(3):
+    assert (run_dir / 'plots' / f'seed_{seed}' / 'toy_loss.png').exists()
+  assert not (run_dir / 'plots' / 'toy_loss.png').exists()
   assert '3 seeds in one program' in out
   recs = records(run_dir)
   assert len(recs) == 3 * ITERS

@@ -200,9 +200,10 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
   for key in ('success_rho0', 'curriculum/frac_good_new',
               'curriculum/replay_size'):
     assert np.isfinite(np.asarray(metrics[key])).all(), key
-  exp.plot(str(tmp_path), history, {k: np.asarray(v) for k, v in
+  # One seed's arrays, as the launcher hands them over per seed.
+  exp.plot(str(tmp_path), history, {k: np.asarray(v)[0] for k, v in
                                     metrics.items()})
-  names = {p.name for p in (tmp_path / 'plots').iterdir()}
+  names = {p.name for p in tmp_path.iterdir()}
   assert {'success_rho0.png', 'good_starts.png', 'starts_00002.png',
           'rho0_00002.png'} <= names
 

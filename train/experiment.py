@@ -30,9 +30,10 @@ class Experiment:
     num_iterations: outer iterations of a full run.
     env_steps_per_iteration: env steps one outer iteration simulates.
     task_metric: the headline metric's key in `metrics` (e.g. 'coverage').
-    plot: optional (run_dir, history, arrays) -> None, writing PNGs into
-      run_dir/plots; `history` is the list of scalar-metric dicts so far and
-      `arrays` the latest non-scalar metrics.
+    plot: optional (plots_dir, history, arrays) -> None, writing one run's
+      PNGs into the existing folder `plots_dir`; `history` is that run's
+      scalar-metric dicts so far and `arrays` its latest non-scalar metrics
+      (a sweep calls it once per seed, with plots/seed_K).
   """
 
   name: str

@@ -75,17 +75,12 @@ def plot_curve(path, history, key='coverage') -> None:
 def goal_plotter(env):
   """The Experiment.plot callback for goal-conditioned runs."""
 
-  def plot(run_dir, history, arrays) -> None:
-    out = os.path.join(run_dir, 'plots')
-    os.makedirs(out, exist_ok=True)
+  def plot(out, history, arrays) -> None:
     plot_curve(os.path.join(out, 'coverage.png'), history)
     if not arrays or env.goal_size < 2:
       return
     iteration = int(history[-1]['iteration']) if history else 0
-    # A sweep hands over arrays with a leading seed axis: draw the first seed.
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    if arrays.get('eval_success', np.zeros(1)).ndim == 2:
-      arrays = {k: v[0] for k, v in arrays.items()}
     if 'goals' in arrays:
       plot_goal_labels(os.path.join(out, f'goals_{iteration:05d}.png'), env,
                        arrays['goals'], arrays['goal_returns'], iteration)

@@ -282,9 +282,9 @@ def _plot(exp: Experiment, preset: str, run_dir: pathlib.Path,
           seeds: Sequence[int], warned: set[str]) -> None:
   """Draws the learning curve and the experiment's own plots.
 
-  The learning curve shows every seed. `exp.plot` is written for one run,
-  so a sweep hands it the first seed's history and arrays only. A failing
-  plot is reported (once per message), never fatal to the run.
+  The learning curve shows every seed. `exp.plot` draws one run, so a sweep
+  calls it once per seed, into plots/seed_K. A failing plot is reported
+  (once per message), never fatal to the run.
   """
   def warn(text: str) -> None:
     if text not in warned:
@@ -304,13 +304,19 @@ def _plot(exp: Experiment, preset: str, run_dir: pathlib.Path,
   if metrics is not None:
     flat = _flat_metrics(metrics)
     arrays = jax.device_get({k: flat[k] for k in array_keys})
+  plots_dir = run_dir / run_folder.PLOTS
+  runs = [(plots_dir, list(history), arrays)]
   if len(seeds) > 1:
-    arrays = {k: v[0] for k, v in arrays.items()}
-    history = [r for r in history if r['seed'] == seeds[0]]
-  try:
-    exp.plot(run_dir, list(history), arrays)
-  except Exception as e:  # pylint: disable=broad-except
-    warn(f'the plot of preset {preset!r} failed: {e!r}')
+    runs = [(plots_dir / f'seed_{seed}',
+             [r for r in history if r['seed'] == seed],
+             {k: v[i] for k, v in arrays.items()})
+            for i, seed in enumerate(seeds)]
+  for out, seed_history, seed_arrays in runs:
+    try:
+      out.mkdir(parents=True, exist_ok=True)
+      exp.plot(out, seed_history, seed_arrays)
+    except Exception as e:  # pylint: disable=broad-except
+      warn(f'the plot of preset {preset!r} failed: {e!r}')
 
 
 def _warn(text: str) -> None:

@@ -86,9 +86,7 @@ def start_plotter(env, space):
   eval_xy = np.asarray(space.plot_xy(space.eval_points))
   goal_xy = np.asarray(space.plot_xy(space.seed_points[None]))[0]
 
-  def plot(run_dir, history, arrays) -> None:
-    out = os.path.join(run_dir, 'plots')
-    os.makedirs(out, exist_ok=True)
+  def plot(out, history, arrays) -> None:
     goal_plots.plot_curve(os.path.join(out, 'success_rho0.png'), history,
                           key=space.metric)
     plot_good_fraction(os.path.join(out, 'good_starts.png'), history)
@@ -96,9 +94,6 @@ def start_plotter(env, space):
       return
     iteration = int(history[-1]['iteration']) if history else 0
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    # A sweep hands over arrays with a leading seed axis: draw the first seed.
-    if arrays.get('eval_success', np.zeros(1)).ndim == 2:
-      arrays = {k: v[0] for k, v in arrays.items()}
     if 'starts' in arrays:
       xy = np.asarray(space.plot_xy(arrays['starts']))
       plot_starts(os.path.join(out, f'starts_{iteration:05d}.png'), env, xy,
