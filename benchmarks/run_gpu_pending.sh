@@ -2,8 +2,8 @@
 # Every GPU measurement that issues 3 and 4 still lack, in one device call
 # (benchmarks/RESULTS.md, "Not measured on a GPU yet"): the outer-iteration
 # and Brownian benchmarks first, each alone on the GPU and time-boxed, then
-# training runs side by side until the deadline (train/run_gpu_sweep.sh,
-# whose checkpoints stay in /tmp/gpu_runs for RESUME=1 on a warm machine).
+# training runs side by side until the deadline (train/run_gpu_sweep.sh;
+# their run folders, with the last checkpoint, come back as OUT/runs.tgz).
 # Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS (600 fits all three
 # benchmarks; training starts only with time left over)
 set -uo pipefail
@@ -30,10 +30,18 @@ boxed 120 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
   --rollouts 200,2000 --json "$out/brownian.json"
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
 
+# Training with the time left. Ant runs need more than one call, so their
+# last checkpoint comes back in OUT/runs.tgz; carried to a later call as
+# gpu_carry/runs.tgz, they continue (FROM) instead of starting again.
 left=$((budget - SECONDS - 40))
 if [ "$left" -gt 60 ]; then
-  KEEP_CHECKPOINTS=0 bash train/run_gpu_sweep.sh "$out" "$left" \
-    'uniform_point6d --seeds 5' 'goalgan_ant_maze --seeds 3' \
-    'goalgan_free_ant --seeds 3'
+  if [ -f gpu_carry/runs.tgz ]; then
+    FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh "$out" "$left"
+  else
+    KEEP_CHECKPOINTS=1 bash train/run_gpu_sweep.sh "$out" "$left" \
+      'goalgan_ant_maze --seeds 3 --keep-checkpoints 1' \
+      'uniform_ant_maze --seeds 3 --keep-checkpoints 1' \
+      'uniform_point6d --seeds 5 --keep-checkpoints 1'
+  fi
 fi
 cat "$log"

@@ -8,6 +8,8 @@
 # RESUME=1 instead continues every run folder already in /tmp/gpu_runs (on a
 # still-warm machine, or after unpacking a KEEP_CHECKPOINTS=1 tarball there):
 #   RESUME=1 bash train/run_gpu_sweep.sh OUT_DIR SECONDS
+# FROM=TGZ unpacks such a tarball (carried to a fresh machine) and resumes:
+#   FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh OUT_DIR SECONDS
 set -uo pipefail
 shopt -s nullglob
 out=${1:?out dir}; budget=${2:?seconds}; shift 2
@@ -15,6 +17,10 @@ export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
 export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1
 runs=/tmp/gpu_runs
 mkdir -p "$runs" "$out"
+if [ -n "${FROM:-}" ]; then
+  tar xzf "$FROM" -C /tmp || { echo "cannot unpack $FROM" >&2; exit 2; }
+  RESUME=1 KEEP_CHECKPOINTS=1
+fi
 if [ "${RESUME:-0}" = 1 ]; then
   for dir in "$runs"/*/; do
     dir=${dir%/}
