@@ -15,7 +15,9 @@ log=$out/bench.log
 nvidia-smi -L | tee "$log"
 
 boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
+  # (scaled down when the whole budget is under the 560 s the boxes sum to)
   local limit=$1; shift
+  [ "$budget" -lt 560 ] && limit=$((limit * budget / 560))
   echo "== $*" >> "$log"
   timeout -s TERM "$limit" "$@" 2>&1 | grep -v -i warp >> "$log"
 }
