@@ -168,8 +168,13 @@ class PointMassTRPO(GoalReach):
 _GOAL_TASKS = {
     # Fig. 3.7: N-dim point mass; A.3: horizon 400, 100 episodes per policy
     # iteration, policy 32x32 tanh, discount 0.998, GAE lambda 0.995.
+    # 4 queued episodes per env give each goal A.3's "at most four attempts"
+    # (with one, a goal's 1-2 episodes can only read 0, 0.5 or 1). Measured
+    # at N = 2, seeds 1-4, CPU: coverage 0.986 +- 0.011 at 200 and never
+    # below 0.92 after 50, against 0.938 +- 0.066 and dips to 0.72 with one.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
-                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3)},
+                          episodes_per_env=4, ref='ch. 3.5 Fig. 3.7, A.3')
+       for n in (2, 3)},
     # N >= 4 departs from A.3 in two measured ways (CPU; README): unit goal
     # noise throws most generated goals off the N - 2 +-0.3 slabs (N = 6:
     # 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
