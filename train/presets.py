@@ -170,8 +170,9 @@ _GOAL_TASKS = {
     # iteration, policy 32x32 tanh, discount 0.998, GAE lambda 0.995.
     # 4 queued episodes per env give each goal A.3's "at most four attempts"
     # (with one, a goal's 1-2 episodes can only read 0, 0.5 or 1). Measured
-    # at N = 2, seeds 1-4, CPU: coverage 0.986 +- 0.011 at 200 and never
-    # below 0.92 after 50, against 0.938 +- 0.066 and dips to 0.72 with one.
+    # on CPU, seeds 0-4, coverage at 200: N = 2 0.987 +- 0.010, N = 3
+    # 0.977 +- 0.021, never below 0.92 after 50; with one episode 0.939 and
+    # 0.949, with dips to 0.66-0.72.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           episodes_per_env=4, ref='ch. 3.5 Fig. 3.7, A.3')
        for n in (2, 3)},
