@@ -256,7 +256,10 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                                env_steps, eval_success)
     metrics = jax.tree.map(jp.mean, metrics)
     metrics.update({f'curriculum/{k}': v for k, v in cur_metrics.items()})
+    # The metric is measured every eval_every iterations and carried in
+    # between; eval_iteration says when this value was measured.
     metrics.update({space.metric: jp.mean(eval_success),
+                    'eval_iteration': iteration - iteration % config.eval_every,
                     'env_steps': env_steps, 'iteration': iteration})
     # Non-scalars: kept for the thesis's plots.
     metrics.update({names[0]: goals, names[1]: returns,

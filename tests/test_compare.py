@@ -93,3 +93,21 @@ def test_a_folder_that_is_not_a_run_is_one_line(tmp_path, capsys):
 
 if __name__ == '__main__':
   raise SystemExit(pytest.main([__file__]))
+
+
+def test_a_carried_metric_is_not_read_as_measured(tmp_path):
+  # Evaluated every 2 iterations: iteration 3 repeats iteration 2's value,
+  # so the run's last measurement is at 2.
+  path = tmp_path / 'a'
+  path.mkdir()
+  (path / 'config.json').write_text(json.dumps(
+      {'preset': 'brownian_gmaze', 'task_metric': 'success_rho0',
+       'config': {'task': 'point_g_maze'}}))
+  rows = [(1, 0, 0.0), (2, 2, 0.3), (3, 2, 0.3)]
+  (path / 'metrics.jsonl').write_text(''.join(
+      json.dumps({'iteration': it, 'seed': 0, 'eval_iteration': at,
+                  'success_rho0': v}) + '\n' for it, at, v in rows))
+  assert compare.main([str(path), '--metric', 'success_rho0',
+                       '--out', str(tmp_path / 'out')]) == 0
+  table = (tmp_path / 'out' / 'success_rho0_table.md').read_text()
+  assert '0.300 +- 0.000 (it 2)' in table

@@ -21,11 +21,15 @@ def test_goal_gan_sweep_compiles_once_and_keeps_state_fixed():
   shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
   step = jax.jit(sweep.vmap(exp.step))
   initial_eval = np.asarray(state.eval_success)
-  state, _ = step(state)
-  # Not an eval iteration: each seed keeps its evaluation.
+  state, metrics = step(state)
+  # Not an eval iteration: each seed keeps its evaluation, and says when it
+  # was measured.
   np.testing.assert_array_equal(state.eval_success, initial_eval)
-  for _ in range(2):
-    state, metrics = step(state)
+  assert np.asarray(metrics['eval_iteration']).tolist() == [0, 0]
+  state, metrics = step(state)
+  assert np.asarray(metrics['eval_iteration']).tolist() == [2, 2]
+  state, metrics = step(state)
+  assert np.asarray(metrics['eval_iteration']).tolist() == [2, 2]
   # One XLA program serves every outer iteration: the state's shapes and
   # dtypes never change, so nothing retraces.
   assert step._cache_size() == 1

@@ -25,6 +25,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from train import metrics_log  # noqa: E402
+
 
 # Fields that tell seeds and run lengths apart, not variants.
 _NOT_A_VARIANT = frozenset({'seed', 'iterations', 'eval_every'})
@@ -39,12 +41,16 @@ def load_run(run_dir: str):
                      'metrics.jsonl)')
   with open(config_path) as f:
     config = json.load(f)
+  task_metric = config.get('task_metric')
   per_seed = collections.defaultdict(dict)
   with open(metrics_path) as f:
     for line in f:
       line = line.strip()
       if line:
         row = json.loads(line)
+        if not metrics_log.measured(row):
+          # Carried from the last evaluation, not measured here.
+          row.pop(task_metric, None)
         per_seed[(run_dir, row.get('seed', 0))][row['iteration']] = row
   return (config.get('preset', os.path.basename(run_dir)),
           config.get('config', {}), per_seed)

@@ -12,6 +12,8 @@ matplotlib.use('Agg')  # no display on training machines
 # pylint: disable-next=g-import-not-at-top,wrong-import-position
 import matplotlib.pyplot as plt
 
+from train import metrics_log  # pylint: disable=g-import-not-at-top,wrong-import-position
+
 FILENAME = 'learning_curve.png'
 
 
@@ -28,7 +30,8 @@ def plot(plots_dir: pathlib.Path, history: Sequence[dict[str, Any]],
 
   Args:
     plots_dir: where to write learning_curve.png.
-    history: metrics.jsonl records so far.
+    history: metrics.jsonl records so far (those whose metric was carried
+      from an earlier evaluation are skipped).
     metric: the task metric's key.
     title: figure title (the preset name).
 
@@ -38,7 +41,9 @@ def plot(plots_dir: pathlib.Path, history: Sequence[dict[str, Any]],
   plots_dir.mkdir(parents=True, exist_ok=True)
   by_seed: dict[int, list[dict[str, Any]]] = {}
   for record in history:
-    if isinstance(record.get(metric), (int, float)):
+    # Only measured values: a carried one would draw a flat step.
+    if (isinstance(record.get(metric), (int, float))
+        and metrics_log.measured(record)):
       by_seed.setdefault(record['seed'], []).append(record)
   fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
   for x_key, ax in zip(('iteration', 'env_steps'), axes):

@@ -18,6 +18,16 @@ from typing import Any, Iterable
 
 from train.errors import UsageError
 
+# The iteration at which a record's task metric was measured: experiments
+# that evaluate every k iterations carry the last value in between.
+EVAL_ITERATION = 'eval_iteration'
+
+
+def measured(record: dict[str, Any]) -> bool:
+  """Whether the record's task metric was measured at its own iteration."""
+  return record.get(EVAL_ITERATION, record['iteration']) == record['iteration']
+
+
 # Fields that depend on the machine and the moment, not on the experiment:
 # a resumed run matches an uninterrupted one everywhere else.
 WALL_CLOCK_FIELDS = ('wall_s', 'iter_s', 'env_steps_per_s')

@@ -520,9 +520,12 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
       done = (it, new_state, new_metrics)
       mean_iter = statistics.fmean(steady[-20:]) if steady else iter_s
       metric_values = [r[exp.task_metric] for r in records]
+      metric_label = exp.task_metric
+      if not metrics_log.measured(records[0]):
+        metric_label += f' (it {records[0][metrics_log.EVAL_ITERATION]})'
       progress.update(it, start + 1, it * per_iteration,
                       len(seeds) * per_iteration / max(iter_s, 1e-9),
-                      exp.task_metric, statistics.fmean(metric_values),
+                      metric_label, statistics.fmean(metric_values),
                       (total - it) * mean_iter)
       if stop_after is not None and it >= stop_after:
         status = 'stopped'
