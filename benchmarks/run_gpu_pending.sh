@@ -4,10 +4,12 @@
 # and Brownian benchmarks first, each alone on the GPU and time-boxed, then
 # training runs side by side until the deadline (train/run_gpu_sweep.sh;
 # their run folders, with the last checkpoint, come back as OUT/runs.tgz).
-# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS (600 fits all three
-# benchmarks; training starts only with time left over)
+# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS [all|bench|train]
+# (600 fits all three benchmarks; with `all`, training starts only with time
+# left over; `train` skips the benchmarks)
 set -uo pipefail
-out=${1:?out dir}; budget=${2:?seconds}
+out=${1:?out dir}; budget=${2:?seconds}; mode=${3:-all}
+case $mode in all|bench|train) ;; *) echo "mode: all, bench or train" >&2; exit 2;; esac
 export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
 export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1
 mkdir -p "$out"
@@ -24,6 +26,7 @@ boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
 
 # On a cold H100 (session 7) 130 s boxes were too short for the Ant and arm
 # compiles; goalgan_point4d (done then) is in benchmarks/RESULTS.md.
+if [ "$mode" != train ]; then
 boxed 240 python benchmarks/outer_iteration.py goalgan_ant_maze --seeds 5 \
   --repeats 2 --json "$out/outer_goalgan_ant_maze.json"
 boxed 200 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
@@ -31,19 +34,24 @@ boxed 200 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
 boxed 120 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
   --rollouts 200,2000 --json "$out/brownian.json"
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
+fi
 
-# Training with the time left. Ant runs need more than one call, so their
-# last checkpoint comes back in OUT/runs.tgz; carried to a later call as
-# gpu_carry/runs.tgz, they continue (FROM) instead of starting again.
+# Training with the time left: Uniform on point4d-6d (Fig. 3.7's bar; N = 4
+# took 2 min for 163 iterations at 5 seeds on an H100) and the Ant U-maze
+# runs. Ant runs need more than one call, so their last checkpoint comes
+# back in OUT/runs.tgz; carried to a later call as gpu_carry/runs.tgz, they
+# continue (FROM) instead of starting again.
 left=$((budget - SECONDS - 40))
-if [ "$left" -gt 60 ]; then
+if [ "$mode" != bench ] && [ "$left" -gt 60 ]; then
   if [ -f gpu_carry/runs.tgz ]; then
     FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh "$out" "$left"
   else
     KEEP_CHECKPOINTS=1 bash train/run_gpu_sweep.sh "$out" "$left" \
+      'uniform_point4d --seeds 5 --keep-checkpoints 1' \
+      'uniform_point5d --seeds 5 --keep-checkpoints 1' \
+      'uniform_point6d --seeds 5 --keep-checkpoints 1' \
       'goalgan_ant_maze --seeds 3 --keep-checkpoints 1' \
-      'uniform_ant_maze --seeds 3 --keep-checkpoints 1' \
-      'uniform_point6d --seeds 5 --keep-checkpoints 1'
+      'uniform_ant_maze --seeds 3 --keep-checkpoints 1'
   fi
 fi
 cat "$log"
