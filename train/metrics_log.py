@@ -113,9 +113,10 @@ class TensorBoard:
   """One SummaryWriter per seed: tb/ for one seed, tb/seed_<s>/ for sweeps."""
 
   def __init__(self, tb_dir: pathlib.Path, seeds: list[int],
-               purge_step: int | None):
+               purge_step: int | None, task_metric: str | None = None):
     # pylint: disable-next=g-import-not-at-top
     from tensorboardX import SummaryWriter
+    self._task_metric = task_metric  # written only where measured
     self._writers = {}
     for seed in seeds:
       logdir = tb_dir if len(seeds) == 1 else tb_dir / f'seed_{seed}'
@@ -127,8 +128,10 @@ class TensorBoard:
     for record in records:
       writer = self._writers[record['seed']]
       step = record['iteration']
+      carried = not measured(record)
       for key, value in record.items():
-        if key in ('iteration', 'seed'):
+        if key in ('iteration', 'seed') or (carried and
+                                            key == self._task_metric):
           continue
         if isinstance(value, (bool, int, float)):
           writer.add_scalar(key, float(value), global_step=step)
