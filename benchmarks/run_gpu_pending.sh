@@ -40,7 +40,9 @@ fi
 # took 2 min for 163 iterations at 5 seeds on an H100) and the Ant U-maze
 # runs. Ant runs need more than one call, so their last checkpoint comes
 # back in OUT/runs.tgz; carried to a later call as gpu_carry/runs.tgz, they
-# continue (FROM) instead of starting again.
+# continue (FROM) instead of starting again. They checkpoint every 5
+# iterations: a run that outlives SIGTERM's grace (an iteration in flight)
+# is killed and loses what came after its last checkpoint.
 left=$((budget - SECONDS - 40))
 if [ "$mode" != bench ] && [ "$left" -gt 60 ]; then
   if [ -f gpu_carry/runs.tgz ]; then
@@ -50,8 +52,8 @@ if [ "$mode" != bench ] && [ "$left" -gt 60 ]; then
       'uniform_point4d --seeds 5 --keep-checkpoints 1' \
       'uniform_point5d --seeds 5 --keep-checkpoints 1' \
       'uniform_point6d --seeds 5 --keep-checkpoints 1' \
-      'goalgan_ant_maze --seeds 3 --keep-checkpoints 1' \
-      'uniform_ant_maze --seeds 3 --keep-checkpoints 1'
+      'goalgan_ant_maze --seeds 3 --keep-checkpoints 1 --checkpoint-every 5' \
+      'uniform_ant_maze --seeds 3 --keep-checkpoints 1 --checkpoint-every 5'
   fi
 fi
 cat "$log"
