@@ -103,7 +103,9 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
 
   init(key) -> GoalTrainState
   step(state) -> (state, metrics): one outer iteration, jittable.
-  evaluate(params, key) -> [K] per-point success on space.eval_points.
+  evaluate(params, key[, episodes, deterministic]) -> [K] per-point success
+    on space.eval_points, the mean over `episodes` episodes per point
+    (defaults: the config's; both static under jit).
 
   `space` says what the curriculum's points are (default: goals).
   """
@@ -128,9 +130,13 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                                       config.horizon)
     return rollout.episode_success(traj).reshape(episodes, -1).mean(0)
 
-  def evaluate(params: agent.AgentParams, key: jax.Array) -> jax.Array:
-    return fresh_success_rates(params, eval_goals, key,
-                         config.eval_episodes_per_goal)
+  def evaluate(params: agent.AgentParams, key: jax.Array,
+               episodes: int = config.eval_episodes_per_goal,
+               deterministic: bool = config.eval_deterministic) -> jax.Array:
+    # episodes and deterministic are static (shapes, the acting rule).
+    acting = (eval_policy if deterministic == config.eval_deterministic
+              else agent.make_policy(nets, deterministic))
+    return fresh_success_rates(params, eval_goals, key, episodes, acting)
 
   def bootstrap_points(params, key):
     if space.kind == 'start':
@@ -267,3 +273,11 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     return new_state, metrics
 
   return init, step, evaluate
+
+
+def evaluate_state(evaluate):
+  """The trainer's `evaluate` on a whole GoalTrainState (Experiment.evaluate)."""
+  def on_state(state: GoalTrainState, key: jax.Array, episodes: int,
+               deterministic: bool) -> jax.Array:
+    return evaluate(state.params, key, episodes, deterministic)
+  return on_state

@@ -96,6 +96,10 @@ class Checkpoints:
   def latest_step(self) -> int | None:
     return self._manager.latest_step()
 
+  def all_steps(self) -> list[int]:
+    """The complete checkpoints' iterations, ascending."""
+    return sorted(self._manager.all_steps())
+
   def restore(self, step: int, abstract_state: Any) -> Any:
     """Restores step `step` into the structure, shapes and dtypes given.
 

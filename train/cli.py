@@ -30,6 +30,8 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
        python -m train list
        python -m train PRESET --help
        python -m train compare RUN_DIR ... --out DIR   (train/compare.py)
+       python -m train evaluate RUN_DIR [--checkpoint N] [--episodes K]
+                                         [--deterministic] (train/evaluate.py)
 
 Runs a preset (train/presets.py) into a run folder: config.json,
 metrics.jsonl, tb/, checkpoints/, plots/.
@@ -132,7 +134,7 @@ def _split(argv: Sequence[str]) -> _Command:
   return cmd
 
 
-def _load_registry() -> Any:
+def load_registry() -> Any:
   try:
     # The presets import envs, whose dependencies print import chatter on
     # stdout; keep it off the listing and the one-line errors.
@@ -145,7 +147,7 @@ def _load_registry() -> Any:
   return presets
 
 
-def _preset_class(registry: Any, name: str) -> type:
+def preset_class(registry: Any, name: str) -> type:
   presets = registry.PRESETS
   if name not in presets:
     close = difflib.get_close_matches(name, list(presets), n=1)
@@ -252,6 +254,9 @@ def _run(argv: Sequence[str], registry: Any) -> int:
       raise UsageError('`compare` is not available (no train/compare.py)'
                        ) from None
     return compare.main(list(argv[1:]))
+  if argv and argv[0] == 'evaluate':
+    from train import evaluate  # pylint: disable=g-import-not-at-top
+    return evaluate.main(list(argv[1:]), registry)
   cmd = _split(argv)
   if cmd.help and not cmd.positional:
     print(USAGE, end='')
@@ -259,15 +264,15 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   if cmd.positional == ['list']:
     if cmd.launcher or cmd.overrides:
       raise UsageError('`list` takes no options')
-    _list(registry if registry is not None else _load_registry())
+    _list(registry if registry is not None else load_registry())
     return 0
-  registry = registry if registry is not None else _load_registry()
+  registry = registry if registry is not None else load_registry()
 
   resume_dir = cmd.launcher.get('resume')
   run_dir = cmd.launcher.get('run_dir')
   if cmd.help:
     name = cmd.positional[0]
-    _preset_help(name, _preset_class(registry, name))
+    _preset_help(name, preset_class(registry, name))
     return 0
   record = None
   if resume_dir is not None:
@@ -281,7 +286,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     if cmd.positional and cmd.positional[0] != name:
       raise UsageError(f'cannot resume {run_dir}: it is a run of preset '
                        f'{name!r}, not {cmd.positional[0]!r}')
-    cls = _preset_class(registry, name)
+    cls = preset_class(registry, name)
     base = configs.from_json(cls, record.get('config', {}))
   else:
     if not cmd.positional:
@@ -289,7 +294,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     if run_dir is None:
       raise UsageError('--run-dir DIR is required (or --resume DIR)')
     name = cmd.positional[0]
-    cls = _preset_class(registry, name)
+    cls = preset_class(registry, name)
     base = cls()
 
   overrides = dict(cmd.overrides)

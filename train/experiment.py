@@ -34,6 +34,10 @@ class Experiment:
       PNGs into the existing folder `plots_dir`; `history` is that run's
       scalar-metric dicts so far and `arrays` its latest non-scalar metrics
       (a sweep calls it once per seed, with plots/seed_K).
+    evaluate: optional (train state, key, episodes, deterministic) -> [K]
+      the task metric's per-point values measured afresh on its test points,
+      `episodes` episodes each (`python -m train evaluate`); episodes and
+      deterministic are static under jit. The task metric is their mean.
   """
 
   name: str
@@ -44,3 +48,4 @@ class Experiment:
   env_steps_per_iteration: int
   task_metric: str = 'coverage'
   plot: Callable[..., None] | None = None
+  evaluate: Callable[..., jax.Array] | None = None

@@ -362,7 +362,7 @@ def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
   curriculum, update_inputs, propose_inputs = make_curriculum(config, env)
   training = training_config(config, horizon, update_inputs, propose_inputs,
                              label_source=config.label_source)
-  init, step, _ = goal_training.make_goal_trainer(
+  init, step, evaluate = goal_training.make_goal_trainer(
       env, nets, make_optimizer(config, nets), curriculum, training)
   return Experiment(
       name=name or config.__class__.__name__, config=config, init=init,
@@ -370,7 +370,8 @@ def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
       env_steps_per_iteration=goal_training.steps_per_iteration(
           training, curriculum, env),
       task_metric='coverage',
-      plot=goal_plots.goal_plotter(env))
+      plot=goal_plots.goal_plotter(env),
+      evaluate=goal_training.evaluate_state(evaluate))
 
 
 _register_start_presets()

@@ -48,24 +48,29 @@ def check_new(run_dir: pathlib.Path) -> None:
                      '--run-dir')
 
 
-def read_config(run_dir: pathlib.Path) -> dict[str, Any]:
+def read_config(run_dir: pathlib.Path, verb: str = 'resume'
+                ) -> dict[str, Any]:
   """config.json of an existing run. Writes nothing.
+
+  Args:
+    run_dir: the run folder.
+    verb: what the caller wants to do with it, for the error message.
 
   Raises:
     UsageError: no such folder, or no readable config.json in it.
   """
   if not run_dir.is_dir():
-    raise UsageError(f'cannot resume {run_dir}: no such folder')
+    raise UsageError(f'cannot {verb} {run_dir}: no such folder')
   path = run_dir / CONFIG
   if not path.is_file():
-    raise UsageError(f'cannot resume {run_dir}: it has no {CONFIG}, so it is '
+    raise UsageError(f'cannot {verb} {run_dir}: it has no {CONFIG}, so it is '
                      'not a run folder')
   try:
     record = json.loads(path.read_text())
     if not isinstance(record, dict) or 'preset' not in record:
       raise ValueError('not a run record')
   except (OSError, ValueError) as e:
-    raise UsageError(f'cannot resume {run_dir}: {CONFIG} is unreadable '
+    raise UsageError(f'cannot {verb} {run_dir}: {CONFIG} is unreadable '
                      f'({_one_line(e)})') from None
   return record
 

@@ -143,7 +143,8 @@ def _strong(tree: Any) -> Any:
   return jax.tree.map(strong, tree)
 
 
-def _programs(exp: Experiment, num_seeds: int):
+def programs(exp: Experiment, num_seeds: int):
+  """(init, step) as the launcher jits them: strong types, seeds vmapped."""
   def init(key):
     return _strong(exp.init(key))
 
@@ -373,7 +374,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     enable_compilation_cache()
     seeds = seed_list(options)
     keys = seed_keys(options)
-    init_fn, step_fn = _programs(exp, options.seeds)
+    init_fn, step_fn = programs(exp, options.seeds)
     init_traced = jax.jit(init_fn).trace(keys)
     abstract_state = init_traced.out_info
     step_traced = jax.jit(step_fn).trace(abstract_state)

@@ -212,7 +212,7 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
       config, env, space)
   training = presets_lib.training_config(config, horizon, update_inputs,
                                          propose_inputs, bootstrap_points=1)
-  init, step, _ = goal_training.make_goal_trainer(
+  init, step, evaluate = goal_training.make_goal_trainer(
       env, nets, presets_lib.make_optimizer(config, nets), curriculum,
       training, space)
   return Experiment(
@@ -221,4 +221,5 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
       env_steps_per_iteration=goal_training.steps_per_iteration(
           training, curriculum, env, space),
       task_metric=space.metric,
-      plot=start_plots.start_plotter(env, space))
+      plot=start_plots.start_plotter(env, space),
+      evaluate=goal_training.evaluate_state(evaluate))

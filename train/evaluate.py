@@ -1,0 +1,188 @@
+"""`python -m train evaluate RUN_DIR`: a checkpoint's task metric, measured afresh.
+
+Training logs its task metric (coverage, success from rho_0) every
+`eval_every` iterations with one episode per test point. This restores any
+checkpoint of a run folder, each seed of a sweep in turn, and measures the
+metric again on the preset's test points with as many episodes per point
+as asked, stochastic or deterministic. It prints one row per seed next to
+what metrics.jsonl logged at that iteration, and writes nothing into the
+run folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import pathlib
+import sys
+from typing import Any, Sequence
+
+from train import configs
+from train import metrics_log
+from train import run_folder
+from train.errors import UsageError
+
+
+def _parser() -> argparse.ArgumentParser:
+  parser = argparse.ArgumentParser(
+      prog='python -m train evaluate',
+      description='Measure the task metric of a run\'s checkpoint afresh, '
+      'per seed; writes nothing into the run folder.')
+  parser.add_argument('run_dir', help='a run folder')
+  parser.add_argument('--checkpoint', type=int, default=None,
+                      help='the iteration to restore (default: the latest)')
+  parser.add_argument('--episodes', type=int, default=10,
+                      help='episodes per test point (default 10)')
+  parser.add_argument('--deterministic', action='store_true',
+                      help='act with the policy mean (default: sample, as '
+                      'training evaluates)')
+  parser.add_argument('--key', type=int, default=0,
+                      help='PRNG seed of the evaluation episodes')
+  parser.add_argument('--json', default=None,
+                      help='also write the results, per test point, here')
+  return parser
+
+
+def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
+            eval_every: int | None) -> dict[int, tuple[float, int]]:
+  """{seed: (value, iteration measured at)} metrics.jsonl has at iteration.
+
+  Runs older than the eval_iteration field measured every `eval_every`.
+  """
+  measured_at = iteration
+  if eval_every:
+    measured_at = iteration - iteration % eval_every
+  out = {}
+  path = run_dir / run_folder.METRICS
+  if not path.is_file():
+    return out
+  with open(path) as f:
+    for line in f:
+      try:
+        row = json.loads(line)
+      except ValueError:
+        continue  # a line cut by a kill: not ours to judge here
+      if row.get('iteration') == iteration and metric in row:
+        out[row.get('seed', 0)] = (
+            row[metric], row.get(metrics_log.EVAL_ITERATION, measured_at))
+  return out
+
+
+def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
+                 episodes: int, deterministic: bool, key: int,
+                 registry: Any = None) -> dict[str, Any]:
+  """Restores a checkpoint and measures each seed's task metric afresh.
+
+  Returns:
+    {'preset', 'metric', 'checkpoint', 'episodes', 'deterministic',
+     'seeds': [{'seed', 'value', 'logged', 'logged_at', 'per_point'}]}.
+
+  Raises:
+    UsageError: not a run folder, no such checkpoint, or a preset without
+      an evaluation.
+  """
+  from train import cli  # pylint: disable=import-outside-toplevel
+  record = run_folder.read_config(run_dir, 'evaluate')
+  registry = registry if registry is not None else cli.load_registry()
+  name = record['preset']
+  cls = cli.preset_class(registry, name)
+  config = configs.from_json(cls, record.get('config', {}))
+  with contextlib.redirect_stdout(io.StringIO()):
+    exp = registry.build_experiment(config)
+  if exp.evaluate is None:
+    raise UsageError(f'preset {name!r} has no evaluation to run afresh; its '
+                     f'{exp.task_metric!r} is in metrics.jsonl')
+
+  # Deferred: JAX is not needed for the checks above.
+  import jax  # pylint: disable=import-outside-toplevel
+  from train import checkpoints as checkpoints_lib  # pylint: disable=import-outside-toplevel
+  from train import runner  # pylint: disable=import-outside-toplevel
+  runner.enable_compilation_cache()
+  options = runner.RunOptions(iterations=int(record.get('iterations', 1)),
+                              seeds=int(record.get('seeds', 1)),
+                              base_seed=int(record.get('seed', 0)))
+  directory = run_dir / run_folder.CHECKPOINTS
+  if not directory.is_dir():
+    raise UsageError(f'cannot evaluate {run_dir}: it has no checkpoints')
+  # Never saves, so the preservation policy never deletes anything.
+  ckpts = checkpoints_lib.Checkpoints(directory, create=False)
+  try:
+    steps = ckpts.all_steps()
+    if not steps:
+      raise UsageError(f'cannot evaluate {run_dir}: no complete checkpoint')
+    step = steps[-1] if checkpoint is None else checkpoint
+    if step not in steps:
+      raise UsageError(f'cannot evaluate {run_dir}: no checkpoint at '
+                       f'iteration {step} (there are '
+                       f'{", ".join(map(str, steps))})')
+    init, _ = runner.programs(exp, options.seeds)
+    abstract = jax.eval_shape(init, runner.seed_keys(options))
+    try:
+      state = ckpts.restore(step, abstract)
+    except UsageError as e:
+      # The restore's messages are written for a resume.
+      raise UsageError(str(e).replace('cannot resume', 'cannot evaluate', 1)
+                       ) from None
+  finally:
+    ckpts.close()
+
+  measure = jax.jit(exp.evaluate, static_argnums=(2, 3))
+  logged = _logged(run_dir, step, exp.task_metric,
+                   getattr(config, 'eval_every', None))
+  rows = []
+  for i, seed in enumerate(runner.seed_list(options)):
+    one = state if options.seeds == 1 else jax.tree.map(lambda x: x[i], state)
+    eval_key = jax.random.fold_in(jax.random.PRNGKey(key), seed)
+    per_point = jax.device_get(measure(one, eval_key, episodes,
+                                       deterministic))
+    value, at = logged.get(seed, (None, None))
+    rows.append({'seed': seed, 'value': float(per_point.mean()),
+                 'logged': value, 'logged_at': at,
+                 'per_point': [float(v) for v in per_point]})
+  return {'preset': name, 'metric': exp.task_metric, 'checkpoint': step,
+          'episodes': episodes, 'deterministic': deterministic, 'key': key,
+          'seeds': rows}
+
+
+def _table(result: dict[str, Any]) -> str:
+  metric = result['metric']
+  points = len(result['seeds'][0]['per_point'])
+  policy = 'deterministic' if result['deterministic'] else 'stochastic'
+  lines = [f"{result['preset']}, checkpoint {result['checkpoint']}: "
+           f"{points} test points x {result['episodes']} episodes, "
+           f'{policy} policy',
+           f'| seed | {metric} afresh | logged at {result["checkpoint"]} |',
+           '|---|---|---|']
+  for row in result['seeds']:
+    logged = '-'
+    if row['logged'] is not None:
+      logged = f"{row['logged']:.3f}"
+      if row['logged_at'] != result['checkpoint']:
+        logged += f" (measured at {row['logged_at']})"
+    lines.append(f"| {row['seed']} | {row['value']:.3f} | {logged} |")
+  return '\n'.join(lines)
+
+
+def main(argv: Sequence[str], registry: Any = None) -> int:
+  args = _parser().parse_args(list(argv))
+  if args.episodes < 1:
+    raise UsageError(f'--episodes must be at least 1, got {args.episodes}')
+  run_dir = pathlib.Path(args.run_dir)
+  if args.json is not None:
+    out = pathlib.Path(args.json).absolute()
+    if run_dir.absolute() in out.parents:
+      raise UsageError('--json must be outside the run folder (evaluate '
+                       'writes nothing into it)')
+  result = evaluate_run(run_dir, args.checkpoint, args.episodes,
+                        args.deterministic, args.key, registry)
+  print(_table(result))
+  if args.json is not None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + '.tmp')
+    tmp.write_text(json.dumps(result, indent=1))
+    os.replace(tmp, out)
+  sys.stdout.flush()
+  return 0
