@@ -70,6 +70,19 @@ def make_policy(nets: networks.ActorCritic,
   return rollout.stateless(step)
 
 
+def mean_excess(dist, valid: jax.Array, bound: float = 1.0) -> jax.Array:
+  """Mean over steps of sum_a relu(|mu_a| - bound)^2 (0 without a 'mean').
+
+  Envs clip actions to [-bound, bound]. A Gaussian mean far beyond that
+  makes the fixed-std noise irrelevant after the clip: the policy stops
+  exploring there and, with a sparse reward, gets no signal to come back.
+  """
+  if not isinstance(dist, dict) or 'mean' not in dist:
+    return jp.zeros(())
+  excess = jax.nn.relu(jp.abs(dist['mean']) - bound)
+  return masked_mean(jp.sum(jp.square(excess), -1), valid)
+
+
 def masked_mean(x: jax.Array, mask: jax.Array) -> jax.Array:
   return jp.sum(x * mask) / jp.maximum(jp.sum(mask), 1.0)
 

@@ -22,6 +22,8 @@ class PPOConfig:
   epochs: int = 10
   num_minibatches: int = 4
   max_grad_norm: float = 0.5
+  # Penalty on Gaussian means beyond the action box (agent.mean_excess).
+  mean_bound_coef: float = 0.0
 
 
 @struct.dataclass
@@ -39,7 +41,8 @@ class PolicyOptimizer(NamedTuple):
 
 
 def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
-                   batch: agent.Batch, clip_eps: float, entropy_coef: float):
+                   batch: agent.Batch, clip_eps: float, entropy_coef: float,
+                   mean_bound_coef: float = 0.0):
   dist = nets.policy.apply(policy_params,
                            normalizer.normalize(obs_stats, batch.obs))
   log_prob = nets.dist.log_prob(dist, batch.action)
@@ -47,11 +50,14 @@ def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
   clipped = jp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)
   objective = jp.minimum(ratio * batch.advantage, clipped * batch.advantage)
   entropy = agent.masked_mean(nets.dist.entropy(dist), batch.valid)
-  loss = -agent.masked_mean(objective, batch.valid) - entropy_coef * entropy
+  excess = agent.mean_excess(dist, batch.valid)
+  loss = (-agent.masked_mean(objective, batch.valid) - entropy_coef * entropy
+          + mean_bound_coef * excess)
   approx_kl = agent.masked_mean(batch.log_prob - log_prob, batch.valid)
   clip_frac = agent.masked_mean(
       (jp.abs(ratio - 1.0) > clip_eps).astype(jp.float32), batch.valid)
   return loss, {'policy_loss': loss, 'entropy': entropy,
+                'mean_excess': excess,
                 'approx_kl': approx_kl, 'clip_fraction': clip_frac}
 
 
@@ -73,7 +79,7 @@ def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> PolicyOptimizer:
       policy_params, value_params, policy_opt, value_opt = carry
       grads, metrics = jax.grad(surrogate_loss, argnums=1, has_aux=True)(
           nets, policy_params, params.obs_stats, mb, config.clip_eps,
-          config.entropy_coef)
+          config.entropy_coef, config.mean_bound_coef)
       updates, policy_opt = policy_tx.update(grads, policy_opt, policy_params)
       policy_params = optax.apply_updates(policy_params, updates)
       v_loss, v_grads = jax.value_and_grad(agent.value_loss, argnums=1)(

@@ -26,6 +26,9 @@ class TRPOConfig:
   value_learning_rate: float = 1e-3
   value_epochs: int = 5
   value_minibatches: int = 4
+  # Penalty on Gaussian means beyond the action box (agent.mean_excess),
+  # subtracted from the surrogate; 0: rllab's TRPO.
+  mean_bound_coef: float = 0.0
 
 
 @struct.dataclass
@@ -72,7 +75,10 @@ def make_trpo(nets: networks.ActorCritic, config: TRPOConfig) -> PolicyOptimizer
     def surrogate(flat):
       dist = nets.policy.apply(unravel(flat), obs)
       ratio = jp.exp(nets.dist.log_prob(dist, batch.action) - batch.log_prob)
-      return agent.masked_mean(ratio * batch.advantage, batch.valid)
+      gain = agent.masked_mean(ratio * batch.advantage, batch.valid)
+      if config.mean_bound_coef:
+        gain -= config.mean_bound_coef * agent.mean_excess(dist, batch.valid)
+      return gain
 
     def mean_kl(flat):
       dist = nets.policy.apply(unravel(flat), obs)
@@ -104,8 +110,10 @@ def make_trpo(nets: networks.ActorCritic, config: TRPOConfig) -> PolicyOptimizer
     params, value_opt, v_loss = agent.fit_value(
         nets, value_tx, params, state.value_opt, batch, key,
         config.value_epochs, config.value_minibatches)
+    new_dist = nets.policy.apply(unravel(flat_new), obs)
     metrics = {'surrogate_gain': surrogate(flat_new) - surr_old,
                'kl': mean_kl(flat_new),
+               'mean_excess': agent.mean_excess(new_dist, batch.valid),
                'line_search_accepted': accepted.astype(jp.float32),
                'value_loss': v_loss}
     return params, TRPOState(value_opt), metrics

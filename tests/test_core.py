@@ -119,6 +119,37 @@ def test_trpo_step_respects_trust_region_and_improves():
   assert new_mean > old_mean
 
 
+def _saturated(nets, params, mean0=3.0):
+  """params whose mean action's first coordinate sits near mean0."""
+  policy = jax.tree_util.tree_map_with_path(
+      lambda path, x: x.at[0].add(mean0) if 'Dense_1' in str(path)
+      and 'bias' in str(path) else x, params.policy)
+  return params.replace(policy=policy)
+
+
+@pytest.mark.parametrize('algo', ['trpo', 'ppo'])
+def test_mean_bound_penalty_pulls_a_saturated_mean_back(algo):
+  # The advantage rewards an ever larger a_0, but an env clips a_0 at 1:
+  # without the penalty the mean walks further out, with it it comes back.
+  nets = _toy_nets()
+  params = _saturated(nets, agent.init_params(nets, 3, jax.random.PRNGKey(0)))
+  batch = _toy_batch(nets, params, jax.random.PRNGKey(1))
+  excess = {}
+  for coef in (0.0, 1.0):
+    opt = (trpo.make_trpo(nets, trpo.TRPOConfig(mean_bound_coef=coef))
+           if algo == 'trpo' else ppo.make_ppo(nets, ppo.PPOConfig(
+               learning_rate=1e-2, epochs=4, mean_bound_coef=coef)))
+    new, _, metrics = jax.jit(opt.update)(params, opt.init(params), batch,
+                                          jax.random.PRNGKey(2))
+    dist = agent.dist_params(nets, new, batch.obs)
+    excess[coef] = float(agent.mean_excess(dist, batch.valid))
+    assert np.isfinite(float(metrics['mean_excess']))
+  before = float(agent.mean_excess(agent.dist_params(nets, params, batch.obs),
+                                   batch.valid))
+  assert before > 2.0  # (3 - 1)^2, give or take the init
+  assert excess[0.0] > before > excess[1.0]
+
+
 def test_ppo_update_moves_policy_toward_advantage():
   nets = _toy_nets()
   params = agent.init_params(nets, 3, jax.random.PRNGKey(0))

@@ -68,6 +68,9 @@ class PolicyTraining:
   cg_iterations: int = 10
   value_learning_rate: float = 1e-3
   value_epochs: int = 5
+  # Both: penalty on Gaussian means beyond the [-1, 1] action box
+  # (mjx_scales.agent.mean_excess); 0, as in rllab and the thesis.
+  mean_bound_coef: float = 0.0
   # Good / GOID bounds on the success rate (ch. 3.4, 3.6: 0.1 and 0.9).
   r_min: float = 0.1
   r_max: float = 0.9
@@ -94,6 +97,9 @@ class PolicyTraining:
                  'value_learning_rate'):
       if not getattr(self, name) > 0.0:
         raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+    if not self.mean_bound_coef >= 0.0:
+      raise ValueError(f'mean_bound_coef must be >= 0, got '
+                       f'{self.mean_bound_coef}')
     if self.ppo_minibatches > self.num_envs * max(self.horizon, 1):
       raise ValueError('ppo_minibatches exceeds the samples per iteration')
     if not 0.0 <= self.r_min < self.r_max <= 1.0:
@@ -318,11 +324,13 @@ def make_optimizer(config: PolicyTraining, nets):
         learning_rate=config.learning_rate,
         value_learning_rate=config.value_learning_rate,
         clip_eps=config.clip_eps, entropy_coef=config.entropy_coef,
-        epochs=config.ppo_epochs, num_minibatches=config.ppo_minibatches))
+        epochs=config.ppo_epochs, num_minibatches=config.ppo_minibatches,
+        mean_bound_coef=config.mean_bound_coef))
   return trpo.make_trpo(nets, trpo.TRPOConfig(
       max_kl=config.max_kl, cg_iterations=config.cg_iterations,
       value_learning_rate=config.value_learning_rate,
-      value_epochs=config.value_epochs))
+      value_epochs=config.value_epochs,
+      mean_bound_coef=config.mean_bound_coef))
 
 
 def make_nets(config: PolicyTraining, env) -> networks.ActorCritic:
