@@ -9,6 +9,7 @@ import pytest
 import envs
 from mjx_scales.curricula import goal_gan, lsgan
 from train import presets
+from train import start_presets
 
 
 @pytest.mark.parametrize('n', range(2, 7))
@@ -95,3 +96,11 @@ def test_generator_target_reaches_the_gan(target):
   curriculum, _, _ = presets.make_curriculum(config, env)
   state = curriculum.init(jax.random.PRNGKey(0), np.zeros((8, 2), np.float32))
   assert state.gan.config.c == target
+
+
+def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
+  for name, cls in presets.PRESETS.items():
+    want = 1.0 if issubclass(cls, start_presets.StartReach) else 0.0
+    assert cls().mean_bound_coef == want, name
+  # Runs older than the field ran without the penalty: the base default.
+  assert start_presets.StartReach().mean_bound_coef == 0.0

@@ -135,6 +135,11 @@ def presets(derive) -> dict[str, type]:
       if task_name not in method_spec.pop('tasks', (task_name,)):
         continue
       spec = dict(task_spec, **method_spec)
+      # Ours (rllab has none): keep the policy's means inside the clipped
+      # action box, where the fixed std-1 noise still explores. Without it
+      # G-maze seed 1 stopped at 0.75 with means of 3-7 where it failed;
+      # with it seeds 0-2 read 1.0 by iteration 25-30 (README, session 9).
+      spec.setdefault('mean_bound_coef', 1.0)
       ref, what = spec.pop('ref'), spec.pop('what')
       name = f'{method_name}_{task_name}'
       out[name] = derive(StartReach, name, spec, ref, f'{what}, {spec["task"]}')
