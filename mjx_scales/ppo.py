@@ -51,8 +51,9 @@ def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
   objective = jp.minimum(ratio * batch.advantage, clipped * batch.advantage)
   entropy = agent.masked_mean(nets.dist.entropy(dist), batch.valid)
   excess = agent.mean_excess(dist, batch.valid)
-  loss = (-agent.masked_mean(objective, batch.valid) - entropy_coef * entropy
-          + mean_bound_coef * excess)
+  loss = -agent.masked_mean(objective, batch.valid) - entropy_coef * entropy
+  if mean_bound_coef:  # static; off, the loss is exactly the old one
+    loss += mean_bound_coef * excess
   approx_kl = agent.masked_mean(batch.log_prob - log_prob, batch.valid)
   clip_frac = agent.masked_mean(
       (jp.abs(ratio - 1.0) > clip_eps).astype(jp.float32), batch.valid)
