@@ -10,6 +10,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from train import metrics_log  # noqa: E402
+
 R_MIN, R_MAX = 0.1, 0.9
 
 
@@ -59,8 +61,10 @@ def plot_coverage_map(path, env, eval_success, iteration) -> None:
 
 
 def plot_curve(path, history, key='coverage') -> None:
-  iters = [h['iteration'] for h in history if key in h]
-  values = [h[key] for h in history if key in h]
+  """The task metric against outer iteration, where it was measured."""
+  measured = [h for h in history if key in h and metrics_log.measured(h)]
+  iters = [h['iteration'] for h in measured]
+  values = [h[key] for h in measured]
   fig, ax = plt.subplots(figsize=(5, 3.5))
   ax.plot(iters, values)
   ax.set_xlabel('outer iteration')
