@@ -54,6 +54,14 @@ class GoalTrainingConfig:
   propose_inputs: tuple[str, ...] = ()
 
 
+def last_eval_iteration(iteration, eval_every: int):
+  """The iteration whose evaluation a record at `iteration` carries.
+
+  Works on ints and on traced arrays alike.
+  """
+  return iteration - iteration % eval_every
+
+
 @struct.dataclass
 class GoalTrainState:
   params: agent.AgentParams
@@ -265,7 +273,8 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     # The metric is measured every eval_every iterations and carried in
     # between; eval_iteration says when this value was measured.
     metrics.update({space.metric: jp.mean(eval_success),
-                    'eval_iteration': iteration - iteration % config.eval_every,
+                    'eval_iteration': last_eval_iteration(iteration,
+                                                          config.eval_every),
                     'env_steps': env_steps, 'iteration': iteration})
     # Non-scalars: kept for the thesis's plots.
     metrics.update({names[0]: goals, names[1]: returns,
