@@ -72,17 +72,21 @@ def make_trpo(nets: networks.ActorCritic, config: TRPOConfig) -> PolicyOptimizer
     flat_old, unravel = ravel_pytree(params.policy)
     old_dist = jax.lax.stop_gradient(nets.policy.apply(params.policy, obs))
 
-    def surrogate(flat):
-      dist = nets.policy.apply(unravel(flat), obs)
+    def gain_of(dist):
       ratio = jp.exp(nets.dist.log_prob(dist, batch.action) - batch.log_prob)
       gain = agent.masked_mean(ratio * batch.advantage, batch.valid)
       if config.mean_bound_coef:
         gain -= config.mean_bound_coef * agent.mean_excess(dist, batch.valid)
       return gain
 
-    def mean_kl(flat):
-      dist = nets.policy.apply(unravel(flat), obs)
+    def kl_of(dist):
       return agent.masked_mean(nets.dist.kl(old_dist, dist), batch.valid)
+
+    def surrogate(flat):
+      return gain_of(nets.policy.apply(unravel(flat), obs))
+
+    def mean_kl(flat):
+      return kl_of(nets.policy.apply(unravel(flat), obs))
 
     grad = jax.grad(surrogate)(flat_old)
     kl_grad = jax.grad(mean_kl)
@@ -110,9 +114,9 @@ def make_trpo(nets: networks.ActorCritic, config: TRPOConfig) -> PolicyOptimizer
     params, value_opt, v_loss = agent.fit_value(
         nets, value_tx, params, state.value_opt, batch, key,
         config.value_epochs, config.value_minibatches)
-    new_dist = nets.policy.apply(unravel(flat_new), obs)
-    metrics = {'surrogate_gain': surrogate(flat_new) - surr_old,
-               'kl': mean_kl(flat_new),
+    new_dist = nets.policy.apply(unravel(flat_new), obs)  # one pass, 3 metrics
+    metrics = {'surrogate_gain': gain_of(new_dist) - surr_old,
+               'kl': kl_of(new_dist),
                'mean_excess': agent.mean_excess(new_dist, batch.valid),
                'line_search_accepted': accepted.astype(jp.float32),
                'value_loss': v_loss}
