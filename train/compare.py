@@ -25,6 +25,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from train import learning_curve  # noqa: E402
 from train import metrics_log  # noqa: E402
 
 
@@ -157,7 +158,7 @@ def _plot_by_dimension(table, metric, out_dir):
   ax.grid(alpha=0.3, axis='y')
   ax.legend(fontsize=7)
   fig.tight_layout()
-  fig.savefig(os.path.join(out_dir, f'{metric}_by_dimension.png'), dpi=110)
+  learning_curve.save_figure(fig, os.path.join(out_dir, f'{metric}_by_dimension.png'), dpi=110)
   plt.close(fig)
 
 
@@ -211,7 +212,7 @@ def main(argv) -> int:
   ax.grid(alpha=0.3)
   ax.legend(fontsize=7)
   fig.tight_layout()
-  fig.savefig(os.path.join(args.out, f'{args.metric}_curves.png'), dpi=110)
+  learning_curve.save_figure(fig, os.path.join(args.out, f'{args.metric}_curves.png'), dpi=110)
   plt.close(fig)
   table = '\n'.join(lines)
   dims = by_dimension(finals)

@@ -10,7 +10,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from train import metrics_log  # noqa: E402
+from train import learning_curve  # noqa: E402
 
 R_MIN, R_MAX = 0.1, 0.9
 
@@ -42,7 +42,7 @@ def plot_goal_labels(path, env, goals, returns, iteration) -> None:
     ax.scatter(goals[mask, 0], goals[mask, 1], s=8, c=color, label=label)
   ax.legend(loc='upper right', fontsize=7)
   ax.set_title(f'goals, iteration {iteration}')
-  fig.savefig(path, dpi=100)
+  learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 
@@ -56,23 +56,26 @@ def plot_coverage_map(path, env, eval_success, iteration) -> None:
                       vmin=0.0, vmax=1.0, marker='s', s=40)
   fig.colorbar(points, ax=ax, label='success')
   ax.set_title(f'iteration {iteration}: coverage = {success.mean():.2f}')
-  fig.savefig(path, dpi=100)
+  learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 
 def plot_curve(path, history, key='coverage') -> None:
-  """The task metric against outer iteration, where it was measured."""
-  measured = [h for h in history if key in h and metrics_log.measured(h)]
-  iters = [h['iteration'] for h in measured]
-  values = [h[key] for h in measured]
+  """The task metric against outer iteration, where it was measured.
+
+  One line a seed: a sweep's history holds every seed's records.
+  """
   fig, ax = plt.subplots(figsize=(5, 3.5))
-  ax.plot(iters, values)
+  for seed, records in sorted(learning_curve.measured_series(history,
+                                                              key).items()):
+    ax.plot([r['iteration'] for r in records], [r[key] for r in records],
+            label=f'seed {seed}')
   ax.set_xlabel('outer iteration')
   ax.set_ylabel(key)
   ax.set_ylim(0.0, 1.0)
   ax.grid(alpha=0.3)
   fig.tight_layout()
-  fig.savefig(path, dpi=100)
+  learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 

@@ -17,11 +17,27 @@ from train import metrics_log  # pylint: disable=g-import-not-at-top,wrong-impor
 FILENAME = 'learning_curve.png'
 
 
-def save_figure(fig: Any, path: pathlib.Path) -> None:
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 100,
+                **savefig_kwargs: Any) -> None:
   """Saves so that a kill mid-write never leaves a half-written PNG."""
+  path = pathlib.Path(path)
   tmp = path.with_name(path.stem + '.tmp' + path.suffix)
-  fig.savefig(tmp, dpi=100, bbox_inches='tight')
+  fig.savefig(tmp, dpi=dpi, **savefig_kwargs)
   os.replace(tmp, path)
+
+
+def measured_series(history: Sequence[dict[str, Any]],
+                    metric: str) -> dict[int, list[dict[str, Any]]]:
+  """{seed: records} whose `metric` was measured at their own iteration.
+
+  A carried value would draw a flat step, so it is left out.
+  """
+  by_seed: dict[int, list[dict[str, Any]]] = {}
+  for record in history:
+    if (isinstance(record.get(metric), (int, float))
+        and metrics_log.measured(record)):
+      by_seed.setdefault(record.get('seed', 0), []).append(record)
+  return by_seed
 
 
 def plot(plots_dir: pathlib.Path, history: Sequence[dict[str, Any]],
@@ -39,12 +55,7 @@ def plot(plots_dir: pathlib.Path, history: Sequence[dict[str, Any]],
     The PNG's path.
   """
   plots_dir.mkdir(parents=True, exist_ok=True)
-  by_seed: dict[int, list[dict[str, Any]]] = {}
-  for record in history:
-    # Only measured values: a carried one would draw a flat step.
-    if (isinstance(record.get(metric), (int, float))
-        and metrics_log.measured(record)):
-      by_seed.setdefault(record['seed'], []).append(record)
+  by_seed = measured_series(history, metric)
   fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
   for x_key, ax in zip(('iteration', 'env_steps'), axes):
     for seed, records in sorted(by_seed.items()):
@@ -60,6 +71,6 @@ def plot(plots_dir: pathlib.Path, history: Sequence[dict[str, Any]],
                  transform=axes[0].transAxes)
   fig.suptitle(title)
   path = plots_dir / FILENAME
-  save_figure(fig, path)
+  save_figure(fig, path, bbox_inches='tight')
   plt.close(fig)
   return path

@@ -132,6 +132,7 @@ def save_plots(out, env, snapshots, goal, history):
   import matplotlib  # pylint: disable=g-import-not-at-top
   matplotlib.use('Agg')
   import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+  from train import learning_curve  # pylint: disable=g-import-not-at-top
   goal = np.asarray(goal)
   for it, (points, radius) in snapshots.items():
     fig, ax = plt.subplots(figsize=(6, 2.4))
@@ -139,7 +140,7 @@ def save_plots(out, env, snapshots, goal, history):
                f'iteration {it}: r_B = {radius:g}')
     ax.legend(loc='upper right', fontsize=6, ncol=3)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, f'alice_iter_{it:03d}.png'), dpi=110)
+    learning_curve.save_figure(fig, os.path.join(out, f'alice_iter_{it:03d}.png'), dpi=110)
     plt.close(fig)
   fig, axes = plt.subplots(1, len(snapshots),
                            figsize=(4.2 * len(snapshots), 2.2))
@@ -148,7 +149,7 @@ def save_plots(out, env, snapshots, goal, history):
     plot_panel(ax, env, points, goal, radius,
                f'({tag}) iteration {it}, r_B = {radius:g}')
   fig.tight_layout()
-  fig.savefig(os.path.join(out, 'fig_a18.png'), dpi=110)
+  learning_curve.save_figure(fig, os.path.join(out, 'fig_a18.png'), dpi=110)
   plt.close(fig)
   its = [h['iteration'] for h in history]
   fig, (a0, a1) = plt.subplots(1, 2, figsize=(9, 3))
@@ -162,7 +163,7 @@ def save_plots(out, env, snapshots, goal, history):
   a1.set_xlabel('iteration')
   a1.legend(fontsize=7)
   fig.tight_layout()
-  fig.savefig(os.path.join(out, 'curves.png'), dpi=110)
+  learning_curve.save_figure(fig, os.path.join(out, 'curves.png'), dpi=110)
   plt.close(fig)
 
 

@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from train import goal_plots  # noqa: E402
+from train import learning_curve  # noqa: E402
 
 
 def _frame(ax, env, points) -> None:
@@ -44,7 +45,7 @@ def plot_starts(path, env, xy, returns, goal_xy, iteration, r_min=0.1,
              edgecolors='k', label='goal state', zorder=5)
   ax.legend(loc='upper right', fontsize=7)
   ax.set_title(f'starts, iteration {iteration}')
-  fig.savefig(path, dpi=100)
+  learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 
@@ -58,7 +59,7 @@ def plot_rho0_success(path, env, xy, success, iteration) -> None:
   fig.colorbar(points, ax=ax, label='success')
   ax.set_title(f'iteration {iteration}: success from rho_0 = '
                f'{success.mean():.2f}')
-  fig.savefig(path, dpi=100)
+  learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 
@@ -77,7 +78,7 @@ def plot_good_fraction(path, history) -> None:
   ax.grid(alpha=0.3)
   ax.legend(fontsize=8)
   fig.tight_layout()
-  fig.savefig(path, dpi=100)
+  learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 
