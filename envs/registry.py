@@ -20,7 +20,8 @@ def register(name: str, factory: Callable[..., base.MjxTaskEnv]) -> None:
 def make(name: str, **overrides: Any) -> base.MjxTaskEnv:
   """Builds the task `name`, with config fields overridden by keyword."""
   if name not in _ENVS:
-    raise KeyError(f'unknown task {name!r}; known tasks: {", ".join(ALL_ENVS)}')
+    raise KeyError(f'unknown task {name!r}; known tasks: '
+                   f'{", ".join(sorted(_ENVS))}')
   return _ENVS[name](**overrides)
 
 

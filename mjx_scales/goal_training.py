@@ -12,7 +12,7 @@ in-graph on the space's fixed test points every `eval_every` iterations.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import jax.numpy as jp

@@ -401,3 +401,9 @@ def test_brax_training_wrappers():
       np.testing.assert_array_equal(state.done, 1.0)
       np.testing.assert_array_equal(state.pipeline_state.qpos, first_qpos)
   np.testing.assert_array_equal(state.info['steps'], 1.0)
+
+
+def test_an_unknown_task_names_the_known_ones():
+  with pytest.raises(KeyError, match='unknown task .point_9d.; known tasks: '
+                     '.*point_g_maze'):
+    envs.make('point_9d')

@@ -19,3 +19,25 @@ from mjx_scales.curricula.self_play import make_self_play
 from mjx_scales.curricula.simple import box_sampler
 from mjx_scales.curricula.simple import make_rejection_oracle
 from mjx_scales.curricula.simple import make_uniform
+
+__all__ = [
+    'Curriculum',
+    'CurriculumState',
+    'GoalGanState',
+    'make_goal_gan',
+    'GoalReplayState',
+    'difficulty_metrics',
+    'goid_labels',
+    'learning_progress_labels',
+    'GanConfig',
+    'GanState',
+    'SaggRiacState',
+    'make_sagg_riac',
+    'alice_reward',
+    'bob_reward',
+    'bob_time',
+    'make_self_play',
+    'box_sampler',
+    'make_rejection_oracle',
+    'make_uniform',
+]
