@@ -103,6 +103,11 @@ def make_batch(nets: networks.ActorCritic, params: AgentParams,
   last = last if bootstrap else jp.zeros_like(last)
   adv, target = gae.compute_gae(traj.reward, vals, traj.done, traj.valid,
                                 last, gamma, lam)
+  # A batch without reward (a sparse task never solved) has true advantage 0
+  # everywhere: GAE's values are then critic noise, which advantage
+  # normalisation would blow up to unit scale and the optimiser would follow.
+  rewarded = jp.any((traj.reward != 0) & (traj.valid > 0))
+  adv = jp.where(rewarded, adv, 0.0)
   flat = lambda x: x.reshape((-1,) + x.shape[2:])
   return Batch(flat(traj.obs), flat(traj.action),
                flat(traj.extras['log_prob']), flat(adv), flat(target),

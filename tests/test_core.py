@@ -150,6 +150,41 @@ def test_mean_bound_penalty_pulls_a_saturated_mean_back(algo):
   assert excess[0.0] > before > excess[1.0]
 
 
+def _unrewarded_trajectory(nets, params, key, steps=20, envs_=16):
+  """Time-major samples of the toy policy in which no step earned reward."""
+  obs = jax.random.normal(key, (steps, envs_, 3))
+  dist = agent.dist_params(nets, params, obs)
+  action = nets.dist.sample(dist, key)
+  zeros = jp.zeros((steps, envs_))
+  return rollout.Trajectory(
+      obs=obs, action=action, reward=zeros, done=zeros, valid=jp.ones_like(zeros),
+      extras={'log_prob': nets.dist.log_prob(dist, action)}, metrics={},
+      episode=jp.zeros((steps, envs_), jp.int32), hit=zeros)
+
+
+def test_a_batch_without_reward_does_not_move_the_policy():
+  # Sparse reward, never earned: the true advantage is 0. The critic's noise
+  # must not be normalised into a full trust-region step on nothing.
+  nets = _toy_nets()
+  params = agent.init_params(nets, 3, jax.random.PRNGKey(0))
+  traj = _unrewarded_trajectory(nets, params, jax.random.PRNGKey(1))
+  final_obs = traj.obs[-1]
+  assert float(jp.std(agent.values(nets, params, traj.obs))) > 1e-3
+  batch = agent.make_batch(nets, params, traj, final_obs, jp.ones(16),
+                           0.99, 0.95, True)
+  np.testing.assert_array_equal(batch.advantage, 0.0)
+  for opt in (trpo.make_trpo(nets, trpo.TRPOConfig()),
+              ppo.make_ppo(nets, ppo.PPOConfig(entropy_coef=0.0))):
+    new, _, _ = jax.jit(opt.update)(params, opt.init(params), batch,
+                                    jax.random.PRNGKey(2))
+    jax.tree.map(np.testing.assert_array_equal, new.policy, params.policy)
+  # One rewarded step is signal again.
+  rewarded = traj.replace(reward=traj.reward.at[5, 3].set(1.0))
+  batch = agent.make_batch(nets, params, rewarded, final_obs, jp.ones(16),
+                           0.99, 0.95, True)
+  assert float(jp.abs(batch.advantage).max()) > 0.1
+
+
 def test_ppo_update_moves_policy_toward_advantage():
   nets = _toy_nets()
   params = agent.init_params(nets, 3, jax.random.PRNGKey(0))
