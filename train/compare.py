@@ -158,7 +158,8 @@ def _plot_by_dimension(table, metric, out_dir):
   ax.grid(alpha=0.3, axis='y')
   ax.legend(fontsize=7)
   fig.tight_layout()
-  learning_curve.save_figure(fig, os.path.join(out_dir, f'{metric}_by_dimension.png'), dpi=110)
+  learning_curve.save_figure(
+      fig, os.path.join(out_dir, f'{metric}_by_dimension.png'), dpi=110)
   plt.close(fig)
 
 
@@ -212,7 +213,8 @@ def main(argv) -> int:
   ax.grid(alpha=0.3)
   ax.legend(fontsize=7)
   fig.tight_layout()
-  learning_curve.save_figure(fig, os.path.join(args.out, f'{args.metric}_curves.png'), dpi=110)
+  learning_curve.save_figure(
+      fig, os.path.join(args.out, f'{args.metric}_curves.png'), dpi=110)
   plt.close(fig)
   table = '\n'.join(lines)
   dims = by_dimension(finals)

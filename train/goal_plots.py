@@ -66,10 +66,9 @@ def plot_curve(path, history, key='coverage') -> None:
   One line a seed: a sweep's history holds every seed's records.
   """
   fig, ax = plt.subplots(figsize=(5, 3.5))
-  for seed, records in sorted(learning_curve.measured_series(history,
-                                                              key).items()):
-    ax.plot([r['iteration'] for r in records], [r[key] for r in records],
-            label=f'seed {seed}')
+  for _, records in sorted(learning_curve.measured_series(history,
+                                                           key).items()):
+    ax.plot([r['iteration'] for r in records], [r[key] for r in records])
   ax.set_xlabel('outer iteration')
   ax.set_ylabel(key)
   ax.set_ylim(0.0, 1.0)
