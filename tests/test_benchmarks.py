@@ -1,0 +1,30 @@
+"""The benchmark scripts run end to end at a tiny size and report every row."""
+
+import json
+import math
+
+import jax
+import jax.numpy as jp
+
+from benchmarks import control_cost
+
+
+def test_control_laws_stay_in_the_action_box():
+  key = jax.random.PRNGKey(0)
+  for law in control_cost.LAWS:
+    u = control_cost.controls(law, key, (256, 8))
+    assert u.shape == (256, 8)
+    assert float(jp.abs(u).max()) <= 1.0
+  assert float(jp.abs(control_cost.controls('zero', key, (4, 2))).max()) == 0
+  assert float(control_cost.controls('uniform', key, (256, 8)).std()) > 0.5
+
+
+def test_control_cost_reports_one_row_per_law(tmp_path, capsys):
+  out = tmp_path / 'rows.json'
+  assert control_cost.main(['--task', 'point_2d', '--batch', '4',
+                            '--steps', '3', '--json', str(out)]) == 0
+  rows = json.loads(out.read_text())
+  assert [r['controls'] for r in rows] == list(control_cost.LAWS)
+  assert all(math.isfinite(r['steps_per_s']) and r['steps_per_s'] > 0
+             for r in rows)
+  assert 'device:' in capsys.readouterr().out
