@@ -36,11 +36,12 @@ boxed 120 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
 fi
 
-# Training with the time left: Uniform on point4d-6d (Fig. 3.7's bar; N = 4
-# took 2 min for 163 iterations at 5 seeds on an H100) and the Ant U-maze
-# runs. Ant runs need more than one call, so their last checkpoint comes
-# back in OUT/runs.tgz; carried to a later call as gpu_carry/runs.tgz, they
-# continue (FROM) instead of starting again. They checkpoint every 5
+# Training with the time left: the Ant U-maze runs (Uniform on point4d-6d,
+# Fig. 3.7's bar, ran to 200 in session 11). Side by side, 3 seeds each,
+# they take about 34 s per outer iteration on an H200, so 300 iterations
+# span many calls. Their last checkpoints come back in OUT/runs.tgz;
+# carried to a later call as gpu_carry/runs.tgz, they continue (FROM)
+# instead of starting again. They checkpoint every 5
 # iterations: a run that outlives SIGTERM's grace (an iteration in flight)
 # is killed and loses what came after its last checkpoint.
 left=$((budget - SECONDS - 40))
@@ -49,9 +50,6 @@ if [ "$mode" != bench ] && [ "$left" -gt 60 ]; then
     FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh "$out" "$left"
   else
     KEEP_CHECKPOINTS=1 bash train/run_gpu_sweep.sh "$out" "$left" \
-      'uniform_point4d --seeds 5 --keep-checkpoints 1' \
-      'uniform_point5d --seeds 5 --keep-checkpoints 1' \
-      'uniform_point6d --seeds 5 --keep-checkpoints 1' \
       'goalgan_ant_maze --seeds 3 --keep-checkpoints 1 --checkpoint-every 5' \
       'uniform_ant_maze --seeds 3 --keep-checkpoints 1 --checkpoint-every 5'
   fi
