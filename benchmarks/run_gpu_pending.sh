@@ -25,14 +25,16 @@ boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
 }
 
 # On a cold H100 (session 7) 130 s boxes were too short for the Ant and arm
-# compiles; goalgan_point4d (done then) is in benchmarks/RESULTS.md.
+# compiles, and on an H200 (session 11) 192 s was too short for the arm's
+# outer iteration. goalgan_point4d, goalgan_ant_maze and the arm's Brownian
+# waves at 200 (and the key's at 2000) are in benchmarks/RESULTS.md.
 if [ "$mode" != train ]; then
-boxed 240 python benchmarks/outer_iteration.py goalgan_ant_maze --seeds 5 \
-  --repeats 2 --json "$out/outer_goalgan_ant_maze.json"
-boxed 200 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
+boxed 360 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
   --json "$out/outer_brownian_key.json"
-boxed 120 python benchmarks/brownian.py --tasks arm_key,arm_ring_peg \
-  --rollouts 200,2000 --json "$out/brownian.json"
+boxed 120 python benchmarks/brownian.py --tasks arm_ring_peg \
+  --rollouts 2000 --json "$out/brownian.json"
+boxed 80 python benchmarks/control_cost.py --task ant_u_maze --batch 1000 \
+  --steps 100 --json "$out/control_cost.json"
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
 fi
 
