@@ -13,6 +13,7 @@ Usage:
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 
@@ -20,7 +21,6 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import jax  # noqa: E402
 import jax.numpy as jp  # noqa: E402
-from mujoco import mjx  # noqa: E402
 
 import envs  # noqa: E402
 from benchmarks import throughput  # noqa: E402
@@ -30,28 +30,10 @@ LAWS = ('uniform', 'normal_0.3', 'zero')
 
 def controls(law: str, key, shape):
   if law == 'uniform':
-    return jax.random.uniform(key, shape, minval=-1.0, maxval=1.0)
+    return throughput.uniform_controls(key, shape)
   if law == 'normal_0.3':
     return jp.clip(0.3 * jax.random.normal(key, shape), -1.0, 1.0)
   return jp.zeros(shape)
-
-
-def bench_law(env, law: str, batch: int, steps: int, key) -> float:
-  model = env.mjx_model
-  data = jax.jit(jax.vmap(env.reset))(jax.random.split(key, batch))
-  data = data.pipeline_state
-
-  @jax.jit
-  def run(data, key):
-    def body(d, k):
-      d = d.replace(ctrl=controls(law, k, (batch, env.action_size)))
-      for _ in range(env.config.n_substeps):
-        d = jax.vmap(mjx.step, in_axes=(None, 0))(model, d)
-      return d, None
-    return jax.lax.scan(body, data, jax.random.split(key, steps))[0]
-
-  _, steady = throughput._time(run, data, key)
-  return batch * steps / steady
 
 
 def main(argv=None) -> int:
@@ -64,7 +46,9 @@ def main(argv=None) -> int:
   env = envs.make(args.task)
   key = jax.random.PRNGKey(0)
   rows = [{'task': args.task, 'batch': args.batch, 'controls': law,
-           'steps_per_s': bench_law(env, law, args.batch, args.steps, key)}
+           'steps_per_s': throughput.bench_raw(
+               env, args.batch, args.steps, key,
+               functools.partial(controls, law))}
           for law in LAWS]
   throughput.report(rows, ['task', 'batch', 'controls', 'steps_per_s'],
                     f'device: {jax.devices()[0].device_kind}', args.json)

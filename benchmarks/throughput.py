@@ -58,7 +58,13 @@ def _batched_states(env, batch: int, key):
   return jax.jit(jax.vmap(env.reset))(keys)
 
 
-def bench_raw(env, batch: int, unroll: int, key) -> float:
+def uniform_controls(key, shape):
+  return jax.random.uniform(key, shape, minval=-1.0, maxval=1.0)
+
+
+def bench_raw(env, batch: int, unroll: int, key,
+              controls=uniform_controls) -> float:
+  """Steps/s of vmapped `mjx.step` driven by `controls(key, [batch, nu])`."""
   model = env.mjx_model
   n_sub = env.config.n_substeps
   data = _batched_states(env, batch, key).pipeline_state
@@ -67,8 +73,7 @@ def bench_raw(env, batch: int, unroll: int, key) -> float:
   @jax.jit
   def run(data, key):
     def body(d, k):
-      d = d.replace(ctrl=jax.random.uniform(k, (batch, action_size),
-                                            minval=-1.0, maxval=1.0))
+      d = d.replace(ctrl=controls(k, (batch, action_size)))
       for _ in range(n_sub):
         d = jax.vmap(mjx.step, in_axes=(None, 0))(model, d)
       return d, None
