@@ -43,7 +43,12 @@ def main(argv=None) -> int:
   parser.add_argument('--steps', type=int, default=50)
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
-  env = envs.make(args.task)
+  if args.batch < 1 or args.steps < 1:
+    parser.error('--batch and --steps must be >= 1')
+  try:
+    env = envs.make(args.task)
+  except KeyError as err:
+    parser.error(str(err.args[0]) if err.args else str(err))
   key = jax.random.PRNGKey(0)
   rows = [{'task': args.task, 'batch': args.batch, 'controls': law,
            'steps_per_s': throughput.bench_raw(

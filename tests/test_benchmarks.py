@@ -3,6 +3,8 @@
 import json
 import math
 
+import pytest
+
 import jax
 import jax.numpy as jp
 
@@ -28,3 +30,14 @@ def test_control_cost_reports_one_row_per_law(tmp_path, capsys):
   assert all(math.isfinite(r['steps_per_s']) and r['steps_per_s'] > 0
              for r in rows)
   assert 'device:' in capsys.readouterr().out
+
+
+def test_control_cost_rejects_bad_input_in_one_line(capsys):
+  cases = ((['--task', 'no_such_task'], "unknown task 'no_such_task'"),
+           (['--task', 'point_2d', '--batch', '0'], 'must be >= 1'))
+  for argv, cause in cases:
+    with pytest.raises(SystemExit) as exit_info:
+      control_cost.main(argv)
+    assert exit_info.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert 'error:' in last and cause in last
