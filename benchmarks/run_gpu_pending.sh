@@ -4,11 +4,13 @@
 # and Brownian benchmarks first, each alone on the GPU and time-boxed, then
 # training runs side by side until the deadline (train/run_gpu_sweep.sh;
 # their run folders, with the last checkpoint, come back as OUT/runs.tgz).
-# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS [all|bench|train]
+# Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS [all|bench|train] [SPEC ...]
 # (600 fits all three benchmarks; with `all`, training starts only with time
-# left over; `train` skips the benchmarks)
+# left over; `train` skips the benchmarks; SPECs, each 'PRESET [--FIELD V]',
+# replace the default Ant U-maze pair)
 set -uo pipefail
 out=${1:?out dir}; budget=${2:?seconds}; mode=${3:-all}
+shift $(($# < 3 ? $# : 3))
 case $mode in all|bench|train) ;; *) echo "mode: all, bench or train" >&2; exit 2;; esac
 export MJX_SCALES_JAX_CACHE=${MJX_SCALES_JAX_CACHE:-/tmp/mjx_scales_cache}
 export XLA_PYTHON_CLIENT_PREALLOCATE=false PYTHONUNBUFFERED=1
@@ -48,12 +50,16 @@ fi
 # is killed and loses what came after its last checkpoint.
 left=$((budget - SECONDS - 40))
 if [ "$mode" != bench ] && [ "$left" -gt 60 ]; then
+  specs=("$@")
+  keep='--keep-checkpoints 1 --checkpoint-every 5'
+  if [ ${#specs[@]} -eq 0 ] && [ ! -f gpu_carry/runs.tgz ]; then
+    specs=('goalgan_ant_maze --seeds 3' 'uniform_ant_maze --seeds 3')
+  fi
+  [ ${#specs[@]} -gt 0 ] && specs=("${specs[@]/%/ $keep}")
   if [ -f gpu_carry/runs.tgz ]; then
-    FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh "$out" "$left"
+    FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh "$out" "$left" "${specs[@]}"
   else
-    KEEP_CHECKPOINTS=1 bash train/run_gpu_sweep.sh "$out" "$left" \
-      'goalgan_ant_maze --seeds 3 --keep-checkpoints 1 --checkpoint-every 5' \
-      'uniform_ant_maze --seeds 3 --keep-checkpoints 1 --checkpoint-every 5'
+    KEEP_CHECKPOINTS=1 bash train/run_gpu_sweep.sh "$out" "$left" "${specs[@]}"
   fi
 fi
 cat "$log"

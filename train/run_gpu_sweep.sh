@@ -10,6 +10,7 @@
 #   RESUME=1 bash train/run_gpu_sweep.sh OUT_DIR SECONDS
 # FROM=TGZ unpacks such a tarball (carried to a fresh machine) and resumes:
 #   FROM=gpu_carry/runs.tgz bash train/run_gpu_sweep.sh OUT_DIR SECONDS
+# Specs given with RESUME or FROM start beside the resumed runs.
 set -uo pipefail
 shopt -s nullglob
 out=${1:?out dir}; budget=${2:?seconds}; shift 2
@@ -27,9 +28,9 @@ if [ "${RESUME:-0}" = 1 ]; then
     timeout -s TERM -k 60 "$budget" python -m train --resume "$dir" \
       --log-every 5 >> "$dir.log" 2>&1 &
   done
-  set --
 fi
-i=0
+# numbered after the folders already there, so a new run never reuses one
+i=$(find "$runs" -mindepth 1 -maxdepth 1 -type d | wc -l)
 for spec in "$@"; do
   i=$((i + 1))
   name=${spec%% *}
