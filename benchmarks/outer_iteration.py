@@ -68,7 +68,8 @@ def bench_preset(name: str, overrides: dict, seeds: int, repeats: int):
           'iteration_s': iter_s, 'env_steps_per_iteration': steps,
           'env_steps_per_s': steps / iter_s, 'raw_mjx_steps_per_s': raw,
           'fraction_of_raw': steps / iter_s / raw,
-          'coverage_after': float(metrics['coverage'].mean())}
+          'task_metric': exp.task_metric,
+          'task_metric_after': float(metrics[exp.task_metric].mean())}
 
 
 def main(argv=None) -> int:

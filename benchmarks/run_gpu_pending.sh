@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Every GPU measurement that issues 3 and 4 still lack, in one device call
-# (benchmarks/RESULTS.md, "Not measured on a GPU yet"): the outer-iteration
-# and Brownian benchmarks first, each alone on the GPU and time-boxed, then
+# (benchmarks/RESULTS.md, "Not measured on a GPU yet"): the benchmark
+# first, alone on the GPU and time-boxed, then
 # training runs side by side until the deadline (train/run_gpu_sweep.sh;
 # their run folders, with the last checkpoint, come back as OUT/runs.tgz).
 # Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS [all|bench|train] [SPEC ...]
-# (600 fits all three benchmarks; with `all`, training starts only with time
+# (600 fits the benchmark; with `all`, training starts only with time
 # left over; `train` skips the benchmarks; SPECs, each 'PRESET [--FIELD V]',
 # replace the default Ant U-maze pair)
 set -uo pipefail
@@ -19,41 +19,39 @@ log=$out/bench.log
 nvidia-smi -L | tee "$log"
 
 boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
-  # (scaled down when the whole budget is under the 560 s the boxes sum to)
+  # (scaled down when the whole budget is under the 200 s the boxes sum to)
   local limit=$1; shift
-  [ "$budget" -lt 560 ] && limit=$((limit * budget / 560))
+  [ "$budget" -lt 200 ] && limit=$((limit * budget / 200))
   echo "== $*" >> "$log"
   timeout -s TERM "$limit" "$@" 2>&1 | grep -v -i warp >> "$log"
 }
 
 # On a cold H100 (session 7) 130 s boxes were too short for the Ant and arm
-# compiles, and on an H200 (session 11) 192 s was too short for the arm's
-# outer iteration. goalgan_point4d, goalgan_ant_maze and the arm's Brownian
-# waves at 200 (and the key's at 2000) are in benchmarks/RESULTS.md.
+# compiles, and on an H200 80 s was too short for control_cost's three Ant
+# programs (session 12). Everything else of issues 3 and 4 that times a
+# benchmark is in benchmarks/RESULTS.md.
 if [ "$mode" != train ]; then
-boxed 360 python benchmarks/outer_iteration.py brownian_key --repeats 2 \
-  --json "$out/outer_brownian_key.json"
-boxed 120 python benchmarks/brownian.py --tasks arm_ring_peg \
-  --rollouts 2000 --json "$out/brownian.json"
-boxed 80 python benchmarks/control_cost.py --task ant_u_maze --batch 1000 \
+boxed 200 python benchmarks/control_cost.py --task ant_u_maze --batch 1000 \
   --steps 100 --json "$out/control_cost.json"
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
 fi
 
-# Training with the time left: the Ant U-maze runs (Uniform on point4d-6d,
-# Fig. 3.7's bar, ran to 200 in session 11). Side by side, 3 seeds each,
-# they take about 34 s per outer iteration on an H200, so 300 iterations
-# span many calls. Their last checkpoints come back in OUT/runs.tgz;
-# carried to a later call as gpu_carry/runs.tgz, they continue (FROM)
-# instead of starting again. They checkpoint every 5
-# iterations: a run that outlives SIGTERM's grace (an iteration in flight)
-# is killed and loses what came after its last checkpoint.
+# Training with the time left: by default the Ant U-maze pair of Fig. 3.2b,
+# one seed each (3 seeds each took about 34 s per outer iteration side by
+# side on an H200, 2.8 hours for 300). Their last checkpoints come back in
+# OUT/runs.tgz; carried to a later call as gpu_carry/runs.tgz, they continue
+# (FROM) instead of starting again. They checkpoint every 5 iterations: a
+# run that outlives SIGTERM's grace (an iteration in flight) is killed and
+# loses what came after its last checkpoint. A tarball over the device's
+# return limit does not come back: on a still-warm machine, `RESUME=1 bash
+# train/run_gpu_sweep.sh OUT SECONDS` finishes the runs and returns them
+# without checkpoints.
 left=$((budget - SECONDS - 40))
 if [ "$mode" != bench ] && [ "$left" -gt 60 ]; then
   specs=("$@")
   keep='--keep-checkpoints 1 --checkpoint-every 5'
   if [ ${#specs[@]} -eq 0 ] && [ ! -f gpu_carry/runs.tgz ]; then
-    specs=('goalgan_ant_maze --seeds 3' 'uniform_ant_maze --seeds 3')
+    specs=('goalgan_ant_maze' 'uniform_ant_maze')
   fi
   [ ${#specs[@]} -gt 0 ] && specs=("${specs[@]/%/ $keep}")
   if [ -f gpu_carry/runs.tgz ]; then

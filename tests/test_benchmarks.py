@@ -41,3 +41,21 @@ def test_control_cost_rejects_bad_input_in_one_line(capsys):
     assert exit_info.value.code == 2
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert 'error:' in last and cause in last
+
+
+def test_outer_iteration_reports_a_start_presets_own_metric(tmp_path):
+  # Start presets log success from rho_0, not coverage; the script once
+  # read 'coverage' after timing everything and lost a GPU call's row.
+  from benchmarks import outer_iteration
+  out = tmp_path / 'rows.json'
+  tiny = ['iterations=2', 'num_envs=12', 'policy_iterations=2',
+          'num_new_starts=16', 'num_old_starts=8', 'brownian_horizon=10',
+          'brownian_rollouts=8', 'brownian_rounds=2', 'num_eval_starts=20',
+          'horizon=60', 'eval_every=1', 'brownian_escape_factor=1']
+  assert outer_iteration.main(['brownian_gmaze', '--repeats', '1', '--set',
+                               *tiny, '--json', str(out)]) == 0
+  (row,) = json.loads(out.read_text())
+  assert row['task_metric'] == 'success_rho0'
+  assert 0.0 <= row['task_metric_after'] <= 1.0
+  assert row['env_steps_per_iteration'] == 12 * 60 * 2
+  assert row['iteration_s'] > 0 and row['raw_mjx_steps_per_s'] > 0

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Thesis runs side by side on one device machine within a time budget; every
-# run folder (checkpoints left out unless KEEP_CHECKPOINTS=1) comes back as
-# OUT_DIR/runs.tgz. A run still going at the deadline gets SIGTERM, which the
+# run folder comes back as OUT_DIR/runs_metrics.tgz, without checkpoints,
+# and with them as OUT_DIR/runs.tgz when KEEP_CHECKPOINTS=1. A run still going at the deadline gets SIGTERM, which the
 # launcher turns into a checkpointed stop, so its metrics and plots so far
 # are kept. Usage:
 #   bash train/run_gpu_sweep.sh OUT_DIR SECONDS 'PRESET [--FIELD VALUE ...]' ...
@@ -40,6 +40,12 @@ for spec in "$@"; do
 done
 wait
 for log in "$runs"/*.log; do echo "== $log"; grep -v -i warp "$log" | tail -3; done
-exclude=(--exclude=checkpoints)
-[ "${KEEP_CHECKPOINTS:-0}" = 1 ] && exclude=()
-tar czf "$out/runs.tgz" "${exclude[@]}" -C /tmp gpu_runs
+tar czf "$out/runs_metrics.tgz" --exclude=checkpoints -C /tmp gpu_runs
+if [ "${KEEP_CHECKPOINTS:-0}" = 1 ]; then
+  tar czf "$out/runs.tgz" -C /tmp gpu_runs
+  # The device returns files of at most 16 MiB: a bigger tarball stays behind,
+  # and runs_metrics.tgz (no checkpoints) still comes back.
+  size=$(stat -c %s "$out/runs.tgz")
+  [ "$size" -gt $((16 * 1024 * 1024)) ] && echo "runs.tgz is $((size >> 20)) MiB," \
+    "over the 16 MiB a file may come back with; runs_metrics.tgz holds the metrics"
+fi
