@@ -14,11 +14,11 @@ Usage:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
 import time
+import typing
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -26,16 +26,21 @@ import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
 from mjx_scales import sweep  # noqa: E402
+from train import configs  # noqa: E402
 from train import presets  # noqa: E402
+from train.errors import UsageError  # noqa: E402
 
 
 def _parse_overrides(pairs, config):
-  types = {f.name: type(getattr(config, f.name))
-           for f in dataclasses.fields(config)}
+  # The launcher's own parser: bools, tuples and bad values read as there.
+  hints = typing.get_type_hints(type(config))
   out = {}
   for pair in pairs:
-    key, value = pair.split('=', 1)
-    out[key] = types[key](value)
+    key, sep, value = pair.partition('=')
+    if not sep or key not in hints:
+      raise UsageError(f'--set {pair!r}: expected FIELD=VALUE with a field '
+                       f'of {type(config).__name__}')
+    out[key] = configs.parse_value(value, hints[key], f'--set {key}')
   return out
 
 
@@ -85,9 +90,16 @@ def main(argv=None) -> int:
                          os.path.expanduser('~/.cache/mjx_scales/jax'))
   jax.config.update('jax_compilation_cache_dir', cache)
   rows = []
+  overrides = {}
+  for name in args.presets:  # every bad argument before anything compiles
+    if name not in presets.PRESETS:
+      parser.error(f'unknown preset {name!r}')
+    try:
+      overrides[name] = _parse_overrides(args.set, presets.PRESETS[name]())
+    except UsageError as e:
+      parser.error(str(e))
   for name in args.presets:
-    overrides = _parse_overrides(args.set, presets.PRESETS[name]())
-    row = bench_preset(name, overrides, args.seeds, args.repeats)
+    row = bench_preset(name, overrides[name], args.seeds, args.repeats)
     rows.append(row)
     print(json.dumps(row), flush=True)
   cols = ['preset', 'seeds', 'num_envs', 'init_compile_s',

@@ -59,3 +59,16 @@ def test_outer_iteration_reports_a_start_presets_own_metric(tmp_path):
   assert 0.0 <= row['task_metric_after'] <= 1.0
   assert row['env_steps_per_iteration'] == 12 * 60 * 2
   assert row['iteration_s'] > 0 and row['raw_mjx_steps_per_s'] > 0
+
+
+@pytest.mark.parametrize('argv', [['no_such_preset'],
+                                  ['goalgan_point4d', '--set', 'num_envs=1.5'],
+                                  ['goalgan_point4d', '--set', 'bogus=1']])
+def test_outer_iteration_bad_arguments_are_one_usage_line(argv, capsys):
+  from benchmarks import outer_iteration
+  with pytest.raises(SystemExit) as exit_info:
+    outer_iteration.main(argv)
+  assert exit_info.value.code == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert 'error:' in err[-1]
+  assert 'Traceback' not in '\n'.join(err)
