@@ -23,7 +23,9 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   assert config.hidden == (32, 32) and config.activation == 'tanh'
   assert config.init_std == 1.0  # rllab's GaussianMLPPolicy (environments.md)
   assert config.gan_iterations == 200
-  assert config.gan_generator_target == 0.0  # Eq. 3.5: c = 0
+  # Eq. 3.5: c = 0; N = 4 departs on measurement (README): the original
+  # code's c = 1.
+  assert config.gan_generator_target == (1.0 if n == 4 else 0.0)
   assert (config.num_goals, config.num_new_goals) == (300, 200)  # 2/3, 1/3
   assert (config.r_min, config.r_max) == (0.1, 0.9)
   assert config.iterations == 200  # Fig. 3.7: after 200 outer iterations
