@@ -106,3 +106,14 @@ def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
     assert cls().mean_bound_coef == want, name
   # Runs older than the field ran without the penalty: the base default.
   assert start_presets.StartReach().mean_bound_coef == 0.0
+
+
+def test_a_tasks_gan_settings_reach_only_the_methods_with_a_gan():
+  # point4d's generator target is a GAN setting: Uniform's config (and so
+  # compare's grouping of its runs) must not carry it.
+  for name, cls in presets.PRESETS.items():
+    if not name.endswith('_point4d'):
+      continue
+    config = cls()
+    want = 1.0 if config.curriculum in presets.GAN_CURRICULA else 0.0
+    assert config.gan_generator_target == want, name

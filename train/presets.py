@@ -196,7 +196,8 @@ _GOAL_TASKS = {
     # c = 1 0.953 +- 0.030. N = 5 and 6 keep c = 0 (0.971, 0.893).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
-                          **({'gan_generator_target': 1.0} if n == 4 else {}),
+                          **({'gan': dict(gan_generator_target=1.0)}
+                             if n == 4 else {}),
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (4, 5, 6)},
     # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (environments.md:
     # horizon 500, batch 20k, fixed std). 4 queued episodes per env give
@@ -237,10 +238,17 @@ _THESIS_GOAL_DEFAULTS = dict(algo='trpo', gamma=0.998, gae_lambda=0.995,
                              init_std=1.0)
 
 
+GAN_CURRICULA = ('goal_gan', 'gan_fit_all', 'learning_progress')
+
+
 def _goal_preset(task_name, method_name):
   spec = dict(_THESIS_GOAL_DEFAULTS, **_GOAL_TASKS[task_name],
               **_GOAL_METHODS[method_name])
   ref, what = spec.pop('ref'), spec.pop('what')
+  # A task's GAN settings reach only the methods that have a GAN.
+  gan_settings = spec.pop('gan', {})
+  if spec['curriculum'] in GAN_CURRICULA:
+    spec.update(gan_settings)
   return _derived_preset(GoalReach, f'{method_name}_{task_name}', spec, ref,
                          f'{what}, {spec["task"]}')
 
