@@ -19,18 +19,20 @@ log=$out/bench.log
 nvidia-smi -L | tee "$log"
 
 boxed() {  # boxed SECONDS COMMAND...: a benchmark that may not outlive SECONDS
-  # (scaled down when the whole budget is under the 200 s the boxes sum to)
+  # (scaled down when the whole budget is under the 440 s the boxes sum to)
   local limit=$1; shift
-  [ "$budget" -lt 200 ] && limit=$((limit * budget / 200))
+  [ "$budget" -lt 440 ] && limit=$((limit * budget / 440))
   echo "== $*" >> "$log"
   timeout -s TERM "$limit" "$@" 2>&1 | grep -v -i warp >> "$log"
 }
 
 # On a cold H100 (session 7) 130 s boxes were too short for the Ant and arm
 # compiles, and on an H200 80 s was too short for control_cost's three Ant
-# programs (session 12). Everything else of issues 3 and 4 that times a
-# benchmark is in benchmarks/RESULTS.md.
+# programs (session 12); the key's outer iteration took about 230 s cold
+# there. Every other benchmark of issues 3 and 4 is in benchmarks/RESULTS.md.
 if [ "$mode" != train ]; then
+boxed 240 python benchmarks/outer_iteration.py brownian_ring --repeats 2 \
+  --json "$out/outer_brownian_ring.json"
 boxed 200 python benchmarks/control_cost.py --task ant_u_maze --batch 1000 \
   --steps 100 --json "$out/control_cost.json"
 echo "== benchmarks done at ${SECONDS} s" >> "$log"
