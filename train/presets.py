@@ -189,11 +189,11 @@ _GOAL_TASKS = {
     # most four attempts". Coverage at 200 with both: N = 4 0.94 +- 0.02
     # (seeds 0-2; A.3 on seed 0: 0.80), N = 5 1.0 (seeds 0-2), N = 6 0.90
     # (seed 0; A.3: 0.53). Noise 0.1 alone collapsed N = 4 (0.35 at 60).
-    # N = 4 also trains G towards c = 1 (the original code's generator loss,
-    # environments.md) instead of Eq. 3.5's c = 0: with c = 0 its generator
-    # collapsed onto the shell one success radius beyond a wall, and 5 seeds
-    # read 0.898 +- 0.113 at 200 (H200, session 12; a seed at 0.69), with
-    # c = 1 0.953 +- 0.030. N = 5 and 6 keep c = 0 (0.971, 0.893).
+    # N = 4's GAN methods also train G towards c = 1 (the original code's
+    # generator loss, environments.md) instead of Eq. 3.5's c = 0: 5 seeds
+    # read 0.953 +- 0.030 at 200 with it and 0.898 +- 0.113 (a seed at 0.69)
+    # without (H200, session 12). Why is open (README). N = 5 and 6 keep
+    # c = 0 (0.971, 0.893).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
                           **({'gan': dict(gan_generator_target=1.0)}
