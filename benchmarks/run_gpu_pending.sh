@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Every GPU measurement that issues 3 and 4 still lack, in one device call
-# (benchmarks/RESULTS.md, "Not measured on a GPU yet"): the benchmark
-# first, alone on the GPU and time-boxed, then
-# training runs side by side until the deadline (train/run_gpu_sweep.sh;
+# (benchmarks/RESULTS.md, "Not measured on a GPU yet"): the benchmarks
+# first, each alone on the GPU and time-boxed, then training runs side by
+# side until the deadline (train/run_gpu_sweep.sh;
 # their run folders, with the last checkpoint, come back as OUT/runs.tgz).
 # Usage: bash benchmarks/run_gpu_pending.sh OUT_DIR SECONDS [all|bench|train] [SPEC ...]
-# (600 fits the benchmark; with `all`, training starts only with time
+# (600 fits both benchmarks; with `all`, training starts only with time
 # left over; `train` skips the benchmarks; SPECs, each 'PRESET [--FIELD V]',
 # replace the default Ant U-maze pair)
 set -uo pipefail

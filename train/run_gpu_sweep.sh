@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Thesis runs side by side on one device machine within a time budget; every
 # run folder comes back as OUT_DIR/runs_metrics.tgz, without checkpoints,
-# and with them as OUT_DIR/runs.tgz when KEEP_CHECKPOINTS=1. A run still going at the deadline gets SIGTERM, which the
-# launcher turns into a checkpointed stop, so its metrics and plots so far
-# are kept. Usage:
+# and with them as OUT_DIR/runs.tgz when KEEP_CHECKPOINTS=1. A run still
+# going at the deadline gets SIGTERM, which the launcher turns into a
+# checkpointed stop, so its metrics and plots so far are kept. Usage:
 #   bash train/run_gpu_sweep.sh OUT_DIR SECONDS 'PRESET [--FIELD VALUE ...]' ...
 # RESUME=1 instead continues every run folder already in /tmp/gpu_runs (on a
 # still-warm machine, or after unpacking a KEEP_CHECKPOINTS=1 tarball there):
@@ -46,6 +46,8 @@ if [ "${KEEP_CHECKPOINTS:-0}" = 1 ]; then
   # The device returns files of at most 16 MiB: a bigger tarball stays behind,
   # and runs_metrics.tgz (no checkpoints) still comes back.
   size=$(stat -c %s "$out/runs.tgz")
-  [ "$size" -gt $((16 * 1024 * 1024)) ] && echo "runs.tgz is $((size >> 20)) MiB," \
-    "over the 16 MiB a file may come back with; runs_metrics.tgz holds the metrics"
+  if [ "$size" -gt $((16 * 1024 * 1024)) ]; then
+    echo "runs.tgz is $((size >> 20)) MiB, over the 16 MiB a file may come" \
+      "back with; runs_metrics.tgz holds the metrics"
+  fi
 fi
