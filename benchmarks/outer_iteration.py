@@ -18,7 +18,6 @@ import json
 import os
 import sys
 import time
-import typing
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -31,21 +30,19 @@ from train import presets  # noqa: E402
 from train.errors import UsageError  # noqa: E402
 
 
-def _parse_overrides(pairs, config):
-  # The launcher's own parser: bools, tuples and bad values read as there.
-  hints = typing.get_type_hints(type(config))
-  out = {}
+def _configured(name: str, pairs) -> object:
+  """The preset's config with `--set FIELD=VALUE` pairs, parsed as the
+  launcher parses its flags."""
+  overrides = {}
   for pair in pairs:
     key, sep, value = pair.partition('=')
-    if not sep or key not in hints:
-      raise UsageError(f'--set {pair!r}: expected FIELD=VALUE with a field '
-                       f'of {type(config).__name__}')
-    out[key] = configs.parse_value(value, hints[key], f'--set {key}')
-  return out
+    if not sep:
+      raise UsageError(f'--set {pair!r}: expected FIELD=VALUE')
+    overrides[key] = value
+  return configs.apply_overrides(presets.PRESETS[name](), overrides, name)
 
 
-def bench_preset(name: str, overrides: dict, seeds: int, repeats: int):
-  config = presets.PRESETS[name](**overrides)
+def bench_preset(name: str, config, seeds: int, repeats: int):
   exp = presets.build_experiment(config, name)
   keys = jax.random.split(jax.random.PRNGKey(config.seed), seeds)
   init = jax.jit(sweep.vmap(exp.init))
@@ -90,16 +87,16 @@ def main(argv=None) -> int:
                          os.path.expanduser('~/.cache/mjx_scales/jax'))
   jax.config.update('jax_compilation_cache_dir', cache)
   rows = []
-  overrides = {}
+  configured = {}
   for name in args.presets:  # every bad argument before anything compiles
     if name not in presets.PRESETS:
       parser.error(f'unknown preset {name!r}')
     try:
-      overrides[name] = _parse_overrides(args.set, presets.PRESETS[name]())
+      configured[name] = _configured(name, args.set)
     except UsageError as e:
       parser.error(str(e))
   for name in args.presets:
-    row = bench_preset(name, overrides[name], args.seeds, args.repeats)
+    row = bench_preset(name, configured[name], args.seeds, args.repeats)
     rows.append(row)
     print(json.dumps(row), flush=True)
   cols = ['preset', 'seeds', 'num_envs', 'init_compile_s',
