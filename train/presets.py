@@ -238,7 +238,10 @@ _THESIS_GOAL_DEFAULTS = dict(algo='trpo', gamma=0.998, gae_lambda=0.995,
                              init_std=1.0)
 
 
-GAN_CURRICULA = ('goal_gan', 'gan_fit_all', 'learning_progress')
+# The curricula that train a Goal GAN, and the label each trains it on.
+_GAN_LABEL_MODES = {'goal_gan': 'goid', 'gan_fit_all': 'fit_all',
+                    'learning_progress': 'learning_progress'}
+GAN_CURRICULA = tuple(_GAN_LABEL_MODES)
 
 
 def _goal_preset(task_name, method_name):
@@ -317,8 +320,7 @@ def make_curriculum(config: GoalReach, env):
     return curricula.make_sagg_riac(
         low, high, num_goals=num, start=start,
         reach_eps=env.goal_eps), ('achieved',), ()
-  label_mode = {'goal_gan': 'goid', 'gan_fit_all': 'fit_all',
-                'learning_progress': 'learning_progress'}[config.curriculum]
+  label_mode = _GAN_LABEL_MODES[config.curriculum]
   gan = curricula.make_goal_gan(
       low, high, num_new=config.num_new_goals,
       num_replay=num - config.num_new_goals, r_min=config.r_min,
