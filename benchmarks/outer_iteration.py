@@ -4,7 +4,8 @@ For each preset: compile time of init and of the first outer iteration,
 steady seconds per outer iteration (median of --repeats), the env steps it
 simulates per second, and raw vmapped `mjx.step` of the same model at the
 same batch (episodes per policy iteration) and horizon, measured in the same
-process. `--seeds N` times the vmapped N-seed sweep program instead.
+process. The programs are the launcher's (`train.runner.programs`); `--seeds
+N` times the vmapped N-seed sweep program instead of one seed's.
 
 Usage:
   python benchmarks/outer_iteration.py goalgan_point2d goalgan_ant_maze \
@@ -24,9 +25,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
-from mjx_scales import sweep  # noqa: E402
 from train import configs  # noqa: E402
 from train import presets  # noqa: E402
+from train import runner  # noqa: E402
 from train.errors import UsageError  # noqa: E402
 
 
@@ -44,9 +45,12 @@ def _configured(name: str, pairs) -> object:
 
 def bench_preset(name: str, config, seeds: int, repeats: int):
   exp = presets.build_experiment(config, name)
-  keys = jax.random.split(jax.random.PRNGKey(config.seed), seeds)
-  init = jax.jit(sweep.vmap(exp.init))
-  step = jax.jit(sweep.vmap(exp.step))
+  # The launcher's own programs and keys, so this times what a run runs.
+  options = runner.RunOptions(iterations=config.iterations, seeds=seeds,
+                              base_seed=config.seed)
+  keys = runner.seed_keys(options)
+  init_fn, step_fn = runner.programs(exp, seeds)
+  init, step = jax.jit(init_fn), jax.jit(step_fn)
   start = time.perf_counter()
   state = jax.block_until_ready(init(keys))
   init_s = time.perf_counter() - start
@@ -83,9 +87,7 @@ def main(argv=None) -> int:
                       help='config overrides key=value')
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
-  cache = os.environ.get('MJX_SCALES_JAX_CACHE',
-                         os.path.expanduser('~/.cache/mjx_scales/jax'))
-  jax.config.update('jax_compilation_cache_dir', cache)
+  runner.enable_compilation_cache()
   rows = []
   configured = {}
   for name in args.presets:  # every bad argument before anything compiles

@@ -392,12 +392,16 @@ class ArmTask(base.MjxTaskEnv):
 
   def tracked_points(self, qpos: jax.Array) -> jax.Array:
     """[B, 3] the tracked point (m) of each qpos [B, 7], by kinematics."""
+    return self._tracked_points(jp.asarray(qpos, jp.float32))
 
+  @functools.cached_property
+  def _tracked_points(self):
+    # Jitted: plots and start-set checks call it eagerly, op by op otherwise.
     def point(q):
       data = mjx.make_data(self.mjx_model).replace(qpos=q)
       return self.tracked_point(mjx.kinematics(self.mjx_model, data))
 
-    return jax.vmap(point)(jp.asarray(qpos, jp.float32))
+    return jax.jit(jax.vmap(point))
 
   def start_plot_xy(self, qpos: jax.Array) -> jax.Array:
     """[B, 2] x and z of the tracked point (a side view) per start [B, 7]."""

@@ -251,9 +251,15 @@ class MjxTaskEnv(brax_base.Env):
 
   def achieved_goal_of_start(self) -> jax.Array:
     """f(s_0) of the default start state (e.g. SAGG-RIAC's reset point)."""
-    qpos, qvel = self.sample_start(jax.random.PRNGKey(0))
-    data = mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel)
-    return self.achieved_goal(mjx.forward(self.mjx_model, data))
+    # One jitted program: run eagerly, mjx.forward dispatches (and compiles)
+    # hundreds of small ops, about 27 s on 2 CPU cores.
+    @jax.jit
+    def of_start(key):
+      qpos, qvel = self.sample_start(key)
+      data = mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel)
+      return self.achieved_goal(mjx.forward(self.mjx_model, data))
+
+    return of_start(jax.random.PRNGKey(0))
 
   def default_goal(self) -> jax.Array:
     """The fixed goal of start-conditioned tasks."""

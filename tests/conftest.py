@@ -1,20 +1,48 @@
 """Fixtures shared by the test modules."""
 
+import os
+import tempfile
+
 import jax
 import pytest
+
+from train import runner
+
+# One fresh persistent compilation cache for the session, set before any
+# test module imports: the user's cache stays out of it, and a program that
+# several tests compile (tests/tiny.py) compiles once.
+os.environ[runner.JAX_CACHE_ENV] = tempfile.mkdtemp(prefix='mjx_scales_test_jax_')
+
+
+@pytest.fixture(scope='session', autouse=True)
+def _compilation_cache():
+  runner.enable_compilation_cache()
+
+
+def _set_fast_compile(on: bool) -> bool:
+  prev = jax.config.read('jax_disable_most_optimizations')
+  jax.config.update('jax_disable_most_optimizations', on)
+  return prev
 
 
 @pytest.fixture(autouse=True)
 def _fast_compile(request):
   """XLA's slow optimisation passes off: most tests compile far more than
-  they run, and on CI's 2 cores compiling is most of the suite's time."""
-  if request.node.get_closest_marker('optimized'):
-    yield
-    return
-  prev = jax.config.read('jax_disable_most_optimizations')
-  jax.config.update('jax_disable_most_optimizations', True)
+  they run, and on CI's 2 cores compiling is most of the suite's time.
+  Tests marked `optimized` run far more than they compile."""
+  prev = _set_fast_compile(not request.node.get_closest_marker('optimized'))
   yield
-  jax.config.update('jax_disable_most_optimizations', prev)
+  _set_fast_compile(prev)
+
+
+@pytest.fixture(scope='module')
+def module_fast_compile():
+  """`_fast_compile` for a module fixture, which sets up before it: the
+  passes stay off until the module's last test (worker threads compiling
+  in the background see the setting too)."""
+  prev = _set_fast_compile(True)
+  yield
+  _set_fast_compile(prev)
 
 
 @pytest.fixture

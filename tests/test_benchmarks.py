@@ -10,6 +10,8 @@ import jax.numpy as jp
 
 from benchmarks import control_cost
 
+import tiny
+
 
 def test_control_laws_stay_in_the_action_box():
   key = jax.random.PRNGKey(0)
@@ -47,17 +49,15 @@ def test_outer_iteration_reports_a_start_presets_own_metric(tmp_path):
   # Start presets log success from rho_0, not coverage; the script once
   # read 'coverage' after timing everything and lost a GPU call's row.
   from benchmarks import outer_iteration
+  # The sweep that tests/test_evaluate.py launches, from the session's cache.
   out = tmp_path / 'rows.json'
-  tiny = ['iterations=2', 'num_envs=12', 'policy_iterations=2',
-          'num_new_starts=16', 'num_old_starts=8', 'brownian_horizon=10',
-          'brownian_rollouts=8', 'brownian_rounds=2', 'num_eval_starts=20',
-          'horizon=60', 'eval_every=1', 'brownian_escape_factor=1']
-  assert outer_iteration.main(['brownian_gmaze', '--repeats', '1', '--set',
-                               *tiny, '--json', str(out)]) == 0
+  assert outer_iteration.main([
+      'brownian_gmaze', '--repeats', '1', '--seeds', str(tiny.SEEDS),
+      '--set', *tiny.as_pairs(tiny.BROWNIAN_GMAZE), '--json', str(out)]) == 0
   (row,) = json.loads(out.read_text())
   assert row['task_metric'] == 'success_rho0'
   assert 0.0 <= row['task_metric_after'] <= 1.0
-  assert row['env_steps_per_iteration'] == 12 * 60 * 2
+  assert row['env_steps_per_iteration'] == 12 * 60 * 2 * tiny.SEEDS
   assert row['iteration_s'] > 0 and row['raw_mjx_steps_per_s'] > 0
 
 

@@ -24,13 +24,17 @@ from mujoco import mjx
 import envs
 
 # point_3d..point_5d differ from point_2d and point_6d only in how many
-# slide joints they have; their four compiles each run with `-m slow`.
-_MIDDLE_DIMS = ('point_3d', 'point_4d', 'point_5d')
-NAMES = [pytest.param(n, marks=pytest.mark.slow) if n in _MIDDLE_DIMS else n
+# slide joints they have, and the U-maze and four rooms from the G and
+# multi-path mazes (which presets use) only in their wall layout: their
+# compiles, four each, run with `-m slow`.
+_SLOW = ('point_3d', 'point_4d', 'point_5d', 'point_u_maze',
+         'point_four_rooms')
+NAMES = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n
          for n in envs.ALL_ENVS]
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
-WALLED = ('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
-          'point_four_rooms', 'ant_u_maze')
+WALLED = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n
+          for n in ('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
+                    'point_four_rooms', 'ant_u_maze')]
 NUM_STEPS = 100
 HOLD = 10  # random controls are held for HOLD steps so the agents travel
 BATCH = 4
@@ -153,16 +157,13 @@ _PROGRAMS = _Programs()
 
 
 @pytest.fixture(scope='module', autouse=True)
-def _compile_all(request):
+def _compile_all(request, module_fast_compile):
   items = [i for i in request.session.items if i.module is request.module]
   names = sorted({i.callspec.params['name'] for i in items
                   if hasattr(i, 'callspec') and 'name' in i.callspec.params})
-  prev = jax.config.read('jax_disable_most_optimizations')
-  jax.config.update('jax_disable_most_optimizations', True)
   _PROGRAMS.start(names, any('brax' in i.name for i in items))
   yield
   _PROGRAMS.close()
-  jax.config.update('jax_disable_most_optimizations', prev)
 
 
 @functools.cache

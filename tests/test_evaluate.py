@@ -14,13 +14,9 @@ import pytest
 from train import cli
 from train import evaluate
 from train import presets
+from train import runner
 
-_TINY = ('--num_envs', '12', '--policy_iterations', '2', '--num_new_starts',
-         '16', '--num_old_starts', '8', '--brownian_horizon', '10',
-         '--brownian_rollouts', '8', '--brownian_rounds', '2',
-         '--num_eval_starts', '20', '--horizon', '60', '--eval_every', '1',
-         '--brownian_escape_factor', '1')
-
+import tiny
 
 def _launch(*argv):
   out, err = io.StringIO(), io.StringIO()
@@ -36,11 +32,12 @@ def _snapshot(path):
 
 
 @pytest.fixture(scope='module')
-def sweep_run(tmp_path_factory):
+def sweep_run(tmp_path_factory, module_fast_compile):
   """brownian_gmaze, tiny, seeds 4 and 5 as one program, 1 iteration."""
   run_dir = tmp_path_factory.mktemp('eval') / 'run'
-  code, _, err = _launch('brownian_gmaze', *_TINY, '--seed', '4', '--seeds',
-                         '2', '--iterations', '1', '--checkpoint-every', '1',
+  code, _, err = _launch('brownian_gmaze', *tiny.as_flags(tiny.BROWNIAN_GMAZE),
+                         '--seed', '4', '--seeds', str(tiny.SEEDS),
+                         '--iterations', '1', '--checkpoint-every', '1',
                          '--plot-every', '0', '--run-dir', str(run_dir))
   assert code == 0, err
   return run_dir
@@ -52,13 +49,16 @@ def test_each_seed_is_measured_with_its_own_restored_state(sweep_run):
   assert [row['seed'] for row in result['seeds']] == [4, 5]
   # Checkpoint 0 is the initial state, which init rebuilds from each seed's
   # key: seed s's row must be seed s's policy, measured as the command says.
-  args = dict(zip(_TINY[::2], _TINY[1::2]))
-  config = presets.PRESETS['brownian_gmaze'](**{
-      k[2:]: int(v) for k, v in args.items()}, iterations=1)
+  config = presets.PRESETS['brownian_gmaze'](**tiny.BROWNIAN_GMAZE,
+                                             iterations=1)
   exp = presets.build_experiment(config)
   measure = jax.jit(exp.evaluate, static_argnums=(2, 3))
-  for row in result['seeds']:
-    state = jax.jit(exp.init)(jax.random.PRNGKey(row['seed']))
+  # The launcher's sweep init (a hit in the session's compilation cache).
+  init, _ = runner.programs(exp, tiny.SEEDS)
+  seeds = [row['seed'] for row in result['seeds']]
+  states = jax.jit(init)(jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds]))
+  for i, row in enumerate(result['seeds']):
+    state = jax.tree.map(lambda x: x[i], states)
     want = measure(state, jax.random.fold_in(jax.random.PRNGKey(3),
                                              row['seed']), 2, False)
     np.testing.assert_allclose(row['per_point'], np.asarray(want), atol=1e-6)

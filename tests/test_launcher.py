@@ -13,7 +13,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 import types
 
@@ -21,10 +20,8 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(REPO), str(REPO / 'tests')]
-# Keep the tests' compiled programs out of the user's cache; shared by the
-# subprocesses so that they compile less.
-_CACHE = tempfile.mkdtemp(prefix='mjx_scales_test_jax_')
-os.environ['MJX_SCALES_JAX_CACHE'] = _CACHE
+# The session's compilation cache (tests/conftest.py) reaches the
+# subprocesses through the environment, so that they compile less.
 
 # pylint: disable=g-import-not-at-top,wrong-import-position
 import launcher_toy

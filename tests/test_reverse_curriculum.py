@@ -12,7 +12,9 @@ import envs
 from envs import point_maze
 from mjx_scales import sweep
 from mjx_scales.curricula import brownian
-from train import presets, start_plots
+from train import presets, runner, start_plots
+
+import tiny
 
 
 @functools.lru_cache(maxsize=None)
@@ -164,23 +166,21 @@ def test_brownian_from_all_starts_selects_everything():
     brownian.make_brownian(_fake_nearby, select='best')
 
 
-_TINY = dict(iterations=2, num_envs=12, policy_iterations=2,
-             num_new_starts=16, num_old_starts=8, brownian_horizon=10,
-             brownian_rollouts=8, brownian_rounds=2, num_eval_starts=20,
-             horizon=60, eval_every=1)
+_TINY = dict(tiny.BROWNIAN_GMAZE, iterations=2)
 
 
 def test_start_sweep_compiles_once_and_plots(tmp_path):
-  # No escape expansions: each would trace and compile another Brownian
-  # rollout (test_escape_climbs_to_longer_expansions_and_resets covers them).
-  config = presets.PRESETS['brownian_gmaze'](**_TINY,
-                                             brownian_escape_factor=1)
+  # No escape expansions (test_escape_climbs_to_longer_expansions_and_resets
+  # covers them). The launcher's programs, as the evaluate and benchmark
+  # tests compile them.
+  config = presets.PRESETS['brownian_gmaze'](**_TINY)
   exp = presets.build_experiment(config, 'brownian_gmaze')
   assert exp.task_metric == 'success_rho0'
-  keys = jax.random.split(jax.random.PRNGKey(0), 2)
-  state = jax.jit(sweep.vmap(exp.init))(keys)
+  init, step = runner.programs(exp, tiny.SEEDS)
+  keys = jax.random.split(jax.random.PRNGKey(0), tiny.SEEDS)
+  state = jax.jit(init)(keys)
   shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
-  step = jax.jit(sweep.vmap(exp.step))
+  step = jax.jit(step)
   history = []
   for _ in range(2):
     state, metrics = step(state)
