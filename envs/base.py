@@ -9,6 +9,7 @@ An env is a Brax `Env` (so Brax's training wrappers drive it unchanged) whose
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Callable
 
 import jax
@@ -131,8 +132,9 @@ class MjxTaskEnv(brax_base.Env):
     return state.replace(pipeline_state=data, obs=obs, reward=reward,
                          done=done, metrics=metrics, info=info)
 
-  @property
+  @functools.cached_property
   def observation_size(self) -> int:
+    # Cached: each call traces a whole reset (seconds for the arm).
     state = jax.eval_shape(self.reset, jax.random.PRNGKey(0))
     return state.obs.shape[-1]
 
