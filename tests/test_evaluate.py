@@ -18,6 +18,7 @@ from train import runner
 
 import tiny
 
+
 def _launch(*argv):
   out, err = io.StringIO(), io.StringIO()
   with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
