@@ -8,10 +8,22 @@ import pytest
 
 from train import runner
 
+
+
+def _session_cache_dir() -> str:
+  # pytest-xdist's workers share one run id, so they share one cache.
+  run_id = os.environ.get('PYTEST_XDIST_TESTRUNUID')
+  if run_id is None:
+    return tempfile.mkdtemp(prefix='mjx_scales_test_jax_')
+  path = os.path.join(tempfile.gettempdir(), f'mjx_scales_test_jax_{run_id}')
+  os.makedirs(path, exist_ok=True)
+  return path
+
+
 # One fresh persistent compilation cache for the session, set before any
 # test module imports: the user's cache stays out of it, and a program that
 # several tests compile (tests/tiny.py) compiles once.
-os.environ[runner.JAX_CACHE_ENV] = tempfile.mkdtemp(prefix='mjx_scales_test_jax_')
+os.environ[runner.JAX_CACHE_ENV] = _session_cache_dir()
 
 
 @pytest.fixture(scope='session', autouse=True)

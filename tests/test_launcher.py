@@ -219,7 +219,7 @@ def test_sigkill_mid_run_resumes_from_last_checkpoint(tmp_path):
        '--run-dir', str(run_dir)],
       env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
   metrics = run_dir / 'metrics.jsonl'
-  deadline = time.time() + 60
+  deadline = time.time() + 180  # generous: two xdist workers share 2 cores
   try:
     while time.time() < deadline and proc.poll() is None:
       if metrics.exists() and metrics.read_text().count('\n') >= 12:
@@ -528,13 +528,13 @@ def test_progress_line_rewrites_itself_on_a_tty():
 def test_subprocess_cli(tmp_path):
   env = _subprocess_env()
   done = subprocess.run([sys.executable, '-m', 'train', '--help'], cwd=REPO,
-                        env=env, capture_output=True, text=True, timeout=60)
+                        env=env, capture_output=True, text=True, timeout=180)
   assert done.returncode == 0 and 'usage: python -m train' in done.stdout
   new = tmp_path / 'new'
   done = subprocess.run(
       [sys.executable, str(REPO / 'tests' / 'launcher_toy.py'), 'toy',
        '--run-dir', str(new), '--batch_size', 'lots'],
-      cwd=REPO, env=env, capture_output=True, text=True, timeout=60)
+      cwd=REPO, env=env, capture_output=True, text=True, timeout=180)
   assert done.returncode == 2
   assert done.stderr.splitlines() == [
       "error: --batch_size expects an int, got 'lots'"]
