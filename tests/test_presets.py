@@ -23,15 +23,15 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   assert config.hidden == (32, 32) and config.activation == 'tanh'
   assert config.init_std == 1.0  # rllab's GaussianMLPPolicy (environments.md)
   assert config.gan_iterations == 200
-  # Eq. 3.5: c = 0; N = 4 departs on measurement (README): the original
-  # code's c = 1.
+  # Eq. 3.5: c = 0; N = 4 departs on measurement (docs/lab_notes.md): the
+  # original code's c = 1.
   assert config.gan_generator_target == (1.0 if n == 4 else 0.0)
   assert (config.num_goals, config.num_new_goals) == (300, 200)  # 2/3, 1/3
   assert (config.r_min, config.r_max) == (0.1, 0.9)
   assert config.iterations == 200  # Fig. 3.7: after 200 outer iterations
   assert config.curriculum == 'goal_gan' and config.label_source == 'training'
   # A.3's "at most four attempts" per goal; N >= 4 also departs from A.3's
-  # unit goal noise on measurement (README): 0.1.
+  # unit goal noise on measurement (docs/lab_notes.md): 0.1.
   assert config.episodes_per_env == 4
   assert config.goal_noise == (0.1 if n >= 4 else 1.0)
 
@@ -70,7 +70,7 @@ def test_ant_tasks_match_chapter_3_5():
 
 def test_multipath_gives_each_goal_up_to_four_attempts():
   # A.3: "the success rate of most goals is computed as an average of at
-  # most four attempts"; measured better (README, session 5).
+  # most four attempts"; measured better (docs/lab_notes.md, session 5).
   for method in ('goalgan', 'uniform', 'sagg_riac'):
     config = presets.PRESETS[f'{method}_multipath']()
     assert config.episodes_per_env == 4 and config.num_envs == 100

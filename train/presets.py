@@ -182,8 +182,8 @@ _GOAL_TASKS = {
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           episodes_per_env=4, ref='ch. 3.5 Fig. 3.7, A.3')
        for n in (2, 3)},
-    # N >= 4 departs from A.3 in two measured ways (CPU; README): unit goal
-    # noise throws most generated goals off the N - 2 +-0.3 slabs (N = 6:
+    # N >= 4 departs from A.3 in two measured ways (docs/lab_notes.md): unit
+    # goal noise throws most generated goals off the N - 2 +-0.3 slabs (N = 6:
     # 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
     # thesis's ~20 %; and 4 queued episodes per env give each goal A.3's "at
     # most four attempts". Coverage at 200 with both: N = 4 0.94 +- 0.02
@@ -192,8 +192,8 @@ _GOAL_TASKS = {
     # N = 4's GAN methods also train G towards c = 1 (the original code's
     # generator loss, environments.md) instead of Eq. 3.5's c = 0: 5 seeds
     # read 0.953 +- 0.030 at 200 with it and 0.898 +- 0.113 (a seed at 0.69)
-    # without (H200, session 12). Why is open (README). N = 5 and 6 keep
-    # c = 0 (0.971, 0.893).
+    # without (H200, session 12). Why is open (docs/lab_notes.md). N = 5 and 6
+    # keep c = 0 (0.971, 0.893).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
                           **({'gan': dict(gan_generator_target=1.0)}

@@ -51,9 +51,9 @@ class StartReach(presets_lib.PolicyTraining):
   # Raw observations, as rllab's TRPO saw them. Starts near s_g give
   # episodes of a few steps, so the first far starts' long episodes swing
   # running obs statistics, and the policy with them, outside the trust
-  # region. Measured on the G maze (README): with normalization, train
-  # success fell from 0.98 to 0.31 in one outer iteration; without, the same
-  # run reached success 1.0 from rho_0.
+  # region. Measured on the G maze (docs/lab_notes.md): with normalization,
+  # train success fell from 0.98 to 0.31 in one outer iteration; without,
+  # the same run reached success 1.0 from rho_0.
   normalize_obs: bool = False
   gamma: float = 0.998  # A.4.
   gae_lambda: float = 0.995
@@ -138,7 +138,8 @@ def presets(derive) -> dict[str, type]:
       # Ours (rllab has none): keep the policy's means inside the clipped
       # action box, where the fixed std-1 noise still explores. Without it
       # G-maze seed 1 stopped at 0.75 with means of 3-7 where it failed;
-      # with it seeds 0-2 read 1.0 by iteration 25-30 (README, session 9).
+      # with it seeds 0-2 read 1.0 by iteration 25-30 (docs/lab_notes.md,
+      # session 9).
       spec.setdefault('mean_bound_coef', 1.0)
       ref, what = spec.pop('ref'), spec.pop('what')
       name = f'{method_name}_{task_name}'
