@@ -9,7 +9,6 @@ import pytest
 from train import runner
 
 
-
 def _session_cache_dir() -> str:
   # pytest-xdist's workers share one run id, so they share one cache.
   run_id = os.environ.get('PYTEST_XDIST_TESTRUNUID')
