@@ -49,6 +49,18 @@ def test_point_nd_runs_give_fig_3_7_by_method_and_dimension(tmp_path):
   assert (tmp_path / 'out' / 'coverage_by_dimension.png').stat().st_size > 0
 
 
+def test_at_compares_runs_of_different_lengths_at_one_iteration(tmp_path):
+  long = _run(tmp_path / 'long', 'goalgan_point4d', {0: [0.2, 0.6, 0.9]})
+  short = _run(tmp_path / 'short', 'gan_fit_all_point4d', {0: [0.1, 0.3]})
+  assert compare.main([long, short, '--at', '2',
+                       '--out', str(tmp_path / 'out')]) == 0
+  table = (tmp_path / 'out' / 'coverage_table.md').read_text()
+  assert '| goalgan_point4d | point_4d | 1 | 0.600 +- 0.000 (it 2) |' in table
+  assert '| goalgan | 0.600 +- 0.000 |' in table  # not 0.9, at 3
+  assert '| gan_fit_all | 0.300 +- 0.000 |' in table
+  assert compare.main([long, '--at', '-1', '--out', str(tmp_path / 'o')]) == 2
+
+
 def test_runs_of_one_preset_with_other_overrides_are_other_curves(tmp_path):
   a = _run(tmp_path / 'a', 'goalgan_point6d', {0: [0.1, 0.5]},
            goal_noise=1.0, seed=0)

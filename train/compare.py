@@ -7,7 +7,9 @@ drawn as the mean over its seeds (every seed of every run folder) with a
 one-standard-deviation band, against outer iterations. The table lists each
 group's final value as mean +- std, plus the task. Runs on the N-dimensional
 point mass (tasks point_Nd) also give Fig. 3.7: final values by method and N,
-as grouped bars and as a table with one column per N.
+as grouped bars and as a table with one column per N. `--at N` cuts every
+curve at outer iteration N, so runs of different lengths compare at one
+iteration (a baseline run to 100 beside Goal GAN runs to 200).
 """
 
 from __future__ import annotations
@@ -116,10 +118,14 @@ def group_runs(run_dirs):
   return groups
 
 
-def curve(seeds: dict, metric: str):
-  """(iterations, [S, I] values) over the iterations every seed has."""
+def curve(seeds: dict, metric: str, at: int | None = None):
+  """(iterations, [S, I] values) over the iterations every seed has.
+
+  With `at`, only iterations up to `at` count.
+  """
   common = sorted(set.intersection(*[
-      {i for i, r in rows.items() if metric in r} for rows in seeds.values()]))
+      {i for i, r in rows.items() if metric in r and (at is None or i <= at)}
+      for rows in seeds.values()]))
   values = np.array([[rows[i][metric] for i in common]
                      for rows in seeds.values()])
   return np.array(common), values
@@ -182,13 +188,19 @@ def main(argv) -> int:
   parser.add_argument('runs', nargs='+', help='run folders')
   parser.add_argument('--metric', default='coverage')
   parser.add_argument('--out', required=True, help='folder for PNG + table')
+  parser.add_argument('--at', type=int, default=None, metavar='N',
+                      help='cut every curve at outer iteration N')
   args = parser.parse_args(argv)
+  if args.at is not None and args.at < 0:
+    print(f'error: --at must be >= 0, got {args.at}', file=sys.stderr)
+    return 2
   try:
     groups = group_runs(args.runs)
   except (ValueError, json.JSONDecodeError) as err:
     print(f'error: {err}', file=sys.stderr)
     return 2
-  if not any(curve(g['seeds'], args.metric)[0].size for g in groups.values()):
+  if not any(curve(g['seeds'], args.metric, args.at)[0].size
+             for g in groups.values()):
     print(f'error: no run has the metric {args.metric!r} (goal runs log '
           "'coverage', start runs 'success_rho0'; pick one with --metric)",
           file=sys.stderr)
@@ -199,7 +211,7 @@ def main(argv) -> int:
            '|---|---|---|---|']
   finals = {}
   for preset, group in groups.items():
-    iters, values = curve(group['seeds'], args.metric)
+    iters, values = curve(group['seeds'], args.metric, args.at)
     if not len(iters):
       continue
     mean, std = values.mean(0), values.std(0)
