@@ -193,7 +193,9 @@ _GOAL_TASKS = {
     # generator loss, environments.md) instead of Eq. 3.5's c = 0: 5 seeds
     # read 0.953 +- 0.030 at 200 with it and 0.898 +- 0.113 (a seed at 0.69)
     # without (H200, session 12). Why is open (docs/lab_notes.md). N = 5 and 6
-    # keep c = 0 (0.971, 0.893).
+    # keep c = 0 (0.971, 0.893). Session 15 put the noise in doubt: on the
+    # current code N = 4 with unit noise read 0.979 +- 0.016 at 200 (3 seeds),
+    # and noise 0.1 lets GAN fit all match Goal GAN, unlike Fig. 3.7.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
                           **({'gan': dict(gan_generator_target=1.0)}
