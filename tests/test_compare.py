@@ -56,8 +56,9 @@ def test_at_compares_runs_of_different_lengths_at_one_iteration(tmp_path):
                        '--out', str(tmp_path / 'out')]) == 0
   table = (tmp_path / 'out' / 'coverage_table.md').read_text()
   assert '| goalgan_point4d | point_4d | 1 | 0.600 +- 0.000 (it 2) |' in table
-  assert '| goalgan | 0.600 +- 0.000 |' in table  # not 0.9, at 3
+  assert '| goalgan | 0.600 +- 0.000 |' in table  # iteration 2's, not 3's 0.9
   assert '| gan_fit_all | 0.300 +- 0.000 |' in table
+  assert 'last iteration up to 2 all seeds' in table
   assert compare.main([long, '--at', '-1', '--out', str(tmp_path / 'o')]) == 2
 
 

@@ -169,7 +169,7 @@ def _plot_by_dimension(table, metric, out_dir):
   plt.close(fig)
 
 
-def _dimension_table(table):
+def _dimension_table(table, at=None):
   dims = sorted({n for row in table.values() for n in row})
   lines = ['| method | ' + ' | '.join(f'N = {n}' for n in dims) + ' |',
            '|---|' + '---|' * len(dims)]
@@ -177,8 +177,9 @@ def _dimension_table(table):
     cells = [f'{row[n][0]:.3f} +- {row[n][1]:.3f}' if n in row else '-'
              for n in dims]
     lines.append(f'| {method} | ' + ' | '.join(cells) + ' |')
-  lines.append('\nEach value is at the last iteration all seeds of its group '
-               'reached (the table above gives it).')
+  upto = '' if at is None else f' up to {at}'
+  lines.append(f'\nEach value is at the last iteration{upto} all seeds of its '
+               'group reached (the table above gives it).')
   return '\n'.join(lines)
 
 
@@ -232,7 +233,7 @@ def main(argv) -> int:
   dims = by_dimension(finals)
   if dims:
     _plot_by_dimension(dims, args.metric, args.out)
-    table += '\n\n' + _dimension_table(dims)
+    table += '\n\n' + _dimension_table(dims, args.at)
   with open(os.path.join(args.out, f'{args.metric}_table.md'), 'w') as f:
     f.write(table + '\n')
   print(table)
