@@ -30,10 +30,10 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   assert (config.r_min, config.r_max) == (0.1, 0.9)
   assert config.iterations == 200  # Fig. 3.7: after 200 outer iterations
   assert config.curriculum == 'goal_gan' and config.label_source == 'training'
-  # A.3's "at most four attempts" per goal; N >= 4 also departs from A.3's
-  # unit goal noise on measurement (docs/lab_notes.md): 0.1.
+  # A.3's "at most four attempts" per goal; N = 5 and 6 also depart from
+  # A.3's unit goal noise on measurement (docs/lab_notes.md): 0.1.
   assert config.episodes_per_env == 4
-  assert config.goal_noise == (0.1 if n >= 4 else 1.0)
+  assert config.goal_noise == (0.1 if n >= 5 else 1.0)
 
 
 @pytest.mark.parametrize('n', range(2, 7))

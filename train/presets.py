@@ -182,22 +182,22 @@ _GOAL_TASKS = {
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           episodes_per_env=4, ref='ch. 3.5 Fig. 3.7, A.3')
        for n in (2, 3)},
-    # N >= 4 departs from A.3 in two measured ways (docs/lab_notes.md): unit
-    # goal noise throws most generated goals off the N - 2 +-0.3 slabs (N = 6:
-    # 99.5 %, 0.53 coverage at 200), noise 0.1 leaves 19 % of them GOID, the
-    # thesis's ~20 %; and 4 queued episodes per env give each goal A.3's "at
-    # most four attempts". Coverage at 200 with both: N = 4 0.94 +- 0.02
-    # (seeds 0-2; A.3 on seed 0: 0.80), N = 5 1.0 (seeds 0-2), N = 6 0.90
-    # (seed 0; A.3: 0.53). Noise 0.1 alone collapsed N = 4 (0.35 at 60).
+    # N >= 4 departs from A.3 in measured ways (docs/lab_notes.md). All use 4
+    # queued episodes per env (A.3's "at most four attempts" per goal).
+    # N = 5 and 6 use goal noise 0.1: on older code, unit noise threw most
+    # generated goals off the N - 2 +-0.3 slabs (N = 6: 99.5 %, 0.53 coverage
+    # at 200) and 0.1 left 19 % of them GOID, the thesis's ~20 %; 5 seeds at
+    # 200 read N = 5 0.971, N = 6 0.893 (H200, session 12). N = 4 keeps A.3's
+    # unit noise: on the current code 5 seeds read 0.986 +- 0.015 at 200
+    # against 0.961 +- 0.042 over 10 seeds with 0.1, and under 0.1 the GAN
+    # fit all ablation matched Goal GAN, unlike Fig. 3.7 (CPU, session 15).
     # N = 4's GAN methods also train G towards c = 1 (the original code's
-    # generator loss, environments.md) instead of Eq. 3.5's c = 0: 5 seeds
-    # read 0.953 +- 0.030 at 200 with it and 0.898 +- 0.113 (a seed at 0.69)
-    # without (H200, session 12). Why is open (docs/lab_notes.md). N = 5 and 6
-    # keep c = 0 (0.971, 0.893). Session 15 put the noise in doubt: on the
-    # current code N = 4 with unit noise read 0.979 +- 0.016 at 200 (3 seeds),
-    # and noise 0.1 lets GAN fit all match Goal GAN, unlike Fig. 3.7.
+    # generator loss, environments.md) instead of Eq. 3.5's c = 0: with noise
+    # 0.1, 5 seeds read 0.953 +- 0.030 at 200 with it and 0.898 +- 0.113
+    # without (H200, session 12); c = 0 with unit noise is not measured.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
-                          goal_noise=0.1, episodes_per_env=4,
+                          goal_noise=1.0 if n == 4 else 0.1,
+                          episodes_per_env=4,
                           **({'gan': dict(gan_generator_target=1.0)}
                              if n == 4 else {}),
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (4, 5, 6)},
