@@ -179,28 +179,27 @@ _GOAL_TASKS = {
     # on CPU, seeds 0-4, coverage at 200: N = 2 0.987 +- 0.010, N = 3
     # 0.977 +- 0.021, never below 0.92 after 50; with one episode 0.939 and
     # 0.949, with dips to 0.66-0.72.
+    # N = 4 keeps A.3's unit goal noise too: on the current code 5 seeds read
+    # 0.986 +- 0.015 at 200 against 0.961 +- 0.042 over 10 seeds with 0.1,
+    # and under 0.1 the GAN fit all ablation matched Goal GAN, unlike
+    # Fig. 3.7 (CPU, session 15). Its GAN methods train G towards c = 1 (the
+    # original code's generator loss, environments.md) instead of Eq. 3.5's
+    # c = 0: with noise 0.1, 5 seeds read 0.953 +- 0.030 at 200 with it and
+    # 0.898 +- 0.113 without (H200, session 12); c = 0 with unit noise is not
+    # measured.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
-                          episodes_per_env=4, ref='ch. 3.5 Fig. 3.7, A.3')
-       for n in (2, 3)},
-    # N >= 4 departs from A.3 in measured ways (docs/lab_notes.md). All use 4
-    # queued episodes per env (A.3's "at most four attempts" per goal).
-    # N = 5 and 6 use goal noise 0.1: on older code, unit noise threw most
-    # generated goals off the N - 2 +-0.3 slabs (N = 6: 99.5 %, 0.53 coverage
-    # at 200) and 0.1 left 19 % of them GOID, the thesis's ~20 %; 5 seeds at
-    # 200 read N = 5 0.971, N = 6 0.893 (H200, session 12). N = 4 keeps A.3's
-    # unit noise: on the current code 5 seeds read 0.986 +- 0.015 at 200
-    # against 0.961 +- 0.042 over 10 seeds with 0.1, and under 0.1 the GAN
-    # fit all ablation matched Goal GAN, unlike Fig. 3.7 (CPU, session 15).
-    # N = 4's GAN methods also train G towards c = 1 (the original code's
-    # generator loss, environments.md) instead of Eq. 3.5's c = 0: with noise
-    # 0.1, 5 seeds read 0.953 +- 0.030 at 200 with it and 0.898 +- 0.113
-    # without (H200, session 12); c = 0 with unit noise is not measured.
-    **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
-                          goal_noise=1.0 if n == 4 else 0.1,
                           episodes_per_env=4,
                           **({'gan': dict(gan_generator_target=1.0)}
                              if n == 4 else {}),
-                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (4, 5, 6)},
+                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3, 4)},
+    # N = 5 and 6 depart from A.3's unit goal noise (docs/lab_notes.md): on
+    # older code it threw most generated goals off the N - 2 +-0.3 slabs
+    # (N = 6: 99.5 %, 0.53 coverage at 200), and 0.1 left 19 % of them GOID,
+    # the thesis's ~20 %; 5 seeds at 200 read N = 5 0.971, N = 6 0.893
+    # (H200, session 12). Unit noise is not re-measured there.
+    **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
+                          goal_noise=0.1, episodes_per_env=4,
+                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (5, 6)},
     # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (environments.md:
     # horizon 500, batch 20k, fixed std). 4 queued episodes per env give
     # A.3's "at most four attempts" per goal; measured on CPU, seeds 0 and 1:
