@@ -22,6 +22,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from train import xla_workarounds  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jp  # noqa: E402
 
@@ -51,6 +52,7 @@ def main(argv=None) -> int:
   parser.add_argument('--rounds', type=int, default=4)
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   cache = os.environ.get('MJX_SCALES_JAX_CACHE',
                          os.path.expanduser('~/.cache/mjx_scales/jax'))
   jax.config.update('jax_compilation_cache_dir', cache)

@@ -19,6 +19,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from train import xla_workarounds  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jp  # noqa: E402
 
@@ -43,6 +44,7 @@ def main(argv=None) -> int:
   parser.add_argument('--steps', type=int, default=50)
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   if args.batch < 1 or args.steps < 1:
     parser.error('--batch and --steps must be >= 1')
   try:

@@ -22,6 +22,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from train import xla_workarounds  # noqa: E402
 import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
@@ -87,6 +88,7 @@ def main(argv=None) -> int:
                       help='config overrides key=value')
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   runner.enable_compilation_cache()
   rows = []
   configured = {}

@@ -26,6 +26,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from train import xla_workarounds  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jp  # noqa: E402
 from mujoco import mjx  # noqa: E402
@@ -151,6 +152,7 @@ def main(argv=None) -> int:
                       help='one call per program: fills the compilation '
                       'cache (timings are then first-call times)')
   args = parser.parse_args(argv)
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   global REPEATS
   REPEATS = 0 if args.compile_only else 3
   cache = os.environ.get('MJX_SCALES_JAX_CACHE',

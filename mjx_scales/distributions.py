@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jp
 
-_LOG_2PI = jp.log(2.0 * jp.pi)
+# A Python float: a jnp constant here would start a JAX backend at import,
+# before a launcher can set its XLA flags.
+_LOG_2PI = math.log(2.0 * math.pi)
 
 
 class DiagGaussian(NamedTuple):

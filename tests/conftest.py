@@ -7,6 +7,10 @@ import jax
 import pytest
 
 from train import runner
+from train import xla_workarounds
+
+# The programs under test run with the launcher's XLA flags.
+xla_workarounds.avoid_cpu_deadlock()
 
 
 def _session_cache_dir() -> str:

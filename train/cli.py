@@ -22,6 +22,7 @@ from typing import Any, Sequence
 
 from train import configs
 from train import run_folder
+from train import xla_workarounds
 from train.errors import ExperimentError, UsageError
 
 USAGE = """\
@@ -374,6 +375,7 @@ def main(argv: Sequence[str] | None = None, registry: Any = None) -> int:
     interrupted (checkpointed).
   """
   argv = sys.argv[1:] if argv is None else list(argv)
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
   if not debug:
     _quiet_failed_restore_leftovers()

@@ -1,0 +1,95 @@
+"""The launcher's XLA flags: set before JAX starts, and they stop the hang."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from train import xla_workarounds
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FLAG = xla_workarounds.CPU_DEADLOCK_FLAG
+
+
+def test_flag_is_added_once_beside_the_users_flags():
+  environ = {'XLA_FLAGS': '--xla_cpu_use_xnnpack=false'}
+  assert xla_workarounds.avoid_cpu_deadlock(environ)
+  assert environ['XLA_FLAGS'] == f'--xla_cpu_use_xnnpack=false --{FLAG}=false'
+  assert not xla_workarounds.avoid_cpu_deadlock(environ)
+  assert environ['XLA_FLAGS'].count(FLAG) == 1
+  empty = {}
+  xla_workarounds.avoid_cpu_deadlock(empty)
+  assert empty['XLA_FLAGS'] == f'--{FLAG}=false'
+
+
+def test_a_flag_the_user_set_is_kept():
+  environ = {'XLA_FLAGS': f'--{FLAG}=true'}
+  assert not xla_workarounds.avoid_cpu_deadlock(environ)
+  assert environ['XLA_FLAGS'] == f'--{FLAG}=true'
+
+
+def _run_child(code: str, timeout: float) -> subprocess.CompletedProcess:
+  env = dict(os.environ, PYTHONPATH=REPO, JAX_PLATFORMS='cpu')
+  env.pop('XLA_FLAGS', None)  # the child's own call must set it
+  try:
+    return subprocess.run([sys.executable, '-c', textwrap.dedent(code)],
+                          env=env, cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout, check=False)
+  except subprocess.TimeoutExpired:
+    pytest.fail(f'the child program did not finish in {timeout} s (a hang?)')
+
+
+def test_importing_any_module_starts_no_backend():
+  # XLA reads $XLA_FLAGS when the first backend starts: a module-level
+  # computation anywhere (a jnp constant, say) would start it before a
+  # launcher's main() sets them, and the flags would silently not apply.
+  child = _run_child("""
+      import importlib, pkgutil
+      import jax._src.xla_bridge as xla_bridge
+      import benchmarks, envs, mjx_scales, train
+      import train.presets  # before start_presets, which it imports
+      for package in (mjx_scales, envs, train, benchmarks):
+        for module in pkgutil.walk_packages(package.__path__,
+                                            package.__name__ + '.'):
+          if module.name.endswith('__main__'):
+            continue
+          importlib.import_module(module.name)
+          if xla_bridge.backends_are_initialized():
+            raise SystemExit(f'importing {module.name} started a backend')
+      print('idle')
+      """, timeout=300)
+  assert child.returncode == 0, child.stderr[-2000:]
+  assert child.stdout.strip().splitlines()[-1] == 'idle'
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2,
+                    reason='the hang needs an intra-op pool of 2 threads')
+def test_batched_choleskys_side_by_side_finish():
+  # Without the flag this program hangs within its first few calls on 2
+  # cores (jaxlib 0.10.2): two batched LAPACK factorisations run at once
+  # on the intra-op pool and each waits for tasks queued behind the other.
+  child = _run_child("""
+      from train import xla_workarounds
+      xla_workarounds.avoid_cpu_deadlock()
+      import jax
+      import jax.numpy as jnp
+
+      def spd(key):
+        a = jax.random.normal(key, (4096, 6, 6))
+        return a @ jnp.swapaxes(a, -1, -2) + 6 * jnp.eye(6)
+
+      @jax.jit
+      def factor_four(key):
+        keys = jax.random.split(key, 4)
+        return sum(jnp.linalg.cholesky(spd(k)).sum() for k in keys)
+
+      key = jax.random.PRNGKey(0)
+      for _ in range(30):
+        key, sub = jax.random.split(key)
+        factor_four(sub).block_until_ready()
+      print('finished')
+      """, timeout=240)
+  assert child.returncode == 0, child.stderr[-2000:]
+  assert child.stdout.strip().endswith('finished')
