@@ -64,7 +64,8 @@ def test_importing_any_module_starts_no_backend():
   assert child.stdout.strip().splitlines()[-1] == 'idle'
 
 
-@pytest.mark.skipif((os.cpu_count() or 1) < 2,
+# XLA sizes its pool by the cores this process may run on, not all of them.
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2,
                     reason='the hang needs an intra-op pool of 2 threads')
 def test_batched_choleskys_side_by_side_finish():
   # Without the flag this program hangs within its first few calls on 2
