@@ -31,6 +31,11 @@ _SLOW = ('point_3d', 'point_4d', 'point_5d', 'point_u_maze',
          'point_four_rooms')
 NAMES = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n
          for n in envs.ALL_ENVS]
+# The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
+# against C check runs by default, from its start and beside walls: the free
+# one's float64 compile (the module's slowest set-up) runs with `-m slow`.
+C_CHECKED = [pytest.param(n, marks=pytest.mark.slow)
+             if n in _SLOW + ('ant_free',) else n for n in envs.ALL_ENVS]
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n
           for n in ('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
@@ -94,15 +99,15 @@ class _Programs:
     self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=2)
     self._f64, self._f32, self._brax = {}, {}, None
 
-  def start(self, names, brax: bool) -> None:
+  def start(self, f64_names, f32_names, brax: bool) -> None:
     prev = jax.config.read('jax_enable_x64')
     jax.config.update('jax_enable_x64', True)
     try:
-      for name in names:
+      for name in f64_names:
         self._submit_f64(envs.make(name))
     finally:
       jax.config.update('jax_enable_x64', prev)
-    for name in names:
+    for name in f32_names:
       self._submit_f32(_env(name))
     if brax:
       self._submit_brax()
@@ -159,9 +164,13 @@ _PROGRAMS = _Programs()
 @pytest.fixture(scope='module', autouse=True)
 def _compile_all(request, module_fast_compile):
   items = [i for i in request.session.items if i.module is request.module]
-  names = sorted({i.callspec.params['name'] for i in items
-                  if hasattr(i, 'callspec') and 'name' in i.callspec.params})
-  _PROGRAMS.start(names, any('brax' in i.name for i in items))
+  def names(prefix=''):
+    return sorted({i.callspec.params['name'] for i in items
+                   if hasattr(i, 'callspec') and 'name' in i.callspec.params
+                   and i.originalname.startswith(prefix)})
+
+  _PROGRAMS.start(names('test_mjx_matches_mujoco_c'), names(),
+                  any('brax' in i.name for i in items))
   yield
   _PROGRAMS.close()
 
@@ -215,7 +224,7 @@ def _qpos_error(env, qpos, rng) -> tuple[float, int]:
   return float(np.abs(got - want).max()), wall_steps
 
 
-@pytest.mark.parametrize('name', NAMES)
+@pytest.mark.parametrize('name', C_CHECKED)
 def test_mjx_matches_mujoco_c(name, x64):
   """From the task's default start, with random velocity and controls."""
   del x64
