@@ -1,7 +1,7 @@
 """End-to-end learning: the quick-start presets reach the issue's coverage bar.
 
-PPO runs in the default suite (to the bar, within 60 iterations; 1.5-4 minutes on 2 CPU
-cores); TRPO is marked slow (`pytest -m slow`), its recorded run is in the
+PPO runs in the default suite (until it reaches the bar, within 60
+iterations; 1.5-4 minutes on 2 CPU cores); TRPO is marked slow (`pytest -m slow`), its recorded run is in the
 README.
 """
 
@@ -19,12 +19,12 @@ def _coverage_reached(name: str, bar: float) -> float:
   state = jax.jit(exp.init)(jax.random.PRNGKey(0))
   step = jax.jit(exp.step)
   coverage = 0.0
-  for _ in range(exp.num_iterations):
+  for steps in range(1, exp.num_iterations + 1):
     state, metrics = step(state)
     coverage = float(metrics['coverage'])
     if coverage >= bar:
       break
-  assert 0 < int(state.iteration) <= exp.num_iterations
+  assert int(state.iteration) == steps
   return coverage
 
 
