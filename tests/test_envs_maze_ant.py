@@ -29,17 +29,21 @@ import envs
 # compiles, four each, run with `-m slow`.
 _SLOW = ('point_3d', 'point_4d', 'point_5d', 'point_u_maze',
          'point_four_rooms')
-NAMES = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n
-         for n in envs.ALL_ENVS]
+
+
+def _slow_marked(names, slow=_SLOW):
+  return [pytest.param(n, marks=pytest.mark.slow) if n in slow else n
+          for n in names]
+
+
+NAMES = _slow_marked(envs.ALL_ENVS)
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
 # one's float64 compile (the module's slowest set-up) runs with `-m slow`.
-C_CHECKED = [pytest.param(n, marks=pytest.mark.slow)
-             if n in _SLOW + ('ant_free',) else n for n in envs.ALL_ENVS]
+C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + ('ant_free',))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
-WALLED = [pytest.param(n, marks=pytest.mark.slow) if n in _SLOW else n
-          for n in ('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
-                    'point_four_rooms', 'ant_u_maze')]
+WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
+                       'point_four_rooms', 'ant_u_maze'))
 NUM_STEPS = 100
 HOLD = 10  # random controls are held for HOLD steps so the agents travel
 BATCH = 4
