@@ -30,6 +30,30 @@ def test_a_flag_the_user_set_is_kept():
   assert environ['XLA_FLAGS'] == f'--{FLAG}=true'
 
 
+def test_cpu_flags_add_both_and_keep_the_users():
+  fusion = xla_workarounds.CPU_FUSION_EMITTERS_FLAG
+  environ = {'XLA_FLAGS': f'--{fusion}=true'}
+  xla_workarounds.set_cpu_flags(environ)
+  assert environ['XLA_FLAGS'] == f'--{fusion}=true --{FLAG}=false'
+  empty = {}
+  xla_workarounds.set_cpu_flags(empty)
+  xla_workarounds.set_cpu_flags(empty)
+  assert empty['XLA_FLAGS'] == f'--{FLAG}=false --{fusion}=false'
+
+
+def test_xla_accepts_the_flags():
+  # XLA aborts on a flag it does not know: a jaxlib that renamed one
+  # would stop every launcher at its first computation.
+  child = _run_child("""
+      from train import xla_workarounds
+      xla_workarounds.set_cpu_flags()
+      import jax.numpy as jnp
+      print(float(jnp.ones(3).sum()))
+      """, timeout=120)
+  assert child.returncode == 0, child.stderr[-2000:]
+  assert child.stdout.strip().endswith('3.0')
+
+
 def _run_child(code: str, timeout: float) -> subprocess.CompletedProcess:
   env = dict(os.environ, PYTHONPATH=REPO, JAX_PLATFORMS='cpu')
   env.pop('XLA_FLAGS', None)  # the child's own call must set it

@@ -1,13 +1,20 @@
-"""XLA flags that keep CPU runs from deadlocking, set before JAX starts.
+"""XLA flags for CPU runs, set in $XLA_FLAGS before JAX starts a backend.
 
-jaxlib 0.10's CPU runtime can hang a program that holds two batched
-Cholesky factorisations (MJX's Newton solver under `vmap`, e.g. a sweep of
-the rejection oracle): XLA runs the two LAPACK calls at once on its intra-op
-pool, and each waits for batch tasks queued behind the other on that same
-pool, with every core idle. The concurrency-optimised scheduler orders the
-program so that such independent calls overlap; with it off the hang did
-not recur (docs/lab_notes.md, session 18). The flag only touches CPU
-compiles, so GPU programs are unchanged.
+Two, each only touching CPU compiles (GPU programs are unchanged):
+
+- `avoid_cpu_deadlock`: jaxlib 0.10's CPU runtime can hang a program that
+  holds two batched Cholesky factorisations (MJX's Newton solver under
+  `vmap`, e.g. a sweep of the rejection oracle): XLA runs the two LAPACK
+  calls at once on its intra-op pool, and each waits for batch tasks queued
+  behind the other on that same pool, with every core idle. The
+  concurrency-optimised scheduler orders the program so that such
+  independent calls overlap; with it off the hang did not recur
+  (docs/lab_notes.md, session 18).
+- `compile_fast_on_cpu`: XLA's CPU fusion emitters (on by default in
+  jaxlib 0.10) spend most of an MJX program's compile time; with them off
+  MJX programs compiled 2-4x faster here and ran no slower
+  (docs/lab_notes.md, session 20; openxla/xla#41173 reports the same
+  emitters' compile-time cost).
 """
 
 from __future__ import annotations
@@ -16,6 +23,16 @@ import os
 from typing import MutableMapping
 
 CPU_DEADLOCK_FLAG = 'xla_cpu_enable_concurrency_optimized_scheduler'
+CPU_FUSION_EMITTERS_FLAG = 'xla_cpu_use_fusion_emitters'
+
+
+def _turn_off(flag: str, environ: MutableMapping[str, str] | None) -> bool:
+  environ = os.environ if environ is None else environ
+  flags = environ.get('XLA_FLAGS', '')
+  if flag in flags:
+    return False
+  environ['XLA_FLAGS'] = f'{flags} --{flag}=false'.strip()
+  return True
 
 
 def avoid_cpu_deadlock(environ: MutableMapping[str, str] | None = None) -> bool:
@@ -31,9 +48,18 @@ def avoid_cpu_deadlock(environ: MutableMapping[str, str] | None = None) -> bool:
   Returns:
     Whether the flag was added.
   """
-  environ = os.environ if environ is None else environ
-  flags = environ.get('XLA_FLAGS', '')
-  if CPU_DEADLOCK_FLAG in flags:
-    return False
-  environ['XLA_FLAGS'] = f'{flags} --{CPU_DEADLOCK_FLAG}=false'.strip()
-  return True
+  return _turn_off(CPU_DEADLOCK_FLAG, environ)
+
+
+def compile_fast_on_cpu(environ: MutableMapping[str, str] | None = None) -> bool:
+  """Turns XLA's CPU fusion emitters off in $XLA_FLAGS; as
+  `avoid_cpu_deadlock`, before any computation, keeping a value the user
+  set."""
+  return _turn_off(CPU_FUSION_EMITTERS_FLAG, environ)
+
+
+def set_cpu_flags(environ: MutableMapping[str, str] | None = None) -> None:
+  """Both of this module's flags: what the launcher, the benchmarks and the
+  tests call before JAX starts."""
+  avoid_cpu_deadlock(environ)
+  compile_fast_on_cpu(environ)
