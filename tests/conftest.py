@@ -10,7 +10,7 @@ from train import runner
 from train import xla_workarounds
 
 # The programs under test run with the launcher's XLA flags.
-xla_workarounds.avoid_cpu_deadlock()
+xla_workarounds.set_cpu_flags()
 
 
 def _session_cache_dir() -> str:
@@ -67,3 +67,19 @@ def x64():
   jax.config.update('jax_enable_x64', True)
   yield
   jax.config.update('jax_enable_x64', prev)
+
+
+# Modules whose tests compile the same tests/tiny.py outer iteration: one
+# xdist worker runs them one after another, so all but the first find it in
+# the session's compilation cache (side by side, each compiled it).
+_TINY_PROGRAM_MODULES = ('test_evaluate', 'test_reverse_curriculum',
+                         'test_benchmarks')
+
+
+def pytest_collection_modifyitems(items):
+  """One xdist group per module (as --dist loadfile), but one for the
+  modules that share the tiny program (addopts: --dist loadgroup)."""
+  for item in items:
+    module = item.module.__name__.rpartition('.')[2]
+    group = 'tiny_program' if module in _TINY_PROGRAM_MODULES else module
+    item.add_marker(pytest.mark.xdist_group(group))
