@@ -52,7 +52,7 @@ def main(argv=None) -> int:
   parser.add_argument('--rounds', type=int, default=4)
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
-  xla_workarounds.set_cpu_flags()  # before JAX starts a backend
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   cache = os.environ.get('MJX_SCALES_JAX_CACHE',
                          os.path.expanduser('~/.cache/mjx_scales/jax'))
   jax.config.update('jax_compilation_cache_dir', cache)

@@ -44,7 +44,7 @@ def main(argv=None) -> int:
   parser.add_argument('--steps', type=int, default=50)
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
-  xla_workarounds.set_cpu_flags()  # before JAX starts a backend
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   if args.batch < 1 or args.steps < 1:
     parser.error('--batch and --steps must be >= 1')
   try:

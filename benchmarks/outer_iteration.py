@@ -88,7 +88,7 @@ def main(argv=None) -> int:
                       help='config overrides key=value')
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
-  xla_workarounds.set_cpu_flags()  # before JAX starts a backend
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   runner.enable_compilation_cache()
   rows = []
   configured = {}

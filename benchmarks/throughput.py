@@ -152,7 +152,7 @@ def main(argv=None) -> int:
                       help='one call per program: fills the compilation '
                       'cache (timings are then first-call times)')
   args = parser.parse_args(argv)
-  xla_workarounds.set_cpu_flags()  # before JAX starts a backend
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   global REPEATS
   REPEATS = 0 if args.compile_only else 3
   cache = os.environ.get('MJX_SCALES_JAX_CACHE',

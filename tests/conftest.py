@@ -9,8 +9,10 @@ import pytest
 from train import runner
 from train import xla_workarounds
 
-# The programs under test run with the launcher's XLA flags.
-xla_workarounds.set_cpu_flags()
+# The programs under test run with the launcher's XLA flags, and compile
+# faster without XLA's CPU fusion emitters.
+xla_workarounds.avoid_cpu_deadlock()
+xla_workarounds.compile_fast_on_cpu()
 
 
 def _session_cache_dir() -> str:

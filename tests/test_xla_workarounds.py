@@ -30,23 +30,24 @@ def test_a_flag_the_user_set_is_kept():
   assert environ['XLA_FLAGS'] == f'--{FLAG}=true'
 
 
-def test_cpu_flags_add_both_and_keep_the_users():
+def test_fusion_emitters_flag_is_added_once_and_the_users_kept():
   fusion = xla_workarounds.CPU_FUSION_EMITTERS_FLAG
-  environ = {'XLA_FLAGS': f'--{fusion}=true'}
-  xla_workarounds.set_cpu_flags(environ)
-  assert environ['XLA_FLAGS'] == f'--{fusion}=true --{FLAG}=false'
-  empty = {}
-  xla_workarounds.set_cpu_flags(empty)
-  xla_workarounds.set_cpu_flags(empty)
-  assert empty['XLA_FLAGS'] == f'--{FLAG}=false --{fusion}=false'
+  environ = {'XLA_FLAGS': f'--{FLAG}=false'}
+  assert xla_workarounds.compile_fast_on_cpu(environ)
+  assert not xla_workarounds.compile_fast_on_cpu(environ)
+  assert environ['XLA_FLAGS'] == f'--{FLAG}=false --{fusion}=false'
+  kept = {'XLA_FLAGS': f'--{fusion}=true'}
+  assert not xla_workarounds.compile_fast_on_cpu(kept)
+  assert kept['XLA_FLAGS'] == f'--{fusion}=true'
 
 
 def test_xla_accepts_the_flags():
   # XLA aborts on a flag it does not know: a jaxlib that renamed one
-  # would stop every launcher at its first computation.
+  # would stop every launcher (or the tests) at its first computation.
   child = _run_child("""
       from train import xla_workarounds
-      xla_workarounds.set_cpu_flags()
+      xla_workarounds.avoid_cpu_deadlock()
+      xla_workarounds.compile_fast_on_cpu()
       import jax.numpy as jnp
       print(float(jnp.ones(3).sum()))
       """, timeout=120)

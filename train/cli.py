@@ -375,7 +375,7 @@ def main(argv: Sequence[str] | None = None, registry: Any = None) -> int:
     interrupted (checkpointed).
   """
   argv = sys.argv[1:] if argv is None else list(argv)
-  xla_workarounds.set_cpu_flags()  # before JAX starts a backend
+  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
   if not debug:
     _quiet_failed_restore_leftovers()

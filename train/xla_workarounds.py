@@ -1,20 +1,20 @@
 """XLA flags for CPU runs, set in $XLA_FLAGS before JAX starts a backend.
 
-Two, each only touching CPU compiles (GPU programs are unchanged):
+Each only touches CPU compiles (GPU programs are unchanged):
 
-- `avoid_cpu_deadlock`: jaxlib 0.10's CPU runtime can hang a program that
-  holds two batched Cholesky factorisations (MJX's Newton solver under
-  `vmap`, e.g. a sweep of the rejection oracle): XLA runs the two LAPACK
-  calls at once on its intra-op pool, and each waits for batch tasks queued
-  behind the other on that same pool, with every core idle. The
-  concurrency-optimised scheduler orders the program so that such
-  independent calls overlap; with it off the hang did not recur
-  (docs/lab_notes.md, session 18).
-- `compile_fast_on_cpu`: XLA's CPU fusion emitters (on by default in
-  jaxlib 0.10) spend most of an MJX program's compile time; with them off
-  MJX programs compiled 2-4x faster here and ran no slower
-  (docs/lab_notes.md, session 20; openxla/xla#41173 reports the same
-  emitters' compile-time cost).
+- `avoid_cpu_deadlock` (the launcher, the benchmarks and the tests):
+  jaxlib 0.10's CPU runtime can hang a program that holds two batched
+  Cholesky factorisations (MJX's Newton solver under `vmap`, e.g. a sweep
+  of the rejection oracle): XLA runs the two LAPACK calls at once on its
+  intra-op pool, and each waits for batch tasks queued behind the other on
+  that same pool, with every core idle. The concurrency-optimised scheduler
+  orders the program so that such independent calls overlap; with it off
+  the hang did not recur (docs/lab_notes.md, session 18).
+- `compile_fast_on_cpu` (the tests, which compile far more than they run):
+  XLA's CPU fusion emitters spend most of an MJX program's compile time
+  when XLA's slow passes are off; without them those programs compiled
+  2-4x faster, but optimised programs ran up to 24 % slower
+  (docs/lab_notes.md, session 20), so the launcher keeps them.
 """
 
 from __future__ import annotations
@@ -52,14 +52,8 @@ def avoid_cpu_deadlock(environ: MutableMapping[str, str] | None = None) -> bool:
 
 
 def compile_fast_on_cpu(environ: MutableMapping[str, str] | None = None) -> bool:
-  """Turns XLA's CPU fusion emitters off in $XLA_FLAGS; as
-  `avoid_cpu_deadlock`, before any computation, keeping a value the user
-  set."""
+  """Turns XLA's CPU fusion emitters off in $XLA_FLAGS, for a process that
+  compiles far more than it runs; as `avoid_cpu_deadlock`, before any
+  computation, keeping a value the user set."""
   return _turn_off(CPU_FUSION_EMITTERS_FLAG, environ)
 
-
-def set_cpu_flags(environ: MutableMapping[str, str] | None = None) -> None:
-  """Both of this module's flags: what the launcher, the benchmarks and the
-  tests call before JAX starts."""
-  avoid_cpu_deadlock(environ)
-  compile_fast_on_cpu(environ)
