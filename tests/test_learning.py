@@ -1,8 +1,8 @@
 """End-to-end learning: the quick-start presets reach the issue's coverage bar.
 
 PPO runs in the default suite (until it reaches the bar, within 60
-iterations; 1.5-4 minutes on 2 CPU cores); TRPO is marked slow (`pytest -m slow`), its recorded run is in the
-README.
+iterations; 1.5-4 minutes on 2 CPU cores); TRPO is marked slow (`pytest -m
+slow`), its recorded run is in the README.
 """
 
 import jax
