@@ -1,0 +1,63 @@
+"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu_session21.png from a CSV here.
+
+Fig. 3.9a: success from rho_0 against outer iteration in the point-mass G
+maze, every start method of Sec. 3.7, mean +- std over seeds. The CSV holds
+the values at every 5th iteration: the oracle's from its run folder
+(session 21), the others from docs/lab_notes.md's tables (sessions 9, 11
+and 16; self-play from its own CSV). Run from the repository root:
+  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session21.png
+"""
+import collections
+import csv
+import sys
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
+import numpy as np
+
+DATA = 'docs/results/fig_3_9a_gmaze_methods_cpu.csv'
+# (run, label, colour), in the thesis's colours where it names them.
+CURVES = (
+    ('brownian_gmaze', 'Brownian on good starts', 'C2'),
+    ('brownian_all_gmaze', 'Brownian from all starts', 'C0'),
+    ('uniform_gmaze', 'Uniform Sampling', 'C3'),
+    ('oracle_gmaze', 'Oracle (rejection sampling)', 'C5'),
+    ('self_play_gmaze', 'Asymmetric self-play', 'C4'),
+)
+
+
+def load(run):
+  """(iterations, mean, std, number of seeds) of one method's success."""
+  by_iteration = collections.defaultdict(list)
+  with open(DATA) as f:
+    for row in csv.DictReader(f):
+      if row['run'] == run:
+        by_iteration[int(row['iteration'])].append(float(row['success_rho0']))
+  if not by_iteration:
+    raise SystemExit(f'error: no run {run!r} in {DATA}')
+  its = sorted(by_iteration)
+  values = [by_iteration[i] for i in its]
+  return (np.array(its), np.array([np.mean(v) for v in values]),
+          np.array([np.std(v) for v in values]), len(values[0]))
+
+
+def main(out):
+  fig, ax = plt.subplots(figsize=(6.4, 4.2))
+  for run, label, color in CURVES:
+    its, mean, std, count = load(run)
+    ax.plot(its, mean, color=color, marker='o', ms=3,
+            label=f'{label}, {count} seed{"s" * (count > 1)}')
+    ax.fill_between(its, mean - std, mean + std, color=color, alpha=0.2)
+  ax.set_xlabel('outer iteration')
+  ax.set_ylabel('success from rho_0')
+  ax.set_ylim(0, 1.05)
+  ax.grid(alpha=0.3)
+  ax.legend(fontsize=8, loc='lower right')
+  ax.set_title('Fig. 3.9a, point-mass G maze (CPU)')
+  fig.tight_layout()
+  fig.savefig(out, dpi=110)
+
+
+if __name__ == '__main__':
+  main(sys.argv[1])
