@@ -196,7 +196,8 @@ _GOAL_TASKS = {
     # older code it threw most generated goals off the N - 2 +-0.3 slabs
     # (N = 6: 99.5 %, 0.53 coverage at 200), and 0.1 left 19 % of them GOID,
     # the thesis's ~20 %; 5 seeds at 200 read N = 5 0.971, N = 6 0.893
-    # (H200, session 12). Unit noise is not re-measured there.
+    # (H200, session 12). Unit noise on the current code, 3 seeds at 200:
+    # N = 5 0.803, N = 6 0.681 (CPU, sessions 16 and 21).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (5, 6)},
