@@ -37,13 +37,13 @@ CURVES = {
 }
 
 
-def load(path, run, seeds=None):
-  """(iterations, mean, std, number of seeds) of one run's coverage."""
+def load(path, run, seeds=None, metric='coverage'):
+  """(iterations, mean, std, number of seeds) of one run's `metric`."""
   by_iteration = collections.defaultdict(list)
   with open(RESULTS + path) as f:
     for row in csv.DictReader(f):
       if row['run'] == run and (seeds is None or int(row['seed']) < seeds):
-        by_iteration[int(row['iteration'])].append(float(row['coverage']))
+        by_iteration[int(row['iteration'])].append(float(row[metric]))
   if not by_iteration:
     raise SystemExit(f'error: no run {run!r} in {path}')
   its = sorted(by_iteration)

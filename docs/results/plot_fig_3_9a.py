@@ -7,16 +7,15 @@ the values at every 5th iteration: the oracle's from its run folder
 and 16; self-play from its own CSV). Run from the repository root:
   python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session21.png
 """
-import collections
-import csv
 import sys
 
 import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
-import numpy as np
 
-DATA = 'docs/results/fig_3_9a_gmaze_methods_cpu.csv'
+from plot_fig_3_7_oracle import load  # pylint: disable=wrong-import-position
+
+DATA = 'fig_3_9a_gmaze_methods_cpu.csv'
 # (run, label, colour), in the thesis's colours where it names them.
 CURVES = (
     ('brownian_gmaze', 'Brownian on good starts', 'C2'),
@@ -27,25 +26,10 @@ CURVES = (
 )
 
 
-def load(run):
-  """(iterations, mean, std, number of seeds) of one method's success."""
-  by_iteration = collections.defaultdict(list)
-  with open(DATA) as f:
-    for row in csv.DictReader(f):
-      if row['run'] == run:
-        by_iteration[int(row['iteration'])].append(float(row['success_rho0']))
-  if not by_iteration:
-    raise SystemExit(f'error: no run {run!r} in {DATA}')
-  its = sorted(by_iteration)
-  values = [by_iteration[i] for i in its]
-  return (np.array(its), np.array([np.mean(v) for v in values]),
-          np.array([np.std(v) for v in values]), len(values[0]))
-
-
 def main(out):
   fig, ax = plt.subplots(figsize=(6.4, 4.2))
   for run, label, color in CURVES:
-    its, mean, std, count = load(run)
+    its, mean, std, count = load(DATA, run, metric='success_rho0')
     ax.plot(its, mean, color=color, marker='o', ms=3,
             label=f'{label}, {count} seed{"s" * (count > 1)}')
     ax.fill_between(its, mean - std, mean + std, color=color, alpha=0.2)
