@@ -525,6 +525,16 @@ def test_progress_line_rewrites_itself_on_a_tty():
   assert '\r' not in log.getvalue() and 'ETA 1:39' in lines[0]
 
 
+def test_progress_line_of_a_sweep_counts_steps_per_seed():
+  from train import progress  # pylint: disable=g-import-not-at-top
+
+  stream = io.StringIO()
+  progress.Progress('toy', 10, every=1, out=stream, seeds=2).update(
+      1, 1, 750e3, 5e3, 'coverage', 0.5, 9.0)
+  # 2 x 750k steps at 5k steps/s: the line says the iteration took 300 s.
+  assert 'env steps 750k x 2 seeds  5k steps/s' in stream.getvalue()
+
+
 def test_subprocess_cli(tmp_path):
   env = _subprocess_env()
   done = subprocess.run([sys.executable, '-m', 'train', '--help'], cwd=REPO,

@@ -30,11 +30,14 @@ class Progress:
     every: without a TTY, print one line every `every` iterations (and the
       first and last); on a TTY the line is redrawn every iteration.
     out: the stream; stdout by default.
+    seeds: how many seeds the program runs; with more than one, env steps
+      read per seed ("750k x 2 seeds") and steps/s counts every seed's.
   """
 
   def __init__(self, name: str, total: int, every: int,
-               out: TextIO | None = None):
+               out: TextIO | None = None, seeds: int = 1):
     self._name = name
+    self._per_seed = f' x {seeds} seeds' if seeds > 1 else ''
     self._total = total
     self._every = max(1, every)
     self._out = out or sys.stdout
@@ -48,7 +51,8 @@ class Progress:
     shown = '-' if value is None else f'{value:.4g}'
     eta = '?' if eta_s is None else duration(eta_s)
     line = (f'[{self._name}] it {iteration}/{self._total}  '
-            f'env steps {si(env_steps)}  {si(steps_per_s)} steps/s  '
+            f'env steps {si(env_steps)}{self._per_seed}  '
+            f'{si(steps_per_s)} steps/s  '
             f'{metric} {shown}  ETA {eta}')
     if self._tty:
       self._out.write('\r' + line + '\x1b[K')

@@ -483,7 +483,8 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
   tb = metrics_log.TensorBoard(run_dir / run_folder.TB, seeds,
                                purge_step=start + 1 if begin.resumed else None,
                                task_metric=exp.task_metric)
-  progress = progress_lib.Progress(preset, total, options.log_every, out)
+  progress = progress_lib.Progress(preset, total, options.log_every, out,
+                                    seeds=len(seeds))
   # (iteration, state, metrics) of the last fully recorded iteration, kept as
   # one tuple so that a Ctrl-C can never pair a state with another
   # iteration's number.
