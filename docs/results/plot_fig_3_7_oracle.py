@@ -38,7 +38,7 @@ CURVES = {
 
 
 def load(path, run, seeds=None, metric='coverage'):
-  """(iterations, mean, std, number of seeds) of one run's `metric`."""
+  """(iterations, mean, std, seeds at each iteration) of one run's `metric`."""
   by_iteration = collections.defaultdict(list)
   with open(RESULTS + path) as f:
     for row in csv.DictReader(f):
@@ -49,15 +49,16 @@ def load(path, run, seeds=None, metric='coverage'):
   its = sorted(by_iteration)
   values = [by_iteration[i] for i in its]
   return (np.array(its), np.array([np.mean(v) for v in values]),
-          np.array([np.std(v) for v in values]), len(values[0]))
+          np.array([np.std(v) for v in values]),
+          np.array([len(v) for v in values]))
 
 
 def main(out):
   fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
   for ax, (n, curves) in zip(axes, CURVES.items()):
     for label, color, path, run, seeds in curves:
-      its, mean, std, count = load(path, run, seeds)
-      ax.plot(its, mean, color=color, label=f'{label}, {count} seeds')
+      its, mean, std, counts = load(path, run, seeds)
+      ax.plot(its, mean, color=color, label=f'{label}, {counts[0]} seeds')
       ax.fill_between(its, mean - std, mean + std, color=color, alpha=0.2)
     ax.set_title(f'N = {n} point mass')
     ax.set_xlabel('outer iteration')

@@ -1,11 +1,12 @@
-"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu_session21.png from a CSV here.
+"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu_session22.png from a CSV here.
 
 Fig. 3.9a: success from rho_0 against outer iteration in the point-mass G
 maze, every start method of Sec. 3.7, mean +- std over seeds. The CSV holds
 the values at every 5th iteration: the oracle's from its run folder
-(session 21), the others from docs/lab_notes.md's tables (sessions 9, 11
+(session 21), Uniform's and Brownian-from-all's seeds 1-2 from theirs
+(session 22), the others from docs/lab_notes.md's tables (sessions 9, 11
 and 16; self-play from its own CSV). Run from the repository root:
-  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session21.png
+  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session22.png
 """
 import sys
 
@@ -26,12 +27,21 @@ CURVES = (
 )
 
 
+def seeds_label(its, counts):
+  """'3 seeds', or '3 seeds to 20, 1 after' where later seeds stopped early."""
+  most, least = int(counts.max()), int(counts.min())
+  text = f'{most} seed{"s" * (most > 1)}'
+  if least < most:
+    text += f' to {its[counts == most].max()}, {least} after'
+  return text
+
+
 def main(out):
   fig, ax = plt.subplots(figsize=(6.4, 4.2))
   for run, label, color in CURVES:
-    its, mean, std, count = load(DATA, run, metric='success_rho0')
+    its, mean, std, counts = load(DATA, run, metric='success_rho0')
     ax.plot(its, mean, color=color, marker='o', ms=3,
-            label=f'{label}, {count} seed{"s" * (count > 1)}')
+            label=f'{label}, {seeds_label(its, counts)}')
     ax.fill_between(its, mean - std, mean + std, color=color, alpha=0.2)
   ax.set_xlabel('outer iteration')
   ax.set_ylabel('success from rho_0')
