@@ -14,7 +14,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 
-from plot_fig_3_7_oracle import load  # pylint: disable=wrong-import-position
+from plot_fig_3_7_oracle import load, seeds_label  # pylint: disable=wrong-import-position
 
 DATA = 'fig_3_9a_gmaze_methods_cpu.csv'
 # (run, label, colour), in the thesis's colours where it names them.
@@ -25,15 +25,6 @@ CURVES = (
     ('oracle_gmaze', 'Oracle (rejection sampling)', 'C5'),
     ('self_play_gmaze', 'Asymmetric self-play', 'C4'),
 )
-
-
-def seeds_label(its, counts):
-  """'3 seeds', or '3 seeds to 20, 1 after' where later seeds stopped early."""
-  most, least = int(counts.max()), int(counts.min())
-  text = f'{most} seed{"s" * (most > 1)}'
-  if least < most:
-    text += f' to {its[counts == most].max()}, {least} after'
-  return text
 
 
 def main(out):
