@@ -4,8 +4,8 @@ Fig. 3.9a: success from rho_0 against outer iteration in the point-mass G
 maze, every start method of Sec. 3.7, mean +- std over seeds. The CSV holds
 the values at every 5th iteration: the oracle's from its run folder
 (session 21), Uniform's and Brownian-from-all's seeds 1-2 from theirs
-(session 22), Brownian-on-good-starts' seeds 3-4, self-play's seeds 1-4 and
-Uniform's seeds 3-4 from theirs (session 23), the others from
+(session 22), Brownian-on-good-starts', Uniform's and Brownian-from-all's
+seeds 3-4 and self-play's seeds 1-4 from theirs (session 23), the others from
 docs/lab_notes.md's tables (sessions 9, 11 and 16; self-play from its own
 CSV). Run from the repository root:
   python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session23.png
