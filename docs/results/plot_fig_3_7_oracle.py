@@ -63,6 +63,7 @@ def load(paths, run, seeds=None, metric='coverage'):
 
 def seeds_label(its, counts):
   """'3 seeds', or '3 seeds to 20, 1 after' where later seeds stopped early."""
+  # Iteration 0 is left out: only some sessions' CSVs hold it.
   most, least = int(counts.max()), int(counts[its > 0].min())
   text = f'{most} seed{"s" * (most > 1)}'
   if least < most:
