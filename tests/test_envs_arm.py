@@ -488,6 +488,29 @@ def test_start_set_builder_c_engine():
   assert stats['tracked_dist_max'] <= env.config.start_radius
 
 
+def test_cell_uniform_draws_a_lone_cell_as_often_as_a_crowded_one():
+  points = np.concatenate([np.zeros((999, 3)), np.ones((1, 3))])
+  picks = make_start_set.cell_uniform(np.random.default_rng(0), points,
+                                      cell=0.02, num=4000)
+  assert abs(np.mean(picks == 999) - 0.5) < 0.03
+
+
+@pytest.mark.slow  # 45-80 s on one CPU core
+def test_cell_seeding_takes_the_key_out_of_the_lock():
+  """Why the stored key set seeds from cells: with the same budget, seeds
+  drawn uniformly from the pool keep every state in the lock, while seeds
+  uniform over the heel's occupied cells find the way out."""
+  def engaged_frac(seed_from):
+    _, stats = make_start_set.build(
+        'arm_key', num=2000, horizon=1000, seed=0, engine='c', rollouts=64,
+        rounds=8, record_every=20, num_seeds=64, calls=5,
+        seed_from=seed_from, log=lambda *_: None)
+    return stats['engaged_frac']
+
+  assert engaged_frac('pool') > 0.95
+  assert engaged_frac('cells') < 0.85
+
+
 @pytest.mark.slow
 def test_start_set_builder_mjx_engine():
   """The same with the curriculum's own (MJX) SampleNearby."""

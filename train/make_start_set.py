@@ -139,19 +139,46 @@ def _mjx_sample_nearby(env, *, horizon, num_rollouts, rounds, action_std,
 # -- the start set -------------------------------------------------------------
 
 
+def cell_uniform(rng: np.random.Generator, points: np.ndarray, cell: float,
+                 num: int) -> np.ndarray:
+  """[num] indices into points [P, 3], uniform over the occupied cubes of
+  side `cell` (m), then uniform within a cube."""
+  cells = np.floor(points / cell).astype(np.int64)
+  _, inverse, counts = np.unique(cells, axis=0, return_inverse=True,
+                                 return_counts=True)
+  weight = 1.0 / counts[inverse.ravel()]
+  return rng.choice(len(points), num, p=weight / weight.sum())
+
+
+def _tracked_points(env, qpos: np.ndarray, chunk: int = 4096) -> np.ndarray:
+  """[K, 3] env.tracked_points in fixed-size chunks (one compile)."""
+  out = []
+  for i in range(0, len(qpos), chunk):
+    part = qpos[i:i + chunk]
+    padded = np.concatenate([part, np.repeat(part[-1:], chunk - len(part), 0)])
+    out.append(np.asarray(env.tracked_points(padded))[:len(part)])
+  return np.concatenate(out) if out else np.zeros((0, 3), np.float32)
+
+
 def build(name: str, *, num: int, horizon: int, seed: int,
           engine: str = 'mjx', rollouts: int = 256, rounds: int = 8,
           record_every: int = 10, num_seeds: int = 1024, calls: int = 0,
           action_std: float = 1.0, seed_from: str = 'pool',
-          max_penetration: float = 0.005, log=print):
+          cell: float = 0.02, max_penetration: float = 0.005, log=print):
   """Returns (qpos [num, nq] float32, stats dict).
 
   seed_from: 'pool' draws each call's seeds uniformly from every state found
     so far (Procedure 6 on the whole pool, A.4); 'recent' from the states the
-    previous call found, which chains the calls into longer Brownian motions.
+    previous call found, which chains the calls into longer Brownian motions;
+    'cells' uniformly over the occupied `cell`-sized cubes of the tracked
+    point, so the few states that found a way out (of the lock, off the peg)
+    seed as many rollouts as the crowd near the goal.
   """
-  if seed_from not in ('pool', 'recent'):
-    raise ValueError(f"seed_from must be 'pool' or 'recent', got {seed_from!r}")
+  if seed_from not in ('pool', 'recent', 'cells'):
+    raise ValueError("seed_from must be 'pool', 'recent' or 'cells', got "
+                     f'{seed_from!r}')
+  if cell <= 0:
+    raise ValueError(f'cell must be > 0, got {cell}')
   env = registry.make(name)
   goal_qpos = np.asarray(env.goal_state_qpos(), np.float32)
   if calls <= 0:  # enough for ~1.5 candidates per kept state after filters
@@ -162,14 +189,20 @@ def build(name: str, *, num: int, horizon: int, seed: int,
 
   rng = np.random.default_rng(seed)
   pool = recent = goal_qpos[None]
+  points = _tracked_points(env, pool) if seed_from == 'cells' else None
   t0 = time.time()
   for call in range(calls):
     source = recent if seed_from == 'recent' else pool
-    seeds = source[rng.integers(0, len(source), num_seeds)]
+    if seed_from == 'cells':
+      seeds = pool[cell_uniform(rng, points, cell, num_seeds)]
+    else:
+      seeds = source[rng.integers(0, len(source), num_seeds)]
     recent = sample(rng, seeds)
     if len(recent) == 0:  # every rollout left the region at once
       recent = source
     pool = np.concatenate([pool, recent])
+    if seed_from == 'cells':
+      points = np.concatenate([points, _tracked_points(env, recent)])
     log(f'call {call + 1}/{calls}: pool {len(pool)} states, '
         f'{time.time() - t0:.0f} s')
 
@@ -240,10 +273,13 @@ def main(argv=None) -> None:
   parser.add_argument('--calls', type=int, default=0,
                       help='SampleNearby calls (0: enough for --num)')
   parser.add_argument('--action-std', type=float, default=1.0)
-  parser.add_argument('--seed-from', choices=('pool', 'recent'),
+  parser.add_argument('--seed-from', choices=('pool', 'recent', 'cells'),
                       default='pool',
-                      help="seeds of each call: the whole pool, or the "
-                      "previous call's states (a longer Brownian chain)")
+                      help="seeds of each call: the whole pool, the "
+                      "previous call's states (a longer Brownian chain), or "
+                      "uniform over the tracked point's occupied cells")
+  parser.add_argument('--cell', type=float, default=0.02,
+                      help="cube side (m) of --seed-from cells")
   args = parser.parse_args(argv)
 
   qpos, stats = build(
@@ -251,7 +287,7 @@ def main(argv=None) -> None:
       engine=args.engine, rollouts=args.rollouts, rounds=args.rounds,
       record_every=args.record_every, num_seeds=args.num_seeds,
       calls=args.calls, action_std=args.action_std,
-      seed_from=args.seed_from)
+      seed_from=args.seed_from, cell=args.cell)
   meta = {
       'command': ' '.join(['python -m train.make_start_set']
                           + list(sys.argv[1:] if argv is None else argv)),
@@ -260,6 +296,7 @@ def main(argv=None) -> None:
       'rollouts': args.rollouts, 'rounds': args.rounds,
       'record_every': args.record_every, 'num_seeds': args.num_seeds,
       'action_std': args.action_std, 'seed_from': args.seed_from,
+      'cell': args.cell,
       'git_commit': _git_commit(), 'jax_backend': jax.default_backend(),
       'stats': stats,
   }
