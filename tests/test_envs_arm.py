@@ -456,15 +456,7 @@ def test_stored_rho0_start_set(name):
 
 
 @pytest.mark.optimized  # collision checks on 2000 stored starts
-@pytest.mark.parametrize('name', [
-    'arm_ring_peg',
-    # Known weakness: Brownian motion from the turned key rarely finds the
-    # way back out (turn, lift through slot 2, turn, lift through slot 1) and
-    # killed rollouts outside do not come back, so 97% of the stored key
-    # starts have the key in the lock; the thesis's set has 22% (A.16b).
-    # strict: this fails once a wider set is generated.
-    pytest.param('arm_key', marks=pytest.mark.xfail(
-        strict=True, reason='97% of the key rho_0 starts are in the lock'))])
+@pytest.mark.parametrize('name', NAMES)
 def test_stored_rho0_set_mostly_leaves_the_task_object(name):
   """As A.16's sets: most starts have the tool off the task object (thesis:
   86% of the ring starts, 78% of the key starts) and few already succeed."""

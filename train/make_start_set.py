@@ -24,6 +24,18 @@ with MuJoCo C, one rollout at a time: on a CPU it steps ~15x faster than
 MJX (~25k vs ~1.5k steps/s on 2 cores), and MJX agrees with C on the arm
 tasks to 1e-7 (tests/test_envs_arm.py). The stored sets were made with it.
 
+Seeds. With seeds uniform over the pool the key never leaves the lock (97%
+of the first stored set was in it): the few states that get out seed almost
+no rollouts. The stored key set (session 24) seeds uniformly over the heel's
+occupied 2 cm cubes instead, and has 11% in the lock (A.16b's thesis set:
+22%); it regenerates, bit for bit on one machine, in about 3 minutes on a
+core:
+
+  python -m train.make_start_set arm_key --engine c \
+      --out envs/data/arm_key_starts.npz --num 20000 --horizon 1000 \
+      --rollouts 64 --rounds 8 --record-every 20 --num-seeds 64 --calls 40 \
+      --seed-from cells --cell 0.02 --seed 0
+
 The .npz holds `qpos` [num, nq] float32 and `meta`, a JSON string (command,
 env name, seed, settings, statistics). `envs.arm.load_start_set` reads it.
 """
