@@ -6,9 +6,9 @@ the values at every 5th iteration: the oracle's seed 0 from its run folder
 (session 21), Brownian-from-all's seeds 1-2 from theirs (session 22),
 Brownian-on-good-starts', Uniform's and Brownian-from-all's seeds 3-4 and
 self-play's seeds 1-4 from theirs (session 23), Uniform's seeds 1-2 (rerun to
-30) and the oracle's seeds 1 and 2 (seed 2 to 10) from theirs (session 24), the others from
-docs/lab_notes.md's tables (sessions 9, 11 and 16; self-play from its own
-CSV). Run from the repository root:
+30) and the oracle's seeds 1 and 2 (seed 2 to 10) from theirs (session 24),
+the others from docs/lab_notes.md's tables (sessions 9, 11 and 16;
+self-play from its own CSV). Run from the repository root:
   python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session24.png
 """
 import sys
