@@ -487,6 +487,14 @@ def test_cell_uniform_draws_a_lone_cell_as_often_as_a_crowded_one():
   assert abs(np.mean(picks == 999) - 0.5) < 0.03
 
 
+def test_start_set_cli_rejects_a_nonpositive_cell(tmp_path, capsys):
+  out = tmp_path / 'set.npz'
+  with pytest.raises(SystemExit):
+    make_start_set.main(['arm_key', '--out', str(out), '--cell', '0'])
+  assert '--cell must be > 0' in capsys.readouterr().err
+  assert not out.exists()
+
+
 @pytest.mark.slow  # 45-80 s on one CPU core
 def test_cell_seeding_takes_the_key_out_of_the_lock():
   """Why the stored key set seeds from cells: with the same budget, seeds

@@ -293,6 +293,8 @@ def main(argv=None) -> None:
   parser.add_argument('--cell', type=float, default=0.02,
                       help="cube side (m) of --seed-from cells")
   args = parser.parse_args(argv)
+  if args.cell <= 0:  # a one-line error before the env compiles
+    parser.error(f'--cell must be > 0, got {args.cell}')
 
   qpos, stats = build(
       args.name, num=args.num, horizon=args.horizon, seed=args.seed,
