@@ -184,6 +184,13 @@ class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
         data.qpos, data.qvel, data.xmat[self._torso].ravel(), com, goal,
         to_goal, jp.linalg.norm(to_goal)[None]])
 
+  def obs_with_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
+    # The CoM is obs[-8:-5]; the goal, CoM->goal and distance follow it.
+    to_goal = goal - obs[..., -8:-6]
+    return jp.concatenate([obs[..., :-5], goal, to_goal,
+                           jp.linalg.norm(to_goal, axis=-1, keepdims=True)],
+                          -1)
+
   def _failure(self, data: mjx.Data) -> jax.Array:
     z = data.qpos[2]
     low, high = self.config.z_range

@@ -338,6 +338,11 @@ class ArmTask(base.MjxTaskEnv):
     goal = info['task'].goal
     return jp.concatenate([data.qpos, data.qvel, sites, goal, sites - goal])
 
+  def obs_with_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
+    size = self.goal_size
+    sites = obs[..., -3 * size:-2 * size]
+    return jp.concatenate([obs[..., :-2 * size], goal, sites - goal], -1)
+
   # -- goal ---------------------------------------------------------------
 
   def achieved_goal(self, data: mjx.Data) -> jax.Array:

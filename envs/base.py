@@ -227,6 +227,19 @@ class MjxTaskEnv(brax_base.Env):
     """d(f(s), g): Euclidean distance in goal space."""
     return jp.sqrt(jp.sum(jp.square(achieved - goal), axis=-1))
 
+  def obs_with_goal(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
+    """The observation `obs` [..., O] would be had the task's goal been `goal`.
+
+    Hindsight relabelling rewrites stored observations with this. Default:
+    envs whose observation ends with the goal.
+    """
+    return jp.concatenate([obs[..., :-self.goal_size], goal], -1)
+
+  def goal_reached(self, achieved: jax.Array, goal: jax.Array) -> jax.Array:
+    """[...] 1.0 where d(f(s), g) <= eps: Eq. 3.1's reward, for any goal."""
+    return (self.goal_distance(achieved, goal) <= self.goal_eps).astype(
+        jp.float32)
+
   def is_success(self, data: mjx.Data, task: Task) -> jax.Array:
     """d(f(s), g) <= eps."""
     if self.goal_size == 0:
