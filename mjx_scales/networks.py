@@ -59,10 +59,10 @@ class GaussianPolicyNet(nn.Module):
 
 
 class Network(NamedTuple):
-  """A pure network: init(key) -> params, apply(params, x) -> output."""
+  """A pure network: init(key) -> params, apply(params, *inputs) -> output."""
 
   init: Callable[[jax.Array], Any]
-  apply: Callable[[Any, jax.Array], Any]
+  apply: Callable[..., Any]
 
 
 def _pure(module: nn.Module, input_size: int) -> Network:
@@ -93,6 +93,50 @@ def value_net(obs_size: int, hidden: Sequence[int] = (64, 64),
   module = MLP(tuple(hidden), 1, act)
   net = _pure(module, obs_size)
   return Network(net.init, lambda p, x: module.apply(p, x)[..., 0])
+
+
+class DeterministicPolicyNet(nn.Module):
+  """An MLP squashed by tanh into the [-1, 1] action box (DDPG's actor)."""
+
+  hidden: Sequence[int]
+  action_size: int
+  act: str = 'relu'
+
+  @nn.compact
+  def __call__(self, obs):
+    return nn.tanh(MLP(self.hidden, self.action_size, self.act)(obs))
+
+
+class QNet(nn.Module):
+  """Q(s, a): an MLP over the concatenated observation and action."""
+
+  hidden: Sequence[int]
+  act: str = 'relu'
+
+  @nn.compact
+  def __call__(self, obs, action):
+    x = jp.concatenate([obs, action], -1)
+    return MLP(self.hidden, 1, self.act)(x)[..., 0]
+
+
+def deterministic_policy(obs_size: int, action_size: int,
+                         hidden: Sequence[int] = (256, 256),
+                         act: str = 'relu') -> Network:
+  return _pure(DeterministicPolicyNet(tuple(hidden), action_size, act),
+               obs_size)
+
+
+def q_network(obs_size: int, action_size: int,
+              hidden: Sequence[int] = (256, 256),
+              act: str = 'relu') -> Network:
+  """apply(params, obs [..., O], action [..., A]) -> [...] Q-values."""
+  module = QNet(tuple(hidden), act)
+
+  def init(key):
+    return module.init(key, jp.zeros((1, obs_size)),
+                       jp.zeros((1, action_size)))
+
+  return Network(init, module.apply)
 
 
 class ActorCritic(NamedTuple):

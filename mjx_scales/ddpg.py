@@ -1,0 +1,133 @@
+"""DDPG (Lillicrap et al. 2016) on replayed transitions, as goalGAIL's learner.
+
+Thesis Eq. 4.2: the actor follows grad_a Q(s, a, g) grad_theta pi(s, g); the
+critic regresses r + gamma Q'(s', pi'(s')) with target networks. One
+`update` is one gradient step on each net; `update_targets` moves the target nets, as often as the caller
+decides (HER's baselines: once per cycle of updates).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jp
+import optax
+from flax import struct
+
+from mjx_scales import normalizer, replay
+from mjx_scales.networks import Network
+from mjx_scales.ppo import PolicyOptimizer
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGConfig:
+  # goalGAIL's DDPG+HER (environments.md): lr 1e-4, 2 x 256 nets.
+  actor_learning_rate: float = 1e-4
+  critic_learning_rate: float = 1e-4
+  gamma: float = 0.99
+  # Target nets move this far towards the online ones per update_targets
+  # (HER's baselines: polyak 0.95).
+  target_rate: float = 0.05
+  # Weight of the actor's mean squared action in its loss (HER's
+  # baselines: action_l2 1); keeps tanh out of saturation.
+  action_l2: float = 1.0
+  # Targets are clipped to [0, clip_return]: with Eq. 3.1's reward and
+  # episodes that end at the goal no return exceeds 1 (clip_return 1).
+  clip_return: float = 1.0
+
+
+class DDPGNets(NamedTuple):
+  actor: Network  # obs -> action in [-1, 1]
+  critic: Network  # (obs, action) -> Q
+
+
+@struct.dataclass
+class DDPGParams:
+  actor: Any
+  critic: Any
+  target_actor: Any
+  target_critic: Any
+  obs_stats: normalizer.RunningStats
+
+
+@struct.dataclass
+class DDPGState:
+  actor_opt: Any
+  critic_opt: Any
+
+
+def init_params(nets: DDPGNets, obs_size: int, key: jax.Array) -> DDPGParams:
+  actor_key, critic_key = jax.random.split(key)
+  actor, critic = nets.actor.init(actor_key), nets.critic.init(critic_key)
+  return DDPGParams(actor, critic, actor, critic, normalizer.init(obs_size))
+
+
+def act(nets: DDPGNets, params: DDPGParams, obs: jax.Array) -> jax.Array:
+  return nets.actor.apply(params.actor,
+                          normalizer.normalize(params.obs_stats, obs))
+
+
+def critic_targets(nets: DDPGNets, params: DDPGParams,
+                   batch: replay.Transitions, config: DDPGConfig):
+  next_obs = normalizer.normalize(params.obs_stats, batch.next_obs)
+  next_q = nets.critic.apply(params.target_critic, next_obs,
+                             nets.actor.apply(params.target_actor, next_obs))
+  target = batch.reward + config.gamma * (1.0 - batch.terminal) * next_q
+  return jp.clip(target, 0.0, config.clip_return)
+
+
+def critic_loss(nets: DDPGNets, critic_params, obs, action, target):
+  q = nets.critic.apply(critic_params, obs, action)
+  return jp.mean(jp.square(q - target)), q
+
+
+def actor_loss(nets: DDPGNets, actor_params, critic_params, obs,
+               config: DDPGConfig):
+  action = nets.actor.apply(actor_params, obs)
+  q = nets.critic.apply(critic_params, obs, action)
+  return -jp.mean(q) + config.action_l2 * jp.mean(jp.square(action))
+
+
+def make_ddpg(nets: DDPGNets, config: DDPGConfig) -> PolicyOptimizer:
+  """update(params, state, batch: replay.Transitions, key) -> (params, state,
+  metrics): one Adam step on the critic, then one on the actor."""
+  actor_tx = optax.adam(config.actor_learning_rate)
+  critic_tx = optax.adam(config.critic_learning_rate)
+
+  def init(params: DDPGParams) -> DDPGState:
+    return DDPGState(actor_tx.init(params.actor),
+                     critic_tx.init(params.critic))
+
+  def update(params: DDPGParams, state: DDPGState,
+             batch: replay.Transitions, key: jax.Array):
+    del key  # deterministic given the batch
+    obs = normalizer.normalize(params.obs_stats, batch.obs)
+    target = critic_targets(nets, params, batch, config)
+    (c_loss, q), grads = jax.value_and_grad(critic_loss, argnums=1,
+                                            has_aux=True)(
+        nets, params.critic, obs, batch.action, target)
+    updates, critic_opt = critic_tx.update(grads, state.critic_opt,
+                                           params.critic)
+    critic = optax.apply_updates(params.critic, updates)
+    a_loss, grads = jax.value_and_grad(actor_loss, argnums=1)(
+        nets, params.actor, critic, obs, config)
+    updates, actor_opt = actor_tx.update(grads, state.actor_opt, params.actor)
+    actor = optax.apply_updates(params.actor, updates)
+    metrics = {'critic_loss': c_loss, 'actor_loss': a_loss,
+               'q_mean': jp.mean(q), 'target_mean': jp.mean(target),
+               'reward_mean': jp.mean(batch.reward)}
+    return (params.replace(actor=actor, critic=critic),
+            DDPGState(actor_opt, critic_opt), metrics)
+
+  return PolicyOptimizer(init, update)
+
+
+def update_targets(params: DDPGParams, rate: float) -> DDPGParams:
+  """Polyak-averages the target nets `rate` of the way to the online ones."""
+  move = lambda target, online: jax.tree.map(
+      lambda t, o: (1.0 - rate) * t + rate * o, target, online)
+  return params.replace(
+      target_actor=move(params.target_actor, params.actor),
+      target_critic=move(params.target_critic, params.critic))
