@@ -102,6 +102,8 @@ def test_generator_target_reaches_the_gan(target):
 
 def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
   for name, cls in presets.PRESETS.items():
+    if not issubclass(cls, presets.PolicyTraining):
+      continue  # off-policy presets have no Gaussian mean to bound
     want = 1.0 if issubclass(cls, start_presets.StartReach) else 0.0
     assert cls().mean_bound_coef == want, name
   # Runs older than the field ran without the penalty: the base default.

@@ -46,9 +46,12 @@ def plot_goal_labels(path, env, goals, returns, iteration) -> None:
   plt.close(fig)
 
 
-def plot_coverage_map(path, env, eval_success, iteration) -> None:
-  """Fig. 3.4 / 3.6: each evaluation goal coloured by success (red = 1)."""
-  goals = np.asarray(env.eval_goals())
+def plot_coverage_map(path, env, eval_success, iteration,
+                      goals=None) -> None:
+  """Fig. 3.4 / 3.6: each evaluation goal coloured by success (red = 1).
+
+  goals: the evaluation goals [K, 2] (default: the env's eval_goals())."""
+  goals = np.asarray(env.eval_goals() if goals is None else goals)
   success = np.asarray(eval_success)
   fig, ax = plt.subplots(figsize=(5.6, 5))
   _frame(ax, env)
@@ -78,8 +81,9 @@ def plot_curve(path, history, key='coverage') -> None:
   plt.close(fig)
 
 
-def goal_plotter(env):
-  """The Experiment.plot callback for goal-conditioned runs."""
+def goal_plotter(env, eval_goals=None):
+  """The Experiment.plot callback for goal-conditioned runs (eval_goals:
+  the coverage metric's goals, if not the env's eval_goals())."""
 
   def plot(out, history, arrays) -> None:
     plot_curve(os.path.join(out, 'coverage.png'), history)
@@ -92,6 +96,6 @@ def goal_plotter(env):
                        arrays['goals'], arrays['goal_returns'], iteration)
     if 'eval_success' in arrays:
       plot_coverage_map(os.path.join(out, f'coverage_map_{iteration:05d}.png'),
-                        env, arrays['eval_success'], iteration)
+                        env, arrays['eval_success'], iteration, eval_goals)
 
   return plot

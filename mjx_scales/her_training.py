@@ -1,0 +1,232 @@
+"""One epoch of off-policy goal reaching with hindsight replay, as a pure function.
+
+HER (Andrychowicz et al. 2017), the learner thesis ch. 4.4-4.5 builds on:
+each of `cycles` cycles plays `num_envs` episodes on goals uniform over the
+feasible ones (Algorithm 7's g ~ Uniform(S)), stores them in the episode
+replay, takes `updates_per_cycle` gradient steps on hindsight-relabelled
+batches and then moves the target nets. The epoch is the thesis's outer
+iteration; its headline metric is coverage (ch. 4.5: the fraction of fixed
+feasible goals the greedy policy reaches), measured in-graph every
+`eval_every` epochs.
+
+The learner is any `OffPolicyLearner` (DDPG, SAC), so they share the loop,
+the replay and the relabelling.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jp
+from flax import struct
+
+from mjx_scales import ddpg, normalizer, replay, rollout, sac, sweep
+from mjx_scales.goal_training import last_eval_iteration
+from mjx_scales.ppo import PolicyOptimizer
+
+
+@dataclasses.dataclass(frozen=True)
+class HERTrainingConfig:
+  num_envs: int = 2  # episodes per cycle (baselines: rollout_batch_size 2).
+  horizon: int = 300
+  cycles: int = 50  # n_cycles (environments.md).
+  updates_per_cycle: int = 200  # n_batches in the maze (environments.md).
+  batch_size: int = 256
+  # 1e6 transitions (baselines' buffer_size) at T = 300.
+  replay_episodes: int = 3333
+  # replay_k = 4 relabelled transitions per original one: p = 1 - 1/(1 + 4).
+  future_p: float = 0.8
+  eval_every: int = 1
+  eval_episodes_per_goal: int = 1
+  # Coverage's test goals: ch. 4.5 samples feasible goals uniformly; a fixed
+  # draw of this many (seeded by 0). 0: the env's own eval_goals() grid.
+  num_eval_goals: int = 256
+  normalize_observations: bool = True
+
+
+class OffPolicyLearner(NamedTuple):
+  """What the loop needs of an off-policy learner.
+
+  init_params(key) -> params (with `obs_stats`);
+  optimizer: init(params) and update(params, state, Transitions, key);
+  explore / greedy: acting policies for training and evaluation;
+  end_cycle(params) -> params after each cycle (target-net update).
+  """
+
+  init_params: Callable[[jax.Array], Any]
+  optimizer: PolicyOptimizer
+  explore: rollout.Policy
+  greedy: rollout.Policy
+  end_cycle: Callable[[Any], Any]
+
+
+def ddpg_learner(nets: ddpg.DDPGNets, config: ddpg.DDPGConfig, obs_size: int,
+                 action_noise: float = 0.15,
+                 random_eps: float = 0.0) -> OffPolicyLearner:
+  """DDPG acting with Gaussian noise (HER's baselines: noise_eps) and, with
+  probability random_eps, a uniform random action (random_eps)."""
+
+  def explore(params, obs, key):
+    noise_key, coin_key, uniform_key = jax.random.split(key, 3)
+    action = ddpg.act(nets, params, obs)
+    action = jp.clip(action + action_noise * jax.random.normal(
+        noise_key, action.shape), -1.0, 1.0)
+    uniform = jax.random.uniform(uniform_key, action.shape, minval=-1.0,
+                                 maxval=1.0)
+    coin = jax.random.uniform(coin_key, action.shape[:-1] + (1,))
+    return jp.where(coin < random_eps, uniform, action), {}
+
+  def greedy(params, obs, key):
+    del key
+    return ddpg.act(nets, params, obs), {}
+
+  return OffPolicyLearner(
+      init_params=lambda key: ddpg.init_params(nets, obs_size, key),
+      optimizer=ddpg.make_ddpg(nets, config),
+      explore=rollout.stateless(explore), greedy=rollout.stateless(greedy),
+      end_cycle=lambda params: ddpg.update_targets(params,
+                                                   config.target_rate))
+
+
+def sac_learner(nets: sac.SACNets, config: sac.SACConfig, obs_size: int,
+                action_size: int) -> OffPolicyLearner:
+  """SAC exploring with its own policy noise; the greedy action is tanh of
+  the mean. Targets move every update, so nothing happens per cycle."""
+
+  def explore(params, obs, key):
+    return sac.act(nets, params, obs, key), {}
+
+  def greedy(params, obs, key):
+    return sac.act(nets, params, obs, key, deterministic=True), {}
+
+  return OffPolicyLearner(
+      init_params=lambda key: sac.init_params(nets, obs_size, key, config),
+      optimizer=sac.make_sac(nets, config, action_size),
+      explore=rollout.stateless(explore), greedy=rollout.stateless(greedy),
+      end_cycle=lambda params: params)
+
+
+@struct.dataclass
+class HERTrainState:
+  params: Any
+  opt_state: Any
+  replay: replay.EpisodeReplay
+  key: jax.Array
+  iteration: jax.Array  # shape=(), int32
+  env_steps: jax.Array  # shape=(), float32
+  eval_success: jax.Array  # [K] per-goal success of the last evaluation
+
+
+def steps_per_iteration(config: HERTrainingConfig) -> int:
+  return config.cycles * config.num_envs * config.horizon
+
+
+def test_goals(env, num: int) -> jax.Array:
+  """[K, G] coverage's fixed goals: `num` uniform feasible draws, or the
+  env's eval_goals() grid for num = 0."""
+  if num == 0:
+    return jp.asarray(env.eval_goals())
+  return jax.jit(env.sample_goals, static_argnums=1)(jax.random.PRNGKey(0),
+                                                     num)
+
+
+def make_her_trainer(env, learner: OffPolicyLearner,
+                     config: HERTrainingConfig):
+  """Returns (init, step, evaluate), as `goal_training.make_goal_trainer`.
+
+  init(key) -> HERTrainState (empty replay, first evaluation done);
+  step(state) -> (state, metrics): one epoch, jittable;
+  evaluate(params, key[, episodes]) -> [K] success on env.eval_goals().
+  """
+  if env.goal_size == 0:
+    raise ValueError('hindsight replay needs a goal-conditioned task')
+  if getattr(env.config, 'reward', 'indicator') != 'indicator':
+    raise ValueError('hindsight relabelling recomputes Eq. 3.1\'s indicator '
+                     'reward; the task must use reward=indicator')
+  if config.replay_episodes < config.num_envs:
+    raise ValueError(f'replay_episodes ({config.replay_episodes}) must hold '
+                     f'one cycle\'s num_envs ({config.num_envs}) episodes')
+  if not 0.0 <= config.future_p <= 1.0:
+    raise ValueError(f'future_p must be in [0, 1], got {config.future_p}')
+  obs_size = env.observation_size
+  eval_goals = test_goals(env, config.num_eval_goals)
+  optimizer = learner.optimizer
+
+  def sample(buffer, key, size):
+    return replay.sample(buffer, key, size, config.future_p,
+                         env.goal_reached, env.obs_with_goal)
+
+  def evaluate(params, key: jax.Array,
+               episodes: int = config.eval_episodes_per_goal) -> jax.Array:
+    task_key, run_key = jax.random.split(key)
+    goals = jp.tile(eval_goals, (episodes, 1))
+    tasks = env.make_tasks(task_key, goals)
+    traj, _, _ = rollout.run_episodes(env, learner.greedy, params, tasks,
+                                      run_key, config.horizon)
+    return rollout.episode_success(traj).reshape(episodes, -1).mean(0)
+
+  def init(key: jax.Array) -> HERTrainState:
+    key, param_key, eval_key = jax.random.split(key, 3)
+    params = learner.init_params(param_key)
+    if not config.normalize_observations:
+      params = params.replace(obs_stats=normalizer.identity(obs_size))
+    buffer = replay.init(config.replay_episodes, config.horizon, obs_size,
+                         env.action_size, env.goal_size)
+    return HERTrainState(params, optimizer.init(params), buffer, key,
+                         jp.zeros((), jp.int32), jp.zeros(()),
+                         evaluate(params, eval_key))
+
+  def gradient_step(buffer, carry, key):
+    params, opt_state = carry
+    sample_key, update_key = jax.random.split(key)
+    batch = sample(buffer, sample_key, config.batch_size)
+    params, opt_state, metrics = optimizer.update(params, opt_state, batch,
+                                                  update_key)
+    return (params, opt_state), metrics
+
+  def cycle(carry, key):
+    params, opt_state, buffer = carry
+    goal_key, task_key, run_key, stats_key, update_key = jax.random.split(
+        key, 5)
+    goals = env.sample_goals(goal_key, config.num_envs)
+    tasks = env.make_tasks(task_key, goals)
+    traj, final, _ = rollout.run_episodes(env, learner.explore, params, tasks,
+                                          run_key, config.horizon)
+    buffer = replay.add_trajectory(buffer, traj, final.obs, goals)
+    if config.normalize_observations:
+      # The statistics see relabelled goals, as the critic's inputs do.
+      seen = sample(buffer, stats_key, config.num_envs * config.horizon)
+      params = params.replace(obs_stats=normalizer.update(
+          params.obs_stats, seen.obs, jp.ones(seen.obs.shape[:1])))
+    (params, opt_state), metrics = jax.lax.scan(
+        lambda c, k: gradient_step(buffer, c, k), (params, opt_state),
+        jax.random.split(update_key, config.updates_per_cycle))
+    params = learner.end_cycle(params)
+    metrics = jax.tree.map(jp.mean, metrics)
+    metrics['train_success'] = jp.mean(rollout.episode_success(traj))
+    return (params, opt_state, buffer), metrics
+
+  def step(state: HERTrainState):
+    key, cycle_key, eval_key = jax.random.split(state.key, 3)
+    (params, opt_state, buffer), metrics = jax.lax.scan(
+        cycle, (state.params, state.opt_state, state.replay),
+        jax.random.split(cycle_key, config.cycles))
+    iteration = state.iteration + 1
+    eval_success = sweep.cond(
+        iteration % config.eval_every == 0,
+        lambda: evaluate(params, eval_key), lambda: state.eval_success)
+    env_steps = state.env_steps + steps_per_iteration(config)
+    new_state = HERTrainState(params, opt_state, buffer, key, iteration,
+                              env_steps, eval_success)
+    metrics = jax.tree.map(jp.mean, metrics)
+    metrics.update({
+        'coverage': jp.mean(eval_success),
+        'eval_iteration': last_eval_iteration(iteration, config.eval_every),
+        'replay_episodes': buffer.num_episodes.astype(jp.float32),
+        'env_steps': env_steps, 'iteration': iteration,
+        'eval_success': eval_success})
+    return new_state, metrics
+
+  return init, step, evaluate

@@ -1,0 +1,344 @@
+"""Tests of hindsight replay and DDPG: relabelling, the replay ring, targets."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from mjx_scales import ddpg, networks, normalizer, replay
+
+
+def _reset_obs(env, goal, qpos, qvel):
+  task = envs.Task(goal=goal, qpos=qpos, qvel=qvel)
+  return jax.jit(env.reset)(jax.random.PRNGKey(0), task).obs
+
+
+@pytest.mark.parametrize('name', ['point_2d', 'point_four_rooms', 'ant_free',
+                                  'arm_key'])
+def test_obs_with_goal_is_the_observation_under_that_goal(name):
+  env = envs.make(name)
+  key_a, key_b, key_s = jax.random.split(jax.random.PRNGKey(1), 3)
+  goal_a = env.sample_goals(key_a, 1)[0]
+  # Any goal will do (the arm's tasks all share one).
+  goal_b = goal_a + jax.random.uniform(key_b, goal_a.shape, minval=0.1,
+                                       maxval=0.5)
+  qpos, qvel = env.sample_start(key_s)
+  # A moving start, so velocity-dependent entries are not trivially zero.
+  qvel = qvel + 0.3
+  obs_a = _reset_obs(env, goal_a, qpos, qvel)
+  obs_b = _reset_obs(env, goal_b, qpos, qvel)
+  assert not np.allclose(obs_a, obs_b)
+  np.testing.assert_allclose(env.obs_with_goal(obs_a, goal_b), obs_b,
+                             atol=1e-5)
+  # Batched, as the replay calls it.
+  both = env.obs_with_goal(jnp.stack([obs_a, obs_b]),
+                           jnp.stack([goal_b, goal_a]))
+  np.testing.assert_allclose(both, jnp.stack([obs_b, obs_a]), atol=1e-5)
+
+
+def test_goal_reached_is_the_env_success_test():
+  env = envs.make('point_2d')
+  goal = jnp.array([1.0, 0.5])
+  eps = env.goal_eps
+  achieved = jnp.array([[1.0 + 0.99 * eps, 0.5], [1.0 + 1.01 * eps, 0.5],
+                        [1.0, 0.5]])
+  np.testing.assert_array_equal(env.goal_reached(achieved, goal), [1, 0, 1])
+
+
+def _line_buffer(capacity=4, horizon=6, lengths=(6, 3)):
+  """Episodes on a 1-D line: achieved[e, t] = 10 e + t + 1 (all distinct);
+  obs = [t, goal], so relabelling is visible in the last entry."""
+  buffer = replay.init(capacity, horizon, 2, 1, 1)
+  num = len(lengths)
+  t = jnp.arange(horizon, dtype=jnp.float32)
+  achieved = (10.0 * jnp.arange(num)[:, None] + t[None] + 1.0)[..., None]
+  goal = jnp.full((num, 1), -100.0)
+  obs = jnp.stack([jnp.broadcast_to(t, (num, horizon)),
+                   jnp.broadcast_to(goal, (num, horizon))], -1)
+  next_obs = obs.at[..., 0].add(1.0)
+  action = jnp.ones((num, horizon, 1))
+  return replay.add(buffer, obs, action, next_obs, achieved, goal,
+                    jnp.asarray(lengths, jnp.int32))
+
+
+def _relabel(obs, goal):
+  return jnp.concatenate([obs[..., :-1], goal], -1)
+
+
+def _reached(achieved, goal):
+  return (jnp.abs(achieved - goal)[..., 0] < 0.5).astype(jnp.float32)
+
+
+def test_replay_ring_overwrites_the_oldest_episodes():
+  buffer = _line_buffer(capacity=3, lengths=(6, 3))
+  assert int(buffer.num_episodes) == 2 and int(buffer.cursor) == 2
+  more = replay.add(buffer, buffer.obs[:2] + 1000.0, buffer.action[:2],
+                    buffer.next_obs[:2], buffer.achieved[:2],
+                    buffer.goal[:2], jnp.array([2, 5], jnp.int32))
+  # Slot 2 was free, then slot 0 (the oldest) is overwritten.
+  np.testing.assert_array_equal(more.length, [5, 3, 2])
+  assert int(more.cursor) == 1
+  np.testing.assert_allclose(more.obs[2], buffer.obs[0] + 1000.0)
+  np.testing.assert_allclose(more.obs[0], buffer.obs[1] + 1000.0)
+  np.testing.assert_allclose(more.obs[1], buffer.obs[1])
+  with pytest.raises(ValueError, match='adding 4 episodes'):
+    replay.add(buffer, *(jnp.zeros((4,) + x.shape[1:]) for x in (
+        buffer.obs, buffer.action, buffer.next_obs, buffer.achieved,
+        buffer.goal)), jnp.ones((4,), jnp.int32))
+
+
+def test_her_sample_without_relabelling_keeps_goals_and_valid_steps():
+  buffer = _line_buffer()
+  batch = replay.sample(buffer, jax.random.PRNGKey(0), 4096, 0.0, _reached,
+                        _relabel)
+  np.testing.assert_allclose(batch.obs[:, 1], -100.0)
+  np.testing.assert_allclose(batch.next_obs[:, 1], -100.0)
+  np.testing.assert_allclose(batch.reward, 0.0)
+  step = np.asarray(batch.obs[:, 0])
+  # Episode 1 has 3 valid steps of 6; the empty slots are never drawn.
+  assert step.max() == 5 and set(np.unique(step)) == set(range(6))
+  # next_obs is the same step's successor.
+  np.testing.assert_allclose(batch.next_obs[:, 0] - batch.obs[:, 0], 1.0)
+
+
+def test_her_future_goals_come_later_in_the_same_episode():
+  buffer = _line_buffer()
+  batch = replay.sample(buffer, jax.random.PRNGKey(1), 8192, 1.0, _reached,
+                        _relabel)
+  step = np.asarray(batch.obs[:, 0]).astype(int)
+  goal = np.asarray(batch.obs[:, 1])
+  episode = (goal - 1) // 10
+  future = goal - 10 * episode - 1  # the index whose achieved goal it is
+  lengths = np.array([6, 3])[episode.astype(int)]
+  assert np.all(future >= step) and np.all(future < lengths)
+  np.testing.assert_allclose(batch.next_obs[:, 1], goal)
+  # Reward 1 (and terminal) exactly when the future step is this step; for
+  # a uniform future, P = E[1 / (L - t)] over the drawn steps.
+  np.testing.assert_array_equal(batch.reward, (future == step))
+  np.testing.assert_array_equal(batch.terminal, batch.reward)
+  expected = np.mean(1.0 / (lengths - step))
+  assert abs(float(np.mean(batch.reward)) - expected) < 0.02
+  # Both episodes are drawn, about equally.
+  assert 0.45 < np.mean(episode == 0) < 0.55
+
+
+def _tiny_ddpg(obs_size=3, action_size=2):
+  nets = ddpg.DDPGNets(networks.deterministic_policy(obs_size, action_size,
+                                                     (16,)),
+                       networks.q_network(obs_size, action_size, (16,)))
+  params = ddpg.init_params(nets, obs_size, jax.random.PRNGKey(0))
+  # Raw observations, so the test can apply the nets directly.
+  return nets, params.replace(obs_stats=normalizer.identity(obs_size))
+
+
+def _batch(num=64, obs_size=3, action_size=2, seed=0):
+  keys = jax.random.split(jax.random.PRNGKey(seed), 4)
+  terminal = (jax.random.uniform(keys[3], (num,)) < 0.5).astype(jnp.float32)
+  return replay.Transitions(
+      obs=jax.random.normal(keys[0], (num, obs_size)),
+      action=jax.random.uniform(keys[1], (num, action_size), minval=-1,
+                                maxval=1),
+      reward=terminal, next_obs=jax.random.normal(keys[2], (num, obs_size)),
+      terminal=terminal)
+
+
+def test_ddpg_targets_stop_at_the_goal_and_are_clipped():
+  nets, params = _tiny_ddpg()
+  batch = _batch()
+  config = ddpg.DDPGConfig(gamma=0.9, clip_return=1.0)
+  target = ddpg.critic_targets(nets, params, batch, config)
+  next_q = nets.critic.apply(params.target_critic, batch.next_obs,
+                             nets.actor.apply(params.target_actor,
+                                              batch.next_obs))
+  done = np.asarray(batch.terminal) > 0
+  np.testing.assert_allclose(target[done], 1.0)
+  np.testing.assert_allclose(target[~done],
+                             np.clip(0.9 * np.asarray(next_q)[~done], 0, 1),
+                             rtol=1e-5)
+  actions = nets.actor.apply(params.actor, batch.obs)
+  assert np.all(np.abs(actions) <= 1.0)
+
+
+def test_ddpg_steps_fit_the_critic_and_raise_the_actors_q():
+  nets, params = _tiny_ddpg()
+  batch = _batch()
+  config = ddpg.DDPGConfig(actor_learning_rate=1e-3,
+                           critic_learning_rate=1e-3, gamma=0.0,
+                           action_l2=0.0)
+  opt = ddpg.make_ddpg(nets, config)
+  state = opt.init(params)
+  update = jax.jit(opt.update)
+  q_of_actor = lambda actor, critic: float(jnp.mean(nets.critic.apply(
+      critic, batch.obs, nets.actor.apply(actor, batch.obs))))
+  _, _, first = update(params, state, batch, jax.random.PRNGKey(0))
+  for _ in range(300):
+    params, state, metrics = update(params, state, batch,
+                                    jax.random.PRNGKey(0))
+  # gamma 0: the critic regresses the reward alone.
+  assert float(metrics['critic_loss']) < 0.2 * float(first['critic_loss'])
+  actor_before = params.actor
+  for _ in range(50):
+    params, state, _ = update(params, state, batch, jax.random.PRNGKey(0))
+  # Judged by the same (fitted) critic, the actor's actions are worth more.
+  assert (q_of_actor(params.actor, params.critic)
+          > q_of_actor(actor_before, params.critic) + 1e-3)
+
+
+def test_target_nets_move_by_the_polyak_rate():
+  nets, params = _tiny_ddpg()
+  online = jax.tree.map(lambda x: x + 1.0, params.actor)
+  params = params.replace(actor=online)
+  moved = ddpg.update_targets(params, 0.25)
+  delta = jax.tree.map(lambda t, o: t - o, moved.target_actor,
+                       params.target_actor)
+  for leaf in jax.tree.leaves(delta):
+    np.testing.assert_allclose(leaf, 0.25, rtol=1e-5)
+  jax.tree.map(np.testing.assert_allclose, moved.actor, online)
+
+
+# ------------------------------------------------------------- the HER epoch
+
+# The smallest her_four_rooms that still plays, relabels and trains.
+_TINY_HER = dict(iterations=2, num_envs=4, horizon=30, cycles=2,
+                 updates_per_cycle=3, batch_size=32, replay_episodes=6,
+                 num_eval_goals=8, hidden=(16, 16))
+
+
+def test_her_sweep_compiles_once_fills_the_ring_and_keeps_state_fixed():
+  from mjx_scales import sweep
+  from train import presets
+  config = presets.PRESETS['her_four_rooms'](**_TINY_HER)
+  exp = presets.build_experiment(config, 'her_four_rooms')
+  keys = jax.random.split(jax.random.PRNGKey(0), 2)
+  state = jax.jit(sweep.vmap(exp.init))(keys)
+  shapes = jax.tree.map(lambda x: (x.shape, x.dtype), state)
+  assert np.asarray(state.replay.num_episodes).tolist() == [0, 0]
+  step = jax.jit(sweep.vmap(exp.step))
+  state, metrics = step(state)
+  # 2 cycles x 4 episodes into 6 slots: the ring is full and wrapped.
+  assert np.asarray(metrics['replay_episodes']).tolist() == [6, 6]
+  assert np.asarray(state.replay.cursor).tolist() == [2, 2]
+  state, metrics = step(state)
+  assert step._cache_size() == 1
+  assert jax.tree.map(lambda x: (x.shape, x.dtype), state) == shapes
+  assert np.asarray(metrics['env_steps']).tolist() == [480, 480]
+  assert exp.env_steps_per_iteration == 240
+  assert np.asarray(metrics['eval_success']).shape == (2, 8)
+  for key in ('coverage', 'critic_loss', 'actor_loss', 'q_mean'):
+    assert np.isfinite(np.asarray(metrics[key])).all(), key
+  # Seeds differ; the targets trail the online nets.
+  kernel = lambda tree: np.asarray(
+      tree['params']['MLP_0']['Dense_0']['kernel'])
+  assert not np.allclose(kernel(state.params.actor)[0],
+                         kernel(state.params.actor)[1])
+  assert not np.allclose(kernel(state.params.actor),
+                         kernel(state.params.target_actor))
+
+
+def test_her_rejects_a_dense_reward_and_a_goal_free_task():
+  from mjx_scales import her_training
+  from train import her_presets
+  config = her_presets.HERGoalReach(**_TINY_HER)
+  learner = None  # checked before the learner is used
+  with pytest.raises(ValueError, match='reward=indicator'):
+    her_training.make_her_trainer(envs.make('point_2d', reward='l2'),
+                                  learner, her_presets.training_config(
+                                      config, 30))
+  with pytest.raises(ValueError, match='goal-conditioned'):
+    her_training.make_her_trainer(_GoalFree(), learner,
+                                  her_presets.training_config(config, 30))
+  with pytest.raises(ValueError, match='future_p'):
+    her_presets.HERGoalReach(future_p=1.5).validate()
+
+
+class _GoalFree:
+  goal_size = 0
+
+
+@pytest.mark.slow
+def test_ddpg_her_learns_to_reach_goals_in_a_small_maze():
+  """Sparse reward, no curriculum: hindsight alone has to find the signal."""
+  from mjx_scales import her_training
+  # The four-rooms point (position control) in the small U-maze.
+  env = envs.make('point_four_rooms', layout='u_maze', goal_center=(2.0, 2.0),
+                  goal_half=5.0, goal_eps=0.5, episode_length=50)
+  obs_size, action_size = env.observation_size, env.action_size
+  nets = ddpg.DDPGNets(networks.deterministic_policy(obs_size, action_size),
+                       networks.q_network(obs_size, action_size))
+  learner = her_training.ddpg_learner(
+      nets, ddpg.DDPGConfig(actor_learning_rate=1e-3,
+                            critic_learning_rate=1e-3, gamma=0.98,
+                            action_l2=0.01), obs_size, random_eps=0.3)
+  config = her_training.HERTrainingConfig(
+      num_envs=8, horizon=50, cycles=10, updates_per_cycle=40,
+      replay_episodes=1000)
+  init, step, _ = her_training.make_her_trainer(env, learner, config)
+  state = jax.jit(init)(jax.random.PRNGKey(0))
+  start = float(jnp.mean(state.eval_success))
+  step = jax.jit(step)
+  curve = []
+  for _ in range(16):
+    state, metrics = step(state)
+    curve.append(round(float(metrics['coverage']), 3))
+  print('coverage', start, curve)
+  coverage = float(metrics['coverage'])
+  assert coverage > start + 0.12 and coverage > 0.32, (start, coverage)
+
+
+# ------------------------------------------------------------------------ SAC
+
+
+def test_sac_log_prob_is_the_tanh_change_of_variables():
+  from mjx_scales import sac
+  dist = {'mean': jnp.array([[0.3, -2.0], [4.0, 0.0]]),
+          'log_std': jnp.array([[-0.5, 0.2], [0.0, -1.0]])}
+  action, log_prob = sac.sample_action(dist, jax.random.PRNGKey(3))
+  std = jnp.exp(dist['log_std'])
+  pre = jnp.arctanh(jnp.clip(action, -1 + 1e-7, 1 - 1e-7))
+  gauss = jax.scipy.stats.norm.logpdf(pre, dist['mean'], std).sum(-1)
+  jacobian = jnp.log(1.0 - jnp.tanh(pre) ** 2).sum(-1)
+  # Row 1's first action saturates tanh in float32: compare row 0 exactly.
+  np.testing.assert_allclose(log_prob[0], (gauss - jacobian)[0], rtol=1e-4)
+  assert np.all(np.abs(action) < 1.0) and np.isfinite(log_prob).all()
+
+
+def test_sac_fits_its_twin_critics_and_tunes_the_temperature_down():
+  from mjx_scales import sac
+  obs_size, action_size = 3, 2
+  nets = sac.SACNets(sac.tanh_gaussian_policy(obs_size, action_size, (16,)),
+                     networks.q_network(obs_size, action_size, (16,)))
+  config = sac.SACConfig(learning_rate=3e-3, gamma=0.0,
+                         target_entropy=10.0 * -action_size)
+  params = sac.init_params(nets, obs_size, jax.random.PRNGKey(0), config)
+  params = params.replace(obs_stats=normalizer.identity(obs_size))
+  leaves = jax.tree.leaves(params.critics)
+  assert all(leaf.shape[0] == 2 for leaf in leaves)
+  assert not all(np.allclose(leaf[0], leaf[1]) for leaf in leaves)
+  opt = sac.make_sac(nets, config, action_size)
+  state = opt.init(params)
+  update = jax.jit(opt.update)
+  batch = _batch()
+  _, _, first = update(params, state, batch, jax.random.PRNGKey(0))
+  for i in range(200):
+    params, state, metrics = update(params, state, batch,
+                                    jax.random.PRNGKey(i))
+  # gamma 0: both critics regress the reward alone.
+  assert float(metrics['critic_loss']) < 0.2 * float(first['critic_loss'])
+  # The entropy is far above a target of -20, so the temperature falls.
+  assert float(metrics['temperature']) < 0.7 * float(first['temperature'])
+  np.testing.assert_allclose(float(metrics['target_mean']),
+                             float(jnp.mean(batch.reward)), rtol=1e-5)
+
+
+def test_her_runs_with_the_sac_learner():
+  from train import presets
+  config = presets.PRESETS['her_four_rooms'](**_TINY_HER, learner='sac')
+  exp = presets.build_experiment(config, 'her_four_rooms')
+  state = jax.jit(exp.init)(jax.random.PRNGKey(0))
+  state, metrics = jax.jit(exp.step)(state)
+  for key in ('coverage', 'critic_loss', 'temperature', 'entropy'):
+    assert np.isfinite(float(metrics[key])), key
+  assert int(metrics['replay_episodes']) == 6

@@ -1,0 +1,170 @@
+"""Hindsight-replay presets: DDPG+HER, the learner of thesis ch. 4.4-4.5.
+
+HER is the baseline every goalGAIL curve of Fig. 4.3 is measured against,
+and the learner goalGAIL adds its demonstrations to. The values are
+goalGAIL's DDPG+HER settings (environments.md, "DDPG+HER settings"); where
+that is silent the comment says whose default is used.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar
+
+import envs
+from mjx_scales import ddpg, her_training, networks, sac
+from train import goal_plots
+from train.experiment import Experiment
+
+
+LEARNERS = ('ddpg', 'sac')
+
+
+@dataclasses.dataclass(frozen=True)
+class HERGoalReach:
+  """Goal reaching with DDPG and hindsight replay ('her' mode, ch. 4.5)."""
+
+  thesis_ref: ClassVar[str] = 'ch. 4.4-4.5, Algorithm 7 without demonstrations'
+  description: ClassVar[str] = 'DDPG+HER'
+  # Relabelling recomputes Eq. 3.1's indicator, so no other reward applies.
+  reward: ClassVar[str] = 'indicator'
+
+  task: str = 'point_four_rooms'
+  # 'ddpg' (goalGAIL's learner) or 'sac' (GUAPO's; the action_l2,
+  # action_noise and random_eps fields are DDPG's only).
+  learner: str = 'ddpg'
+  seed: int = 0
+  iterations: int = 100
+  # One iteration is one HER epoch: `cycles` x (play num_envs episodes, take
+  # updates_per_cycle gradient steps, move the targets).
+  num_envs: int = 2  # baselines' rollout_batch_size (environments.md silent).
+  horizon: int = 0  # 0: the task's own episode length (four rooms: 300).
+  cycles: int = 50
+  updates_per_cycle: int = 200  # the maze's n_batches.
+  batch_size: int = 256
+  replay_episodes: int = 3333  # 1e6 transitions at T = 300.
+  future_p: float = 0.8  # 'future' with replay_k 4.
+  hidden: tuple[int, ...] = (256, 256)
+  activation: str = 'relu'
+  learning_rate: float = 1e-4
+  # 0: 1 - 1 / horizon, four rooms' gamma (environments.md).
+  gamma: float = 0.0
+  target_rate: float = 0.05  # polyak 0.95.
+  # baselines weighs the squared action by 1 against returns of up to
+  # 1 / (1 - gamma) = 300; Eq. 3.1's episodic returns are at most 1.
+  action_l2: float = 1.0 / 300.0
+  action_noise: float = 0.15
+  random_eps: float = 0.3  # baselines' default (environments.md silent).
+  eval_every: int = 1
+  num_eval_goals: int = 256
+  normalize_obs: bool = True
+
+  def validate(self) -> None:
+    if self.task not in envs.ALL_ENVS:
+      raise ValueError(f'unknown task {self.task!r}; choose from '
+                       f'{", ".join(envs.ALL_ENVS)}')
+    if self.learner not in LEARNERS:
+      raise ValueError(f'unknown learner {self.learner!r}; choose from '
+                       f'{", ".join(LEARNERS)}')
+    for name in ('iterations', 'num_envs', 'cycles', 'updates_per_cycle',
+                 'batch_size', 'replay_episodes', 'eval_every'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.horizon < 0 or self.num_eval_goals < 0:
+      raise ValueError('horizon and num_eval_goals must be >= 0 (0: the '
+                       'task default)')
+    if not self.hidden or any(w <= 0 for w in self.hidden):
+      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
+    if self.activation not in ('tanh', 'relu', 'swish'):
+      raise ValueError(f'unknown activation {self.activation!r}')
+    if not 0.0 <= self.gamma < 1.0:
+      raise ValueError(f'gamma must be in [0, 1) (0: 1 - 1/horizon), got '
+                       f'{self.gamma}')
+    if not 0.0 < self.target_rate <= 1.0:
+      raise ValueError(f'target_rate must be in (0, 1], got '
+                       f'{self.target_rate}')
+    for name in ('future_p', 'random_eps'):
+      if not 0.0 <= getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in [0, 1], got '
+                         f'{getattr(self, name)}')
+    for name in ('learning_rate',):
+      if not getattr(self, name) > 0.0:
+        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+    if self.action_l2 < 0 or self.action_noise < 0:
+      raise ValueError('action_l2 and action_noise must be >= 0')
+
+
+def _derived(name, base, ref, what, **defaults):
+  namespace = {'__annotations__': {k: type(getattr(base, k))
+                                   for k in defaults},
+               **defaults, 'thesis_ref': ref, 'description': what,
+               '__module__': __name__}
+  return dataclasses.dataclass(frozen=True)(type(name, (base,), namespace))
+
+
+def presets() -> dict[str, type]:
+  return {
+      # Fig. 4.3a's 'her' curve: four rooms, 300 steps, eps 1.
+      'her_four_rooms': _derived(
+          'her_four_rooms', HERGoalReach, 'ch. 4.5 Fig. 4.3a (HER)',
+          'DDPG+HER, four rooms (the goalGAIL baseline)'),
+  }
+
+
+def training_config(config: HERGoalReach,
+                    horizon: int) -> her_training.HERTrainingConfig:
+  return her_training.HERTrainingConfig(
+      num_envs=config.num_envs, horizon=horizon, cycles=config.cycles,
+      updates_per_cycle=config.updates_per_cycle,
+      batch_size=config.batch_size, replay_episodes=config.replay_episodes,
+      future_p=config.future_p, eval_every=config.eval_every,
+      num_eval_goals=config.num_eval_goals,
+      normalize_observations=config.normalize_obs)
+
+
+def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
+                 horizon: int) -> her_training.OffPolicyLearner:
+  gamma = config.gamma or 1.0 - 1.0 / horizon
+  critic = networks.q_network(obs_size, action_size, config.hidden,
+                              config.activation)
+  if config.learner == 'sac':
+    nets = sac.SACNets(sac.tanh_gaussian_policy(
+        obs_size, action_size, config.hidden, config.activation), critic)
+    # SAC moves its targets every update: polyak per cycle spread over the
+    # cycle's updates.
+    return her_training.sac_learner(nets, sac.SACConfig(
+        learning_rate=config.learning_rate, gamma=gamma,
+        target_rate=config.target_rate / config.updates_per_cycle),
+                                    obs_size, action_size)
+  nets = ddpg.DDPGNets(networks.deterministic_policy(
+      obs_size, action_size, config.hidden, config.activation), critic)
+  return her_training.ddpg_learner(
+      nets, ddpg.DDPGConfig(
+          actor_learning_rate=config.learning_rate,
+          critic_learning_rate=config.learning_rate, gamma=gamma,
+          target_rate=config.target_rate, action_l2=config.action_l2),
+      obs_size, config.action_noise, config.random_eps)
+
+
+def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
+  config.validate()
+  env = envs.make(config.task, reward=config.reward)
+  horizon = config.horizon or env.config.episode_length
+  obs_size, action_size = env.observation_size, env.action_size
+  learner = make_learner(config, obs_size, action_size, horizon)
+  training = training_config(config, horizon)
+  init, step, evaluate = her_training.make_her_trainer(env, learner, training)
+
+  def evaluate_state(state, key, episodes, deterministic):
+    del deterministic  # the DDPG actor is deterministic
+    return evaluate(state.params, key, episodes)
+
+  return Experiment(
+      name=name or config.__class__.__name__, config=config, init=init,
+      step=step, num_iterations=config.iterations,
+      env_steps_per_iteration=her_training.steps_per_iteration(training),
+      task_metric='coverage',
+      plot=goal_plots.goal_plotter(env, her_training.test_goals(
+          env, config.num_eval_goals)),
+      evaluate=evaluate_state)
