@@ -1,4 +1,4 @@
-"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu_session24.png from a CSV here.
+"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu_session25.png from a CSV here.
 
 Fig. 3.9a: success from rho_0 against outer iteration in the point-mass G
 maze, every start method of Sec. 3.7, mean +- std over seeds. The CSV holds
@@ -6,10 +6,10 @@ the values at every 5th iteration: the oracle's seed 0 from its run folder
 (session 21), Brownian-from-all's seeds 1-2 from theirs (session 22),
 Brownian-on-good-starts', Uniform's and Brownian-from-all's seeds 3-4 and
 self-play's seeds 1-4 from theirs (session 23), Uniform's seeds 1-2 (rerun to
-30) and the oracle's seeds 1 and 2 (seed 2 to 10) from theirs (session 24),
-the others from docs/lab_notes.md's tables (sessions 9, 11 and 16;
+30) and the oracle's seed 1 from theirs (session 24), the oracle's seed 2
+from its own (to 10 in session 24, resumed to 30 in session 25), the others from docs/lab_notes.md's tables (sessions 9, 11 and 16;
 self-play from its own CSV). Run from the repository root:
-  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session24.png
+  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session25.png
 """
 import sys
 
