@@ -84,15 +84,27 @@ def critic_loss(nets: DDPGNets, critic_params, obs, action, target):
 
 
 def actor_loss(nets: DDPGNets, actor_params, critic_params, obs,
-               config: DDPGConfig):
+               config: DDPGConfig, expert_obs=None, expert_action=None,
+               bc_weight=0.0):
+  """Eq. 4.2's deterministic policy gradient as a loss, plus bc_weight times
+  Eq. 4.1's behavioural cloning on expert (s, g) -> a where given."""
   action = nets.actor.apply(actor_params, obs)
   q = nets.critic.apply(critic_params, obs, action)
-  return -jp.mean(q) + config.action_l2 * jp.mean(jp.square(action))
+  loss = -jp.mean(q) + config.action_l2 * jp.mean(jp.square(action))
+  bc = jp.zeros(())
+  if expert_obs is not None:
+    imitated = nets.actor.apply(actor_params, expert_obs)
+    bc = jp.mean(jp.sum(jp.square(imitated - expert_action), -1))
+    loss = loss + bc_weight * bc
+  return loss, bc
 
 
 def make_ddpg(nets: DDPGNets, config: DDPGConfig) -> PolicyOptimizer:
-  """update(params, state, batch: replay.Transitions, key) -> (params, state,
-  metrics): one Adam step on the critic, then one on the actor."""
+  """update(params, state, batch: replay.Transitions, key, expert=None,
+  bc_weight=0.) -> (params, state, metrics): one Adam step on the critic,
+  then one on the actor; with `expert` transitions the actor also clones
+  their actions (Eq. 4.1), weighted by bc_weight (a traced value, so it can
+  be annealed)."""
   actor_tx = optax.adam(config.actor_learning_rate)
   critic_tx = optax.adam(config.critic_learning_rate)
 
@@ -101,7 +113,8 @@ def make_ddpg(nets: DDPGNets, config: DDPGConfig) -> PolicyOptimizer:
                      critic_tx.init(params.critic))
 
   def update(params: DDPGParams, state: DDPGState,
-             batch: replay.Transitions, key: jax.Array):
+             batch: replay.Transitions, key: jax.Array,
+             expert: replay.Transitions | None = None, bc_weight=0.0):
     del key  # deterministic given the batch
     obs = normalizer.normalize(params.obs_stats, batch.obs)
     target = critic_targets(nets, params, batch, config)
@@ -111,13 +124,21 @@ def make_ddpg(nets: DDPGNets, config: DDPGConfig) -> PolicyOptimizer:
     updates, critic_opt = critic_tx.update(grads, state.critic_opt,
                                            params.critic)
     critic = optax.apply_updates(params.critic, updates)
-    a_loss, grads = jax.value_and_grad(actor_loss, argnums=1)(
-        nets, params.actor, critic, obs, config)
+    expert_obs = expert_action = None
+    if expert is not None:
+      expert_obs = normalizer.normalize(params.obs_stats, expert.obs)
+      expert_action = expert.action
+    (a_loss, bc_loss), grads = jax.value_and_grad(actor_loss, argnums=1,
+                                                  has_aux=True)(
+        nets, params.actor, critic, obs, config, expert_obs, expert_action,
+        bc_weight)
     updates, actor_opt = actor_tx.update(grads, state.actor_opt, params.actor)
     actor = optax.apply_updates(params.actor, updates)
     metrics = {'critic_loss': c_loss, 'actor_loss': a_loss,
                'q_mean': jp.mean(q), 'target_mean': jp.mean(target),
                'reward_mean': jp.mean(batch.reward)}
+    if expert is not None:
+      metrics['bc_loss'] = bc_loss
     return (params.replace(actor=actor, critic=critic),
             DDPGState(actor_opt, critic_opt), metrics)
 

@@ -44,6 +44,15 @@ class HERTrainingConfig:
   # draw of this many (seeded by 0). 0: the env's own eval_goals() grid.
   num_eval_goals: int = 256
   normalize_observations: bool = True
+  # Demonstrations (ch. 4.4), when the trainer is given some: Eq. 4.1's
+  # behavioural cloning with this weight, multiplied by bc_anneal after
+  # every epoch (the thesis anneals it so the agent can outgrow the expert).
+  bc_weight: float = 0.0
+  bc_anneal: float = 1.0
+  expert_batch: int = 96  # goalGAIL's expert batch (environments.md).
+  # Expert relabelling: every expert transition's goal becomes a later state
+  # of its own demonstration (Algorithm 7's g_j <- s_{t+k'}).
+  expert_relabel: bool = True
 
 
 class OffPolicyLearner(NamedTuple):
@@ -117,6 +126,8 @@ class HERTrainState:
   iteration: jax.Array  # shape=(), int32
   env_steps: jax.Array  # shape=(), float32
   eval_success: jax.Array  # [K] per-goal success of the last evaluation
+  bc_weight: jax.Array  # shape=(), the annealed weight of Eq. 4.1
+  demos: replay.EpisodeReplay | None = None  # the expert's, fixed
 
 
 def steps_per_iteration(config: HERTrainingConfig) -> int:
@@ -133,12 +144,18 @@ def test_goals(env, num: int) -> jax.Array:
 
 
 def make_her_trainer(env, learner: OffPolicyLearner,
-                     config: HERTrainingConfig):
+                     config: HERTrainingConfig,
+                     make_demos: Callable[[jax.Array], replay.EpisodeReplay]
+                     | None = None):
   """Returns (init, step, evaluate), as `goal_training.make_goal_trainer`.
 
   init(key) -> HERTrainState (empty replay, first evaluation done);
   step(state) -> (state, metrics): one epoch, jittable;
-  evaluate(params, key[, episodes]) -> [K] success on env.eval_goals().
+  evaluate(params, key[, episodes]) -> [K] success on the test goals.
+
+  make_demos(key) -> the expert's episodes (`demos.collect`), built inside
+  init and kept in the state; the learner's update then takes an expert
+  batch each step (DDPG: behavioural cloning, Eq. 4.1).
   """
   if env.goal_size == 0:
     raise ValueError('hindsight replay needs a goal-conditioned task')
@@ -148,6 +165,8 @@ def make_her_trainer(env, learner: OffPolicyLearner,
   if config.replay_episodes < config.num_envs:
     raise ValueError(f'replay_episodes ({config.replay_episodes}) must hold '
                      f'one cycle\'s num_envs ({config.num_envs}) episodes')
+  if make_demos is not None and config.expert_batch <= 0:
+    raise ValueError('expert_batch must be positive with demonstrations')
   if not 0.0 <= config.future_p <= 1.0:
     raise ValueError(f'future_p must be in [0, 1], got {config.future_p}')
   obs_size = env.observation_size
@@ -174,19 +193,31 @@ def make_her_trainer(env, learner: OffPolicyLearner,
       params = params.replace(obs_stats=normalizer.identity(obs_size))
     buffer = replay.init(config.replay_episodes, config.horizon, obs_size,
                          env.action_size, env.goal_size)
+    demos = None
+    if make_demos is not None:
+      key, demo_key = jax.random.split(key)
+      demos = make_demos(demo_key)
     return HERTrainState(params, optimizer.init(params), buffer, key,
                          jp.zeros((), jp.int32), jp.zeros(()),
-                         evaluate(params, eval_key))
+                         evaluate(params, eval_key),
+                         jp.asarray(config.bc_weight, jp.float32), demos)
 
-  def gradient_step(buffer, carry, key):
+  def gradient_step(buffer, demos, bc_weight, carry, key):
     params, opt_state = carry
-    sample_key, update_key = jax.random.split(key)
+    sample_key, update_key, expert_key = jax.random.split(key, 3)
     batch = sample(buffer, sample_key, config.batch_size)
+    extra = {}
+    if demos is not None:
+      extra['expert'] = replay.sample(
+          demos, expert_key, config.expert_batch,
+          1.0 if config.expert_relabel else 0.0, env.goal_reached,
+          env.obs_with_goal)
+      extra['bc_weight'] = bc_weight
     params, opt_state, metrics = optimizer.update(params, opt_state, batch,
-                                                  update_key)
+                                                  update_key, **extra)
     return (params, opt_state), metrics
 
-  def cycle(carry, key):
+  def cycle(demos, bc_weight, carry, key):
     params, opt_state, buffer = carry
     goal_key, task_key, run_key, stats_key, update_key = jax.random.split(
         key, 5)
@@ -201,7 +232,8 @@ def make_her_trainer(env, learner: OffPolicyLearner,
       params = params.replace(obs_stats=normalizer.update(
           params.obs_stats, seen.obs, jp.ones(seen.obs.shape[:1])))
     (params, opt_state), metrics = jax.lax.scan(
-        lambda c, k: gradient_step(buffer, c, k), (params, opt_state),
+        lambda c, k: gradient_step(buffer, demos, bc_weight, c, k),
+        (params, opt_state),
         jax.random.split(update_key, config.updates_per_cycle))
     params = learner.end_cycle(params)
     metrics = jax.tree.map(jp.mean, metrics)
@@ -211,7 +243,8 @@ def make_her_trainer(env, learner: OffPolicyLearner,
   def step(state: HERTrainState):
     key, cycle_key, eval_key = jax.random.split(state.key, 3)
     (params, opt_state, buffer), metrics = jax.lax.scan(
-        cycle, (state.params, state.opt_state, state.replay),
+        lambda c, k: cycle(state.demos, state.bc_weight, c, k),
+        (state.params, state.opt_state, state.replay),
         jax.random.split(cycle_key, config.cycles))
     iteration = state.iteration + 1
     eval_success = sweep.cond(
@@ -219,8 +252,11 @@ def make_her_trainer(env, learner: OffPolicyLearner,
         lambda: evaluate(params, eval_key), lambda: state.eval_success)
     env_steps = state.env_steps + steps_per_iteration(config)
     new_state = HERTrainState(params, opt_state, buffer, key, iteration,
-                              env_steps, eval_success)
+                              env_steps, eval_success,
+                              state.bc_weight * config.bc_anneal, state.demos)
     metrics = jax.tree.map(jp.mean, metrics)
+    if state.demos is not None:
+      metrics['bc_weight'] = state.bc_weight
     metrics.update({
         'coverage': jp.mean(eval_success),
         'eval_iteration': last_eval_iteration(iteration, config.eval_every),

@@ -342,3 +342,90 @@ def test_her_runs_with_the_sac_learner():
   for key in ('coverage', 'critic_loss', 'temperature', 'entropy'):
     assert np.isfinite(float(metrics[key])), key
   assert int(metrics['replay_episodes']) == 6
+
+
+# ------------------------------------------- demonstrations and BC (ch. 4.4)
+
+
+def test_planner_steps_one_cell_closer_on_a_shortest_path():
+  from envs import maze as maze_lib
+  from envs import planner
+  maze = maze_lib.four_rooms()
+  table = planner.next_cell_table(maze)
+  h, w = maze.walls.shape
+  free = np.flatnonzero(~maze.walls.ravel())
+  rng = np.random.default_rng(0)
+  for goal in rng.choice(free, 12, replace=False):
+    dist = maze.path_lengths(maze.cell_center(goal // w, goal % w)).ravel()
+    for cell in rng.choice(free, 40, replace=False):
+      step = table[cell, goal]
+      if cell == goal:
+        assert step == cell
+      else:
+        assert np.isclose(dist[step], dist[cell] - maze.scale), (cell, goal)
+        # A 4-neighbour.
+        assert abs(step // w - cell // w) + abs(step % w - cell % w) == 1
+
+
+def test_planner_demonstrations_reach_their_goals_and_relabel_forward():
+  from envs import planner
+  from mjx_scales import demos
+  env = envs.make('point_four_rooms')
+  expert = planner.planner_for(env)
+  goals = env.sample_goals(jax.random.PRNGKey(0), 16)
+  collect = jax.jit(lambda g, k: demos.collect(
+      env, demos.expert_policy(expert.act_on_obs), g, k, 300))
+  buffer, success = collect(goals, jax.random.PRNGKey(1))
+  # The shortest path from the start is at most ~40 cells of 5 steps each.
+  np.testing.assert_array_equal(success, 1.0)
+  assert int(buffer.length.max()) < 300 and int(buffer.length.min()) > 0
+  batch = replay.sample(buffer, jax.random.PRNGKey(2), 512, 1.0,
+                        env.goal_reached, env.obs_with_goal)
+  # Expert relabelling keeps the expert's action for the new goal, and the
+  # goal is a state the demonstration reached.
+  stored = np.asarray(buffer.achieved).reshape(-1, 2)
+  goal = np.asarray(batch.obs[:, -2:])
+  assert np.all(np.min(np.abs(goal[:, None] - stored[None]).sum(-1), 1)
+                < 1e-5)
+  assert np.all(np.abs(np.asarray(batch.action)) <= 1.0)
+  with pytest.raises(ValueError, match='no maze planner'):
+    planner.planner_for(envs.make('point_2d'))
+
+
+def test_behavioural_cloning_pulls_the_actor_onto_expert_actions():
+  nets, params = _tiny_ddpg()
+  config = ddpg.DDPGConfig(actor_learning_rate=1e-2,
+                           critic_learning_rate=1e-3)
+  opt = ddpg.make_ddpg(nets, config)
+  state = opt.init(params)
+  batch, expert = _batch(seed=0), _batch(seed=1)
+  update = jax.jit(opt.update)
+  _, _, first = update(params, state, batch, jax.random.PRNGKey(0), expert,
+                       100.0)
+  for _ in range(200):
+    params, state, metrics = update(params, state, batch,
+                                    jax.random.PRNGKey(0), expert, 100.0)
+  assert float(metrics['bc_loss']) < 0.5 * float(first['bc_loss'])
+  # Weight 0: the same step as without an expert batch.
+  plain = opt.update(params, state, batch, jax.random.PRNGKey(0))
+  zero = opt.update(params, state, batch, jax.random.PRNGKey(0), expert, 0.0)
+  jax.tree.map(np.testing.assert_allclose, plain[0].actor, zero[0].actor)
+
+
+def test_bc_her_keeps_its_demos_in_the_state_and_anneals_the_weight():
+  from train import presets
+  config = presets.PRESETS['bc_her_four_rooms'](**_TINY_HER, num_demos=3)
+  exp = presets.build_experiment(config, 'bc_her_four_rooms')
+  state = jax.jit(exp.init)(jax.random.PRNGKey(0))
+  # Demonstrations get the task's 300 steps, whatever the training horizon.
+  assert state.demos.capacity == 3 and int(state.demos.num_episodes) == 3
+  assert state.demos.obs.shape[1] == 300
+  step = jax.jit(exp.step)
+  state, metrics = step(state)
+  state, metrics = step(state)
+  assert step._cache_size() == 1
+  np.testing.assert_allclose(float(metrics['bc_weight']), 0.95)
+  np.testing.assert_allclose(float(state.bc_weight), 0.95 ** 2)
+  assert np.isfinite(float(metrics['bc_loss']))
+  with pytest.raises(ValueError, match='DDPG learner only'):
+    presets.PRESETS['bc_her_four_rooms'](learner='sac').validate()

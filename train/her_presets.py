@@ -11,8 +11,11 @@ from __future__ import annotations
 import dataclasses
 from typing import ClassVar
 
+import jax
+
 import envs
-from mjx_scales import ddpg, her_training, networks, sac
+from envs import planner
+from mjx_scales import ddpg, demos, her_training, networks, sac
 from train import goal_plots
 from train.experiment import Experiment
 
@@ -58,6 +61,18 @@ class HERGoalReach:
   eval_every: int = 1
   num_eval_goals: int = 256
   normalize_obs: bool = True
+  # Demonstrations (ch. 4.4-4.5) from the maze planner; 0: plain HER.
+  num_demos: int = 0
+  # Fig. 4.5's sub-optimal expert: Gaussian action noise and an
+  # epsilon-greedy uniform action.
+  demo_noise: float = 0.0
+  demo_random_eps: float = 0.0
+  # Behavioural cloning (Eq. 4.1) on the demonstrations; the thesis anneals
+  # its weight without giving a schedule: x bc_anneal per iteration.
+  bc_weight: float = 0.0
+  bc_anneal: float = 1.0
+  expert_batch: int = 96  # environments.md.
+  expert_relabel: bool = True
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
@@ -93,6 +108,16 @@ class HERGoalReach:
         raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
     if self.action_l2 < 0 or self.action_noise < 0:
       raise ValueError('action_l2 and action_noise must be >= 0')
+    if self.num_demos < 0 or self.expert_batch <= 0:
+      raise ValueError('num_demos must be >= 0 and expert_batch > 0')
+    if self.num_demos and self.learner != 'ddpg':
+      raise ValueError('demonstrations train the DDPG learner only')
+    if self.bc_weight and not self.num_demos:
+      raise ValueError('bc_weight needs demonstrations (num_demos > 0)')
+    if self.bc_weight < 0 or not 0.0 < self.bc_anneal <= 1.0:
+      raise ValueError('need bc_weight >= 0 and bc_anneal in (0, 1]')
+    if self.demo_noise < 0 or not 0.0 <= self.demo_random_eps <= 1.0:
+      raise ValueError('need demo_noise >= 0 and demo_random_eps in [0, 1]')
 
 
 def _derived(name, base, ref, what, **defaults):
@@ -109,6 +134,12 @@ def presets() -> dict[str, type]:
       'her_four_rooms': _derived(
           'her_four_rooms', HERGoalReach, 'ch. 4.5 Fig. 4.3a (HER)',
           'DDPG+HER, four rooms (the goalGAIL baseline)'),
+      # Fig. 4.4's BC + HER with expert relabelling: 20 planner
+      # demonstrations (environments.md).
+      'bc_her_four_rooms': _derived(
+          'bc_her_four_rooms', HERGoalReach, 'ch. 4.4-4.5 Eq. 4.1, Fig. 4.4',
+          'DDPG+HER with behavioural cloning on 20 relabelled demos, four '
+          'rooms', num_demos=20, bc_weight=1.0, bc_anneal=0.95),
   }
 
 
@@ -120,7 +151,27 @@ def training_config(config: HERGoalReach,
       batch_size=config.batch_size, replay_episodes=config.replay_episodes,
       future_p=config.future_p, eval_every=config.eval_every,
       num_eval_goals=config.num_eval_goals,
-      normalize_observations=config.normalize_obs)
+      normalize_observations=config.normalize_obs,
+      bc_weight=config.bc_weight, bc_anneal=config.bc_anneal,
+      expert_batch=config.expert_batch, expert_relabel=config.expert_relabel)
+
+
+def make_demo_maker(config: HERGoalReach, env):
+  """key -> the planner's demonstrations of uniform feasible goals, each
+  given the task's whole episode length."""
+  if not config.num_demos:
+    return None
+  expert = planner.planner_for(env)
+  policy = demos.expert_policy(expert.act_on_obs, config.demo_noise,
+                               config.demo_random_eps)
+
+  def make(key):
+    goal_key, run_key = jax.random.split(key)
+    goals = env.sample_goals(goal_key, config.num_demos)
+    return demos.collect(env, policy, goals, run_key,
+                         env.config.episode_length)[0]
+
+  return make
 
 
 def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
@@ -154,7 +205,8 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
   obs_size, action_size = env.observation_size, env.action_size
   learner = make_learner(config, obs_size, action_size, horizon)
   training = training_config(config, horizon)
-  init, step, evaluate = her_training.make_her_trainer(env, learner, training)
+  init, step, evaluate = her_training.make_her_trainer(
+      env, learner, training, make_demo_maker(config, env))
 
   def evaluate_state(state, key, episodes, deterministic):
     del deterministic  # the DDPG actor is deterministic
