@@ -33,9 +33,11 @@ class DDPGConfig:
   # Weight of the actor's mean squared action in its loss (HER's
   # baselines: action_l2 1); keeps tanh out of saturation.
   action_l2: float = 1.0
-  # Targets are clipped to [0, clip_return]: with Eq. 3.1's reward and
-  # episodes that end at the goal no return exceeds 1 (clip_return 1).
+  # Targets are clipped to [min_return, clip_return]: with Eq. 3.1's reward
+  # and episodes that end at the goal no return exceeds 1 (clip_return 1);
+  # a negative reward (goalGAIL's log D) lowers min_return.
   clip_return: float = 1.0
+  min_return: float = 0.0
 
 
 class DDPGNets(NamedTuple):
@@ -75,7 +77,7 @@ def critic_targets(nets: DDPGNets, params: DDPGParams,
   next_q = nets.critic.apply(params.target_critic, next_obs,
                              nets.actor.apply(params.target_actor, next_obs))
   target = batch.reward + config.gamma * (1.0 - batch.terminal) * next_q
-  return jp.clip(target, 0.0, config.clip_return)
+  return jp.clip(target, config.min_return, config.clip_return)
 
 
 def critic_loss(nets: DDPGNets, critic_params, obs, action, target):

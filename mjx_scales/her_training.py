@@ -23,6 +23,7 @@ import jax.numpy as jp
 from flax import struct
 
 from mjx_scales import ddpg, normalizer, replay, rollout, sac, sweep
+from mjx_scales import discriminator as discriminator_lib
 from mjx_scales.goal_training import last_eval_iteration
 from mjx_scales.ppo import PolicyOptimizer
 
@@ -53,6 +54,13 @@ class HERTrainingConfig:
   # Expert relabelling: every expert transition's goal becomes a later state
   # of its own demonstration (Algorithm 7's g_j <- s_{t+k'}).
   expert_relabel: bool = True
+  # goalGAIL (Algorithm 7), with a discriminator: the policy's reward is
+  # (1 - w) r + w log D(s, s', g), w = gail_weight annealed by gail_anneal
+  # per epoch; D takes discriminator_updates steps per cycle on agent and
+  # expert batches of expert_batch.
+  gail_weight: float = 0.0
+  gail_anneal: float = 1.0
+  discriminator_updates: int = 100  # goalGAIL's maze (environments.md).
 
 
 class OffPolicyLearner(NamedTuple):
@@ -127,7 +135,9 @@ class HERTrainState:
   env_steps: jax.Array  # shape=(), float32
   eval_success: jax.Array  # [K] per-goal success of the last evaluation
   bc_weight: jax.Array  # shape=(), the annealed weight of Eq. 4.1
+  gail_weight: jax.Array  # shape=(), the annealed delta_GAIL
   demos: replay.EpisodeReplay | None = None  # the expert's, fixed
+  discriminator: discriminator_lib.DiscriminatorState | None = None
 
 
 def steps_per_iteration(config: HERTrainingConfig) -> int:
@@ -146,6 +156,8 @@ def test_goals(env, num: int) -> jax.Array:
 def make_her_trainer(env, learner: OffPolicyLearner,
                      config: HERTrainingConfig,
                      make_demos: Callable[[jax.Array], replay.EpisodeReplay]
+                     | None = None,
+                     discriminator: discriminator_lib.DiscriminatorConfig
                      | None = None):
   """Returns (init, step, evaluate), as `goal_training.make_goal_trainer`.
 
@@ -155,7 +167,9 @@ def make_her_trainer(env, learner: OffPolicyLearner,
 
   make_demos(key) -> the expert's episodes (`demos.collect`), built inside
   init and kept in the state; the learner's update then takes an expert
-  batch each step (DDPG: behavioural cloning, Eq. 4.1).
+  batch each step (DDPG: behavioural cloning, Eq. 4.1). With a
+  `discriminator` config (and demos) the epoch also trains goalGAIL's D and
+  mixes its log D into the reward.
   """
   if env.goal_size == 0:
     raise ValueError('hindsight replay needs a goal-conditioned task')
@@ -167,11 +181,30 @@ def make_her_trainer(env, learner: OffPolicyLearner,
                      f'one cycle\'s num_envs ({config.num_envs}) episodes')
   if make_demos is not None and config.expert_batch <= 0:
     raise ValueError('expert_batch must be positive with demonstrations')
+  if (discriminator is not None or config.bc_weight > 0) and (
+      make_demos is None):
+    raise ValueError('behavioural cloning and a discriminator need '
+                     'demonstrations')
   if not 0.0 <= config.future_p <= 1.0:
     raise ValueError(f'future_p must be in [0, 1], got {config.future_p}')
   obs_size = env.observation_size
   eval_goals = test_goals(env, config.num_eval_goals)
   optimizer = learner.optimizer
+  if discriminator is not None:
+    disc_init, disc_update, log_d = discriminator_lib.make_discriminator(
+        discriminator_lib.feature_size(obs_size, env.action_size,
+                                       discriminator.use_next_state),
+        discriminator)
+
+  def disc_features(params, batch):
+    return discriminator_lib.features(
+        batch, discriminator.use_next_state,
+        lambda obs: normalizer.normalize(params.obs_stats, obs))
+
+  def expert_sample(demos, key, size):
+    return replay.sample(demos, key, size,
+                         1.0 if config.expert_relabel else 0.0,
+                         env.goal_reached, env.obs_with_goal)
 
   def sample(buffer, key, size):
     return replay.sample(buffer, key, size, config.future_p,
@@ -193,32 +226,48 @@ def make_her_trainer(env, learner: OffPolicyLearner,
       params = params.replace(obs_stats=normalizer.identity(obs_size))
     buffer = replay.init(config.replay_episodes, config.horizon, obs_size,
                          env.action_size, env.goal_size)
-    demos = None
+    demos = disc = None
     if make_demos is not None:
       key, demo_key = jax.random.split(key)
       demos = make_demos(demo_key)
+    if discriminator is not None:
+      key, disc_key = jax.random.split(key)
+      disc = disc_init(disc_key)
     return HERTrainState(params, optimizer.init(params), buffer, key,
                          jp.zeros((), jp.int32), jp.zeros(()),
                          evaluate(params, eval_key),
-                         jp.asarray(config.bc_weight, jp.float32), demos)
+                         jp.asarray(config.bc_weight, jp.float32),
+                         jp.asarray(config.gail_weight, jp.float32), demos,
+                         disc)
 
-  def gradient_step(buffer, demos, bc_weight, carry, key):
+  def gradient_step(buffer, fixed, carry, key):
+    demos, bc_weight, gail_weight, disc = fixed
     params, opt_state = carry
     sample_key, update_key, expert_key = jax.random.split(key, 3)
     batch = sample(buffer, sample_key, config.batch_size)
     extra = {}
-    if demos is not None:
-      extra['expert'] = replay.sample(
-          demos, expert_key, config.expert_batch,
-          1.0 if config.expert_relabel else 0.0, env.goal_reached,
-          env.obs_with_goal)
+    if disc is not None:
+      # Algorithm 7: r = (1 - delta) r + delta log D(s, s', g).
+      shaped = log_d(disc.params, disc_features(params, batch))
+      batch = batch.replace(reward=(1.0 - gail_weight) * batch.reward
+                            + gail_weight * shaped)
+    if config.bc_weight > 0:
+      extra['expert'] = expert_sample(demos, expert_key, config.expert_batch)
       extra['bc_weight'] = bc_weight
     params, opt_state, metrics = optimizer.update(params, opt_state, batch,
                                                   update_key, **extra)
     return (params, opt_state), metrics
 
-  def cycle(demos, bc_weight, carry, key):
-    params, opt_state, buffer = carry
+  def disc_step(buffer, demos, params, disc, key):
+    agent_key, expert_key, update_key = jax.random.split(key, 3)
+    agent = sample(buffer, agent_key, config.expert_batch)
+    expert = expert_sample(demos, expert_key, config.expert_batch)
+    return disc_update(disc, disc_features(params, agent),
+                       disc_features(params, expert), update_key)
+
+  def cycle(weights, carry, key):
+    demos, bc_weight, gail_weight = weights
+    params, opt_state, buffer, disc = carry
     goal_key, task_key, run_key, stats_key, update_key = jax.random.split(
         key, 5)
     goals = env.sample_goals(goal_key, config.num_envs)
@@ -231,31 +280,42 @@ def make_her_trainer(env, learner: OffPolicyLearner,
       seen = sample(buffer, stats_key, config.num_envs * config.horizon)
       params = params.replace(obs_stats=normalizer.update(
           params.obs_stats, seen.obs, jp.ones(seen.obs.shape[:1])))
+    disc_metrics = {}
+    if disc is not None:
+      disc_key, update_key = jax.random.split(update_key)
+      disc, disc_metrics = jax.lax.scan(
+          lambda d, k: disc_step(buffer, demos, params, d, k), disc,
+          jax.random.split(disc_key, config.discriminator_updates))
+    fixed = (demos, bc_weight, gail_weight, disc)
     (params, opt_state), metrics = jax.lax.scan(
-        lambda c, k: gradient_step(buffer, demos, bc_weight, c, k),
+        lambda c, k: gradient_step(buffer, fixed, c, k),
         (params, opt_state),
         jax.random.split(update_key, config.updates_per_cycle))
     params = learner.end_cycle(params)
-    metrics = jax.tree.map(jp.mean, metrics)
+    metrics = jax.tree.map(jp.mean, dict(metrics, **disc_metrics))
     metrics['train_success'] = jp.mean(rollout.episode_success(traj))
-    return (params, opt_state, buffer), metrics
+    return (params, opt_state, buffer, disc), metrics
 
   def step(state: HERTrainState):
     key, cycle_key, eval_key = jax.random.split(state.key, 3)
-    (params, opt_state, buffer), metrics = jax.lax.scan(
-        lambda c, k: cycle(state.demos, state.bc_weight, c, k),
-        (state.params, state.opt_state, state.replay),
+    weights = (state.demos, state.bc_weight, state.gail_weight)
+    (params, opt_state, buffer, disc), metrics = jax.lax.scan(
+        lambda c, k: cycle(weights, c, k),
+        (state.params, state.opt_state, state.replay, state.discriminator),
         jax.random.split(cycle_key, config.cycles))
     iteration = state.iteration + 1
     eval_success = sweep.cond(
         iteration % config.eval_every == 0,
         lambda: evaluate(params, eval_key), lambda: state.eval_success)
     env_steps = state.env_steps + steps_per_iteration(config)
-    new_state = HERTrainState(params, opt_state, buffer, key, iteration,
-                              env_steps, eval_success,
-                              state.bc_weight * config.bc_anneal, state.demos)
+    new_state = HERTrainState(
+        params, opt_state, buffer, key, iteration, env_steps, eval_success,
+        state.bc_weight * config.bc_anneal,
+        state.gail_weight * config.gail_anneal, state.demos, disc)
     metrics = jax.tree.map(jp.mean, metrics)
-    if state.demos is not None:
+    if disc is not None:
+      metrics['gail_weight'] = state.gail_weight
+    if config.bc_weight > 0:
       metrics['bc_weight'] = state.bc_weight
     metrics.update({
         'coverage': jp.mean(eval_success),

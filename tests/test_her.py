@@ -429,3 +429,53 @@ def test_bc_her_keeps_its_demos_in_the_state_and_anneals_the_weight():
   assert np.isfinite(float(metrics['bc_loss']))
   with pytest.raises(ValueError, match='DDPG learner only'):
     presets.PRESETS['bc_her_four_rooms'](learner='sac').validate()
+
+
+# ------------------------------------------------------ goalGAIL (Alg. 7)
+
+
+def test_discriminator_tells_expert_from_agent_and_floors_log_d():
+  from mjx_scales import discriminator
+  config = discriminator.DiscriminatorConfig(hidden=(32, 32),
+                                             learning_rate=3e-3,
+                                             min_log_d=-3.0)
+  init, update, log_d = discriminator.make_discriminator(4, config)
+  state = init(jax.random.PRNGKey(0))
+  agent_key, expert_key = jax.random.split(jax.random.PRNGKey(1))
+  agent = jax.random.normal(agent_key, (96, 4)) - 2.0
+  expert = jax.random.normal(expert_key, (96, 4)) + 2.0
+  update = jax.jit(update)
+  for i in range(300):
+    state, metrics = update(state, agent, expert, jax.random.PRNGKey(i))
+  # The gradient penalty keeps D from saturating: well apart, not at 0/1.
+  assert float(metrics['d_expert']) > 0.7 > 0.3 > float(metrics['d_agent'])
+  scores = log_d(state.params, jnp.concatenate([agent, expert]))
+  assert float(jnp.mean(scores[96:])) > float(jnp.mean(scores[:96]))
+  assert float(jnp.min(scores)) >= -3.0
+  # State-only features read (s, s'); the action variant (s, a).
+  batch = _batch(num=5)
+  assert discriminator.features(batch, True).shape == (5, 6)
+  assert discriminator.features(batch, False).shape == (5, 5)
+
+
+def test_goalgail_trains_its_discriminator_inside_the_epoch():
+  from train import presets
+  tiny = dict(_TINY_HER, num_demos=3, discriminator_updates=2)
+  config = presets.PRESETS['goalgail_four_rooms'](**tiny)
+  exp = presets.build_experiment(config, 'goalgail_four_rooms')
+  state = jax.jit(exp.init)(jax.random.PRNGKey(0))
+  before = state.discriminator.params
+  step = jax.jit(exp.step)
+  state, metrics = step(state)
+  state, metrics = step(state)
+  assert step._cache_size() == 1
+  np.testing.assert_allclose(float(metrics['gail_weight']), 0.095)
+  for key in ('d_loss', 'd_penalty', 'd_agent', 'd_expert', 'critic_loss'):
+    assert np.isfinite(float(metrics[key])), key
+  moved = jax.tree.map(lambda a, b: float(jnp.abs(a - b).max()), before,
+                       state.discriminator.params)
+  assert max(jax.tree.leaves(moved)) > 0
+  assert 'bc_weight' not in metrics  # Algorithm 7 clones nothing
+  with pytest.raises(ValueError, match='needs demonstrations'):
+    presets.PRESETS['goalgail_four_rooms'](num_demos=0).validate()
+  assert presets.PRESETS['gail_four_rooms']().future_p == 0.0

@@ -1,7 +1,9 @@
-"""Hindsight-replay presets: DDPG+HER, the learner of thesis ch. 4.4-4.5.
+"""Hindsight-replay presets: DDPG+HER, BC+HER and goalGAIL (thesis ch. 4.4-4.5).
 
 HER is the baseline every goalGAIL curve of Fig. 4.3 is measured against,
-and the learner goalGAIL adds its demonstrations to. The values are
+and the learner goalGAIL adds its demonstrations to: behavioural cloning
+(Eq. 4.1), expert relabelling and a goal-conditioned discriminator
+(Algorithm 7). The values are
 goalGAIL's DDPG+HER settings (environments.md, "DDPG+HER settings"); where
 that is silent the comment says whose default is used.
 """
@@ -15,7 +17,8 @@ import jax
 
 import envs
 from envs import planner
-from mjx_scales import ddpg, demos, her_training, networks, sac
+from mjx_scales import ddpg, demos, discriminator, her_training, networks
+from mjx_scales import sac
 from train import goal_plots
 from train.experiment import Experiment
 
@@ -73,6 +76,14 @@ class HERGoalReach:
   bc_anneal: float = 1.0
   expert_batch: int = 96  # environments.md.
   expert_relabel: bool = True
+  # goalGAIL (Algorithm 7): reward (1 - w) r + w log D, w = gail_weight
+  # (environments.md: log D with weight 0.1), x gail_anneal per iteration.
+  gail_weight: float = 0.0
+  gail_anneal: float = 1.0
+  discriminator_updates: int = 100  # the maze's discriminator batches.
+  discriminator_learning_rate: float = 1e-4
+  # (s, s', g), goalGAIL's state-only discriminator; False: (s, a, g).
+  state_only: bool = True
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
@@ -116,6 +127,14 @@ class HERGoalReach:
       raise ValueError('bc_weight needs demonstrations (num_demos > 0)')
     if self.bc_weight < 0 or not 0.0 < self.bc_anneal <= 1.0:
       raise ValueError('need bc_weight >= 0 and bc_anneal in (0, 1]')
+    if not 0.0 <= self.gail_weight <= 1.0 or not 0.0 < self.gail_anneal <= 1.0:
+      raise ValueError('need gail_weight in [0, 1] and gail_anneal in (0, 1]')
+    if self.gail_weight and not self.num_demos:
+      raise ValueError('gail_weight needs demonstrations (num_demos > 0)')
+    if self.discriminator_updates <= 0 or (
+        not self.discriminator_learning_rate > 0):
+      raise ValueError('discriminator_updates and its learning rate must be '
+                       'positive')
     if self.demo_noise < 0 or not 0.0 <= self.demo_random_eps <= 1.0:
       raise ValueError('need demo_noise >= 0 and demo_random_eps in [0, 1]')
 
@@ -140,6 +159,17 @@ def presets() -> dict[str, type]:
           'bc_her_four_rooms', HERGoalReach, 'ch. 4.4-4.5 Eq. 4.1, Fig. 4.4',
           'DDPG+HER with behavioural cloning on 20 relabelled demos, four '
           'rooms', num_demos=20, bc_weight=1.0, bc_anneal=0.95),
+      # Fig. 4.3a: goalGAIL ('gail_her': HER relabelling for the policy plus
+      # 0.1 log D) and GAIL alone ('gail': goal reward weight 0, no
+      # relabelling for the policy), both on 20 relabelled demos.
+      'goalgail_four_rooms': _derived(
+          'goalgail_four_rooms', HERGoalReach, 'ch. 4.4-4.5 Algorithm 7, '
+          'Fig. 4.3a', 'goalGAIL: HER + state-only discriminator reward, '
+          'four rooms', num_demos=20, gail_weight=0.1, gail_anneal=0.95),
+      'gail_four_rooms': _derived(
+          'gail_four_rooms', HERGoalReach, 'ch. 4.5 Fig. 4.3a (GAIL)',
+          'goal-conditioned GAIL without hindsight for the policy, four '
+          'rooms', num_demos=20, gail_weight=1.0, future_p=0.0),
   }
 
 
@@ -153,7 +183,17 @@ def training_config(config: HERGoalReach,
       num_eval_goals=config.num_eval_goals,
       normalize_observations=config.normalize_obs,
       bc_weight=config.bc_weight, bc_anneal=config.bc_anneal,
-      expert_batch=config.expert_batch, expert_relabel=config.expert_relabel)
+      expert_batch=config.expert_batch, expert_relabel=config.expert_relabel,
+      gail_weight=config.gail_weight, gail_anneal=config.gail_anneal,
+      discriminator_updates=config.discriminator_updates)
+
+
+def discriminator_config(config: HERGoalReach):
+  if not config.gail_weight:
+    return None
+  return discriminator.DiscriminatorConfig(
+      learning_rate=config.discriminator_learning_rate,
+      use_next_state=config.state_only)
 
 
 def make_demo_maker(config: HERGoalReach, env):
@@ -177,6 +217,10 @@ def make_demo_maker(config: HERGoalReach, env):
 def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
                  horizon: int) -> her_training.OffPolicyLearner:
   gamma = config.gamma or 1.0 - 1.0 / horizon
+  disc = discriminator_config(config)
+  # log D (floored) lowers the least return a policy can get.
+  min_return = (disc.min_log_d * config.gail_weight / (1.0 - gamma)
+                if disc is not None else 0.0)
   critic = networks.q_network(obs_size, action_size, config.hidden,
                               config.activation)
   if config.learner == 'sac':
@@ -194,7 +238,8 @@ def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
       nets, ddpg.DDPGConfig(
           actor_learning_rate=config.learning_rate,
           critic_learning_rate=config.learning_rate, gamma=gamma,
-          target_rate=config.target_rate, action_l2=config.action_l2),
+          target_rate=config.target_rate, action_l2=config.action_l2,
+          min_return=min_return),
       obs_size, config.action_noise, config.random_eps)
 
 
@@ -206,7 +251,8 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
   learner = make_learner(config, obs_size, action_size, horizon)
   training = training_config(config, horizon)
   init, step, evaluate = her_training.make_her_trainer(
-      env, learner, training, make_demo_maker(config, env))
+      env, learner, training, make_demo_maker(config, env),
+      discriminator_config(config))
 
   def evaluate_state(state, key, episodes, deterministic):
     del deterministic  # the DDPG actor is deterministic
