@@ -10,7 +10,10 @@ feasible goals the greedy policy reaches), measured in-graph every
 `eval_every` epochs.
 
 The learner is any `OffPolicyLearner` (DDPG, SAC), so they share the loop,
-the replay and the relabelling.
+the replay and the relabelling. Given demonstrations, the same epoch adds
+ch. 4.4's supervision: behavioural cloning with expert relabelling, and
+goalGAIL's discriminator, trained each cycle, whose log D enters the reward
+(Algorithm 7).
 """
 
 from __future__ import annotations
