@@ -147,10 +147,14 @@ def make_ddpg(nets: DDPGNets, config: DDPGConfig) -> PolicyOptimizer:
   return PolicyOptimizer(init, update)
 
 
+def polyak(target, online, rate):
+  """Moves every leaf of `target` `rate` of the way to `online`'s."""
+  return jax.tree.map(lambda t, o: (1.0 - rate) * t + rate * o, target,
+                      online)
+
+
 def update_targets(params: DDPGParams, rate: float) -> DDPGParams:
   """Polyak-averages the target nets `rate` of the way to the online ones."""
-  move = lambda target, online: jax.tree.map(
-      lambda t, o: (1.0 - rate) * t + rate * o, target, online)
   return params.replace(
-      target_actor=move(params.target_actor, params.actor),
-      target_critic=move(params.target_critic, params.critic))
+      target_actor=polyak(params.target_actor, params.actor, rate),
+      target_critic=polyak(params.target_critic, params.critic, rate))

@@ -18,8 +18,8 @@ import jax.numpy as jp
 import optax
 from flax import struct
 
-from mjx_scales import normalizer, replay
-from mjx_scales.networks import MLP, Network, activation
+from mjx_scales import ddpg, normalizer, replay
+from mjx_scales.networks import Network, activation
 from mjx_scales.ppo import PolicyOptimizer
 
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -172,9 +172,8 @@ def make_sac(nets: SACNets, config: SACConfig,
     updates, temperature_opt = tx.update(grad, state.temperature_opt,
                                          params.log_temperature)
     log_temperature = optax.apply_updates(params.log_temperature, updates)
-    rate = config.target_rate
-    target_critics = jax.tree.map(lambda t, o: (1.0 - rate) * t + rate * o,
-                                  params.target_critics, critics)
+    target_critics = ddpg.polyak(params.target_critics, critics,
+                                 config.target_rate)
     params = params.replace(actor=actor, critics=critics,
                             target_critics=target_critics,
                             log_temperature=log_temperature)
