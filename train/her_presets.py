@@ -114,9 +114,9 @@ class HERGoalReach:
       if not 0.0 <= getattr(self, name) <= 1.0:
         raise ValueError(f'{name} must be in [0, 1], got '
                          f'{getattr(self, name)}')
-    for name in ('learning_rate',):
-      if not getattr(self, name) > 0.0:
-        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+    if not self.learning_rate > 0.0:
+      raise ValueError(f'learning_rate must be > 0, got '
+                       f'{self.learning_rate}')
     if self.action_l2 < 0 or self.action_noise < 0:
       raise ValueError('action_l2 and action_noise must be >= 0')
     if self.num_demos < 0 or self.expert_batch <= 0:
@@ -139,37 +139,36 @@ class HERGoalReach:
       raise ValueError('need demo_noise >= 0 and demo_random_eps in [0, 1]')
 
 
-def _derived(name, base, ref, what, **defaults):
-  namespace = {'__annotations__': {k: type(getattr(base, k))
-                                   for k in defaults},
-               **defaults, 'thesis_ref': ref, 'description': what,
-               '__module__': __name__}
-  return dataclasses.dataclass(frozen=True)(type(name, (base,), namespace))
-
-
-def presets() -> dict[str, type]:
+def presets(derive) -> dict[str, type]:
+  """The presets, each `derive(base, name, spec, ref, what)`
+  (`train.presets._derived_preset`)."""
   return {
       # Fig. 4.3a's 'her' curve: four rooms, 300 steps, eps 1.
-      'her_four_rooms': _derived(
-          'her_four_rooms', HERGoalReach, 'ch. 4.5 Fig. 4.3a (HER)',
+      'her_four_rooms': derive(
+          HERGoalReach, 'her_four_rooms', {}, 'ch. 4.5 Fig. 4.3a (HER)',
           'DDPG+HER, four rooms (the goalGAIL baseline)'),
       # Fig. 4.4's BC + HER with expert relabelling: 20 planner
       # demonstrations (environments.md).
-      'bc_her_four_rooms': _derived(
-          'bc_her_four_rooms', HERGoalReach, 'ch. 4.4-4.5 Eq. 4.1, Fig. 4.4',
+      'bc_her_four_rooms': derive(
+          HERGoalReach, 'bc_her_four_rooms',
+          dict(num_demos=20, bc_weight=1.0, bc_anneal=0.95),
+          'ch. 4.4-4.5 Eq. 4.1, Fig. 4.4',
           'DDPG+HER with behavioural cloning on 20 relabelled demos, four '
-          'rooms', num_demos=20, bc_weight=1.0, bc_anneal=0.95),
+          'rooms'),
       # Fig. 4.3a: goalGAIL ('gail_her': HER relabelling for the policy plus
       # 0.1 log D) and GAIL alone ('gail': goal reward weight 0, no
       # relabelling for the policy), both on 20 relabelled demos.
-      'goalgail_four_rooms': _derived(
-          'goalgail_four_rooms', HERGoalReach, 'ch. 4.4-4.5 Algorithm 7, '
-          'Fig. 4.3a', 'goalGAIL: HER + state-only discriminator reward, '
-          'four rooms', num_demos=20, gail_weight=0.1, gail_anneal=0.95),
-      'gail_four_rooms': _derived(
-          'gail_four_rooms', HERGoalReach, 'ch. 4.5 Fig. 4.3a (GAIL)',
+      'goalgail_four_rooms': derive(
+          HERGoalReach, 'goalgail_four_rooms',
+          dict(num_demos=20, gail_weight=0.1, gail_anneal=0.95),
+          'ch. 4.4-4.5 Algorithm 7, Fig. 4.3a',
+          'goalGAIL: HER + state-only discriminator reward, four rooms'),
+      'gail_four_rooms': derive(
+          HERGoalReach, 'gail_four_rooms',
+          dict(num_demos=20, gail_weight=1.0, future_p=0.0),
+          'ch. 4.5 Fig. 4.3a (GAIL)',
           'goal-conditioned GAIL without hindsight for the policy, four '
-          'rooms', num_demos=20, gail_weight=1.0, future_p=0.0),
+          'rooms'),
   }
 
 

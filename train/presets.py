@@ -282,7 +282,7 @@ def _register_start_presets() -> None:
   # hindsight-replay ones (ch. 4.4-4.5) in train/her_presets.py.
   from train import her_presets, start_presets  # pylint: disable=import-outside-toplevel
   PRESETS.update(start_presets.presets(_derived_preset))
-  PRESETS.update(her_presets.presets())
+  PRESETS.update(her_presets.presets(_derived_preset))
 
 
 def _check_choice(name, value, choices):
