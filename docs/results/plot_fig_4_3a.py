@@ -2,11 +2,12 @@
 
 Fig. 4.3a / 4.4 in the four rooms: coverage (256 fixed uniform feasible
 goals) against outer iteration (one HER epoch) for DDPG+HER, BC+HER with
-expert relabelling and goalGAIL, each its preset's defaults, and DDPG+HER
-with --gamma 0.98 --learning_rate 1e-3; seed 0, every iteration, from the
-run folders of session 25 (CPU, one core each). The
-dashed band is environments.md's 'her' range at iteration 10 (0.44-0.62),
-read from the original code's logs. Run from the repository root:
+expert relabelling and goalGAIL. Solid: the presets (gamma 0.98, lr 1e-3);
+dashed: environments.md's gamma 1 - 1/300 and lr 1e-4 (the presets before
+session 25's runs). Seed 0, every iteration, from session 25's run folders
+(CPU, one core each). The bars are the original code's HER (0.44-0.62) and
+goalGAIL (0.83-0.86) at iteration 10 (environments.md). Run from the
+repository root:
   python docs/results/plot_fig_4_3a.py docs/figures/fig_4_3a_four_rooms_cpu_session25.png
 """
 import sys
@@ -22,27 +23,25 @@ CURVES = (
     ('her_four_rooms', 'DDPG+HER', 'C0'),
     ('bc_her_four_rooms', 'BC+HER, expert relabelling', 'C1'),
     ('goalgail_four_rooms', 'goalGAIL', 'C2'),
-    ('her_four_rooms_gamma098_lr1e3', 'DDPG+HER, gamma 0.98, lr 1e-3', 'C3'),
 )
 
 
 def main(out):
   fig, ax = plt.subplots(figsize=(6.4, 4.2))
   for run, label, color in CURVES:
-    try:
-      its, mean, _, counts = load(DATA, run)
-    except SystemExit:
-      continue  # a method not run yet
-    ax.plot(its, mean, color=color, marker='o', ms=2,
-            label=f'{label}, {seeds_label(its, counts)}')
-  ax.axvspan(9.6, 10.4, ymin=0.44 / 1.05, ymax=0.62 / 1.05, color='C0',
-             alpha=0.25, label="original code's HER at 10 (environments.md)")
+    for suffix, style, note in (('', '-', 'gamma 0.98, lr 1e-3'),
+                                ('_envmd', '--', 'gamma 1-1/300, lr 1e-4')):
+      its, mean, _, counts = load(DATA, run + suffix)
+      ax.plot(its, mean, color=color, ls=style, marker='o', ms=2,
+              label=f'{label}, {note}, {seeds_label(its, counts)}')
+  for low, high, color in ((0.44, 0.62, 'C0'), (0.83, 0.86, 'C2')):
+    ax.plot([10, 10], [low, high], color=color, lw=6, alpha=0.35)
   ax.set_xlabel('outer iteration (HER epoch)')
   ax.set_ylabel('coverage')
   ax.set_ylim(0, 1.05)
   ax.grid(alpha=0.3)
-  ax.legend(fontsize=8, loc='upper left')
-  ax.set_title('Fig. 4.3a / 4.4, four rooms (CPU)')
+  ax.legend(fontsize=7, loc='upper right')
+  ax.set_title('Fig. 4.3a / 4.4, four rooms (CPU); bars: original code at 10')
   fig.tight_layout()
   fig.savefig(out, dpi=110)
 
