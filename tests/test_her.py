@@ -479,3 +479,22 @@ def test_goalgail_trains_its_discriminator_inside_the_epoch():
   with pytest.raises(ValueError, match='needs demonstrations'):
     presets.PRESETS['goalgail_four_rooms'](num_demos=0).validate()
   assert presets.PRESETS['gail_four_rooms']().future_p == 0.0
+
+
+def test_her_presets_keep_goalgails_settings_from_environments_md():
+  from mjx_scales import discriminator
+  from train import presets
+  her = presets.PRESETS['her_four_rooms']()
+  assert (her.task, her.cycles, her.updates_per_cycle, her.batch_size,
+          her.hidden, her.future_p, her.action_noise, her.target_rate) == (
+              'point_four_rooms', 50, 200, 256, (256, 256), 0.8, 0.15, 0.05)
+  assert her.num_demos == 0 and her.gail_weight == 0 and her.bc_weight == 0
+  for name in ('bc_her_four_rooms', 'goalgail_four_rooms', 'gail_four_rooms'):
+    config = presets.PRESETS[name]()
+    assert config.num_demos == 20 and config.expert_batch == 96, name
+  goalgail = presets.PRESETS['goalgail_four_rooms']()
+  assert goalgail.gail_weight == 0.1 and goalgail.state_only
+  assert goalgail.discriminator_updates == 100
+  disc = discriminator.DiscriminatorConfig()
+  assert (disc.hidden, disc.activation, disc.gradient_penalty,
+          disc.input_noise) == ((256, 256), 'tanh', 10.0, 0.15)
