@@ -2,8 +2,9 @@
 
 Thesis Eq. 4.2: the actor follows grad_a Q(s, a, g) grad_theta pi(s, g); the
 critic regresses r + gamma Q'(s', pi'(s')) with target networks. One
-`update` is one gradient step on each net; `update_targets` moves the target nets, as often as the caller
-decides (HER's baselines: once per cycle of updates).
+`update` is one gradient step on each net; `update_targets` moves the
+target nets, as often as the caller decides (HER's baselines: once per
+cycle of updates).
 """
 
 from __future__ import annotations

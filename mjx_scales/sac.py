@@ -18,11 +18,10 @@ import jax.numpy as jp
 import optax
 from flax import struct
 
-from mjx_scales import ddpg, normalizer, replay
+from mjx_scales import ddpg, distributions, normalizer, replay
 from mjx_scales.networks import Network, activation
 from mjx_scales.ppo import PolicyOptimizer
 
-_LOG_2PI = math.log(2.0 * math.pi)
 _LOG_STD_RANGE = (-5.0, 2.0)
 
 
@@ -62,9 +61,8 @@ def tanh_gaussian_policy(obs_size: int, action_size: int,
 
 def sample_action(dist, key: jax.Array):
   """(action in (-1, 1), its log-probability), reparameterised."""
-  noise = jax.random.normal(key, dist['mean'].shape)
-  pre = dist['mean'] + jp.exp(dist['log_std']) * noise
-  log_prob = -0.5 * jp.sum(noise ** 2 + 2.0 * dist['log_std'] + _LOG_2PI, -1)
+  pre = distributions.DiagGaussian.sample(dist, key)
+  log_prob = distributions.DiagGaussian.log_prob(dist, pre)
   # log |d tanh(u) / du| = 2 (log 2 - u - softplus(-2u)), stable for large u.
   log_prob -= jp.sum(2.0 * (math.log(2.0) - pre - jax.nn.softplus(-2.0 * pre)),
                      -1)
