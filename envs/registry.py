@@ -6,7 +6,7 @@ import dataclasses
 import functools
 from typing import Any, Callable
 
-from envs import ant, arm, base, point_maze, point_nd
+from envs import ant, arm, base, point_maze, point_nd, swimmer
 
 _ENVS: dict[str, Callable[..., base.MjxTaskEnv]] = {}
 
@@ -64,6 +64,9 @@ register('ant_maze_rc', functools.partial(
 # Reverse curriculum, 7-DoF arm (ch. 3.7, A.4): fixed goals, eps 0.03.
 register('arm_ring_peg', arm.RingOnPeg)
 register('arm_key', arm.KeyInsertion)
+# SNN4HRL's skill pretraining (ch. 2.4, A.1): CoM speed in a viscous plane.
+register('swimmer', swimmer.Swimmer)
+register('snake', functools.partial(swimmer.Swimmer, num_links=5))
 
 
 def __getattr__(name: str):

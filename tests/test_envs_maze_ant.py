@@ -36,11 +36,14 @@ def _slow_marked(names, slow=_SLOW):
           for n in names]
 
 
-NAMES = _slow_marked(envs.ALL_ENVS)
+# Skill-pretraining robots have no goals: the goal-task API tests skip them
+# (tests/test_skills.py covers them); the MJX against C check does not.
+_GOALLESS = ('swimmer', 'snake')
+NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
 # one's float64 compile (the module's slowest set-up) runs with `-m slow`.
-C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + ('ant_free',))
+C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + ('ant_free', 'snake'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
                        'point_four_rooms', 'ant_u_maze'))

@@ -1,0 +1,142 @@
+"""Swimmer and Snake in a viscous plane: SNN4HRL's skill-pretraining robots (ch. 2.4-2.5, A.1).
+
+Model (written here, after environments.md's rllab robots): a chain of
+`num_links` capsules (length 1, radius 0.1) on a planar root (slide x, slide
+y, hinge z); `num_links - 1` hinges of +-100 deg, each with a +-50 N m motor.
+3 links is the Swimmer, 5 the Snake (A.2). Fluid: viscosity 0.1 and density
+4000 through MuJoCo's inertia-box drag (supported by MJX), Euler, no
+contacts, timestep 1 ms and 50 sub-steps per 0.05 s control step.
+
+Pretraining task (environments.md, `swimmer_env.py`): reward the speed of
+the centre of mass in any direction, minus 0.5e-2 |a|^2 on the [-1, 1]
+action; no termination, 500 steps. The observation is egocentric,
+qpos[2:] + qvel (the CoM xy is left out); the CoM rides in the metrics as
+`com_x`, `com_y`, which the mutual-information bonus (Eq. 2.1) bins.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jp
+import numpy as np
+from mujoco import mjx
+
+from envs import base
+
+_LINK = 1.0
+_RADIUS = 0.1
+_MAX_TORQUE = 50.0
+_JOINT_RANGE_DEG = 100.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SwimmerConfig(base.EnvConfig):
+  """Attributes:
+    num_links: 3 (Swimmer) or more (5: Snake).
+    ctrl_cost: weight of |a|^2 (a in [-1, 1]) in the proxy reward.
+    reset_noise: half-width of the uniform noise on the start joint angles
+      (0: the same pose every episode, as the thesis's visitation plots).
+  """
+
+  num_links: int = 3
+  ctrl_dt: float = 0.05
+  sim_dt: float = 0.001
+  episode_length: int = 500
+  reward: str = 'com_speed'
+  ctrl_cost: float = 0.5e-2
+  reset_noise: float = 0.0
+
+
+class Swimmer(base.MjxTaskEnv):
+  """A planar link chain rewarded for moving its centre of mass."""
+
+  config_class = SwimmerConfig
+
+  def __init__(self, config=None, **overrides):
+    super().__init__(config, **overrides)
+    if self.config.num_links < 2:
+      raise ValueError(f'num_links must be >= 2, got {self.config.num_links}')
+    if self.config.reward != 'com_speed':
+      raise ValueError(f"the swimmer's reward is 'com_speed', got "
+                       f'{self.config.reward!r}')
+
+  def mjcf(self) -> str:
+    links = self.config.num_links
+    body = ''
+    # Innermost first: link k hangs off the tail of link k - 1 (the torso's
+    # tail is half a link behind its centre, the root).
+    for k in reversed(range(1, links)):
+      attach = -0.5 * _LINK if k == 1 else -_LINK
+      body = f"""
+        <body name="link{k}" pos="{attach} 0 0">
+          <joint name="rot{k}" type="hinge" axis="0 0 1" limited="true"
+                 range="{-_JOINT_RANGE_DEG} {_JOINT_RANGE_DEG}"/>
+          <geom name="link{k}" type="capsule" fromto="0 0 0 {-_LINK} 0 0"/>{body}
+        </body>"""
+    motors = '\n'.join(
+        f'    <motor joint="rot{k}" gear="1" ctrllimited="true" '
+        f'ctrlrange="{-_MAX_TORQUE} {_MAX_TORQUE}"/>' for k in range(1, links))
+    return f"""
+<mujoco model="swimmer{links}">
+  <compiler angle="degree"/>
+  <option timestep="{self.config.sim_dt}" viscosity="0.1" density="4000"
+          integrator="Euler" gravity="0 0 0">
+    <flag contact="disable"/>
+  </option>
+  <default>
+    <geom size="{_RADIUS}" density="1000" contype="0" conaffinity="0"/>
+  </default>
+  <worldbody>
+    <body name="torso" pos="{0.5 * (links - 1) * _LINK} 0 0">
+      <joint name="slide_x" type="slide" axis="1 0 0"/>
+      <joint name="slide_y" type="slide" axis="0 1 0"/>
+      <joint name="heading" type="hinge" axis="0 0 1"/>
+      <geom name="link0" type="capsule" fromto="{0.5 * _LINK} 0 0 {-0.5 * _LINK} 0 0"/>{body}
+    </body>
+  </worldbody>
+  <actuator>
+{motors}
+  </actuator>
+</mujoco>"""
+
+  def _post_init(self) -> None:
+    self._torso = 1  # body 0 is the world.
+
+  def com(self, data: mjx.Data) -> jax.Array:
+    """[2] the whole robot's centre of mass in the plane."""
+    return data.subtree_com[self._torso, :2]
+
+  def sample_start(self, key: jax.Array):
+    noise = self.config.reset_noise
+    qpos = self._init_qpos.at[3:].add(jax.random.uniform(
+        key, (self.mj_model.nq - 3,), minval=-noise, maxval=noise))
+    return qpos, jp.zeros(self.mj_model.nv)
+
+  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+    state = super().reset(rng, task)
+    com = self.com(state.data)
+    return state.replace(metrics=dict(state.metrics, com_x=com[0],
+                                      com_y=com[1], com_speed=jp.zeros(())))
+
+  def step(self, state: base.State, action: jax.Array) -> base.State:
+    before = self.com(state.data)
+    state = super().step(state, action)
+    com = self.com(state.data)
+    speed = jp.linalg.norm(com - before) / self.config.ctrl_dt
+    action = jp.clip(action, -1.0, 1.0)
+    reward = speed - self.config.ctrl_cost * jp.sum(jp.square(action))
+    metrics = dict(state.metrics, com_x=com[0], com_y=com[1], com_speed=speed)
+    return state.replace(reward=reward, metrics=metrics)
+
+  def _get_obs(self, data: mjx.Data, info: dict) -> jax.Array:
+    return jp.concatenate([data.qpos[2:], data.qvel])
+
+  @property
+  def agent_obs_size(self) -> int:
+    """The robot's own observation, what a skill sees (S_agent, ch. 2.3)."""
+    return self.mj_model.nq - 2 + self.mj_model.nv
+
+  def eval_goals(self) -> np.ndarray:
+    return np.zeros((1, 0), np.float32)
