@@ -58,6 +58,38 @@ class GaussianPolicyNet(nn.Module):
     return {'mean': mean, 'log_std': jp.broadcast_to(log_std, mean.shape)}
 
 
+class SNNPolicyNet(nn.Module):
+  """A Gaussian policy conditioned on a one-hot latent z, the last
+  `num_skills` inputs (SNN4HRL, Fig. 2.2).
+
+  'concat' feeds [o, z] to the MLP, which only shifts the first layer's
+  bias with z; 'bilinear' feeds [o, z, o (x) z], which gives every latent
+  its own first-layer weights.
+  """
+
+  hidden: Sequence[int]
+  action_size: int
+  num_skills: int
+  integration: str = 'bilinear'
+  act: str = 'tanh'
+  init_std: float = 1.0
+  learn_std: bool = True
+  out_scale: float = 1.0
+
+  @nn.compact
+  def __call__(self, x):
+    if self.integration == 'bilinear':
+      obs, latent = x[..., :-self.num_skills], x[..., -self.num_skills:]
+      outer = obs[..., :, None] * latent[..., None, :]
+      x = jp.concatenate([x, outer.reshape(obs.shape[:-1] + (-1,))], -1)
+    return GaussianPolicyNet(self.hidden, self.action_size, self.act,
+                             self.init_std, self.learn_std,
+                             self.out_scale)(x)
+
+
+INTEGRATIONS = ('concat', 'bilinear')
+
+
 class Network(NamedTuple):
   """A pure network: init(key) -> params, apply(params, *inputs) -> output."""
 
@@ -78,6 +110,19 @@ def gaussian_policy(obs_size: int, action_size: int,
                     out_scale: float = 1.0) -> Network:
   return _pure(GaussianPolicyNet(tuple(hidden), action_size, act, init_std,
                                  learn_std, out_scale), obs_size)
+
+
+def snn_policy(obs_size: int, action_size: int, num_skills: int,
+               integration: str = 'bilinear',
+               hidden: Sequence[int] = (64, 64), act: str = 'tanh',
+               init_std: float = 1.0, learn_std: bool = True) -> Network:
+  """A skill policy over [obs (obs_size), one-hot latent (num_skills)]."""
+  if integration not in INTEGRATIONS:
+    raise ValueError(f'unknown latent integration {integration!r}; use one '
+                     f'of {INTEGRATIONS}')
+  return _pure(SNNPolicyNet(tuple(hidden), action_size, num_skills,
+                            integration, act, init_std, learn_std),
+               obs_size + num_skills)
 
 
 def categorical_policy(obs_size: int, num_actions: int,

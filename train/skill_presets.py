@@ -1,0 +1,171 @@
+"""SNN4HRL skill-pretraining presets (thesis ch. 2.4-2.5, Figs. 2.5 and A.3).
+
+One config per row of Fig. 2.5: an SNN with bilinear or concatenated latent,
+with or without the mutual-information bonus, and the independently trained
+single policies of the Multi-policy baseline. Values are environments.md's
+(rllab's released swimmer and snake scripts) where the thesis is silent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar
+
+import envs
+from mjx_scales import networks, skill_training
+from train import skill_plots
+from train.experiment import Experiment
+
+
+@dataclasses.dataclass(frozen=True)
+class SNNPretrain:
+  """Skills from an SNN in the CoM-speed pretraining task (Algorithm 1)."""
+
+  thesis_ref: ClassVar[str] = 'ch. 2.4, Algorithm 1'
+  description: ClassVar[str] = 'SNN skill pretraining'
+
+  task: str = 'swimmer'
+  algo: str = 'trpo'  # the thesis's optimiser for both phases.
+  seed: int = 0
+  iterations: int = 500
+  # Batch 50,000 steps: 100 episodes of 500.
+  num_envs: int = 100
+  horizon: int = 0  # 0: the task's own episode length (500).
+  # 0: the task's 1 ms physics step; larger values trade accuracy for
+  # speed (CoM paths within 5% at 2.5 ms over 20 s, envs/swimmer.py).
+  sim_dt: float = 0.0
+  num_skills: int = 6
+  integration: str = 'bilinear'
+  mi_bonus: float = 0.05  # alpha_H.
+  mesh_density: float = 5.0
+  grid_half: float = 20.0
+  hidden: tuple[int, ...] = (64, 64)
+  # rllab fits a linear baseline; a value MLP stands in for it.
+  value_hidden: tuple[int, ...] = (64, 64)
+  activation: str = 'tanh'
+  init_std: float = 1.0
+  learn_std: bool = True
+  normalize_obs: bool = False
+  gamma: float = 0.99
+  gae_lambda: float = 1.0
+  # TRPO.
+  max_kl: float = 0.01
+  cg_iterations: int = 10
+  value_learning_rate: float = 1e-3
+  value_epochs: int = 5
+  mean_bound_coef: float = 0.0
+  # PPO (--algo ppo).
+  learning_rate: float = 3e-4
+  clip_eps: float = 0.2
+  ppo_epochs: int = 4
+  ppo_minibatches: int = 4
+  entropy_coef: float = 0.0
+
+  def validate(self) -> None:
+    if self.task not in envs.ALL_ENVS:
+      raise ValueError(f'unknown task {self.task!r}; choose from '
+                       f'{", ".join(envs.ALL_ENVS)}')
+    if not hasattr(envs.get_config(self.task), 'num_links'):
+      raise ValueError(f'task {self.task!r} is not a skill-pretraining '
+                       'robot; use swimmer or snake')
+    if self.algo not in ('trpo', 'ppo'):
+      raise ValueError(f"unknown algo {self.algo!r}; choose from trpo, ppo")
+    if self.integration not in networks.INTEGRATIONS:
+      raise ValueError(f'unknown integration {self.integration!r}; choose '
+                       f'from {", ".join(networks.INTEGRATIONS)}')
+    for name in ('iterations', 'num_envs', 'num_skills', 'cg_iterations',
+                 'value_epochs', 'ppo_epochs', 'ppo_minibatches'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.horizon < 0 or self.sim_dt < 0:
+      raise ValueError('horizon and sim_dt must be >= 0 (0: task default)')
+    if self.mi_bonus < 0:
+      raise ValueError(f'mi_bonus must be >= 0, got {self.mi_bonus}')
+    if not self.mesh_density > 0 or not self.grid_half > 0:
+      raise ValueError('mesh_density and grid_half must be > 0')
+    if self.mesh_density * self.grid_half > 2000:
+      raise ValueError('the MI grid would exceed 4000 x 4000 cells')
+    if not self.hidden or any(w <= 0 for w in self.hidden):
+      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
+    for name in ('gamma', 'gae_lambda'):
+      if not 0.0 < getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in (0, 1], got '
+                         f'{getattr(self, name)}')
+    for name in ('init_std', 'max_kl', 'value_learning_rate',
+                 'learning_rate', 'clip_eps'):
+      if not getattr(self, name) > 0.0:
+        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+
+
+def presets(derive) -> dict[str, type]:
+  """The presets, each `derive(base, name, spec, ref, what)`
+  (`train.presets._derived_preset`)."""
+  rows = {
+      # Fig. 2.5d: bilinear SNN with the MI bonus (the released scripts'
+      # alpha_H 0.05, 5 cells per metre).
+      'snn_swimmer': ({}, 'ch. 2.4-2.5 Fig. 2.5d',
+                      'SNN, bilinear latent, MI bonus 0.05, Swimmer'),
+      'snn_no_mi_swimmer': (dict(mi_bonus=0.0), 'ch. 2.5 Fig. 2.5d',
+                            'SNN, bilinear latent, no MI bonus, Swimmer'),
+      # Fig. 2.5c: the latent concatenated to the observation.
+      'snn_concat_swimmer': (dict(integration='concat'),
+                             'ch. 2.5 Fig. 2.5c',
+                             'SNN, concatenated latent, MI bonus 0.05, '
+                             'Swimmer'),
+      # Fig. 2.5a: one policy per seed (K = 1), the Multi-policy baseline's
+      # skills; a 6-seed sweep trains the six.
+      'single_policy_swimmer': (dict(num_skills=1, mi_bonus=0.0),
+                                'ch. 2.5 Fig. 2.5a',
+                                'one Gaussian policy per seed, CoM speed, '
+                                'Swimmer'),
+      # Fig. A.3: the Snake with alpha_H 0.05.
+      'snn_snake': (dict(task='snake'), 'A.1 Fig. A.3',
+                    'SNN, bilinear latent, MI bonus 0.05, Snake'),
+  }
+  return {name: derive(SNNPretrain, name, spec, ref, what)
+          for name, (spec, ref, what) in rows.items()}
+
+
+def make_env(config: SNNPretrain):
+  overrides = {'sim_dt': config.sim_dt} if config.sim_dt else {}
+  return envs.make(config.task, **overrides)
+
+
+def make_nets(config: SNNPretrain, env) -> networks.ActorCritic:
+  obs_size = env.observation_size
+  return networks.ActorCritic(
+      networks.snn_policy(obs_size, env.action_size, config.num_skills,
+                          config.integration, config.hidden,
+                          config.activation, config.init_std,
+                          config.learn_std),
+      # The value sees the latent too: each skill has its own returns.
+      networks.value_net(obs_size + config.num_skills, config.value_hidden,
+                         config.activation))
+
+
+def training_config(config: SNNPretrain,
+                    horizon: int) -> skill_training.SkillTrainingConfig:
+  return skill_training.SkillTrainingConfig(
+      num_skills=config.num_skills, num_envs=config.num_envs,
+      horizon=horizon, gamma=config.gamma, gae_lambda=config.gae_lambda,
+      mi_bonus=config.mi_bonus, mesh_density=config.mesh_density,
+      grid_half=config.grid_half,
+      normalize_observations=config.normalize_obs)
+
+
+def build_experiment(config: SNNPretrain, name: str = '') -> Experiment:
+  from train import presets as goal_presets  # pylint: disable=import-outside-toplevel
+  config.validate()
+  env = make_env(config)
+  horizon = config.horizon or env.config.episode_length
+  nets = make_nets(config, env)
+  training = training_config(config, horizon)
+  init, step = skill_training.make_skill_trainer(
+      env, nets, goal_presets.make_optimizer(config, nets), training)
+  return Experiment(
+      name=name or config.__class__.__name__, config=config, init=init,
+      step=step, num_iterations=config.iterations,
+      env_steps_per_iteration=config.num_envs * horizon,
+      task_metric='mutual_information',
+      plot=skill_plots.skill_plotter(config.num_skills))
