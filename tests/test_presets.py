@@ -79,7 +79,12 @@ def test_multipath_gives_each_goal_up_to_four_attempts():
 
 def test_every_preset_validates_and_cites_the_thesis():
   for name, cls in presets.PRESETS.items():
-    cls().validate()
+    required = getattr(cls, 'required_fields', ())
+    if required:  # e.g. a manager's skill run: named in one clear line
+      with pytest.raises(ValueError, match=required[0]):
+        cls().validate()
+    else:
+      cls().validate()
     assert cls.thesis_ref and ('ch.' in cls.thesis_ref), name
 
 

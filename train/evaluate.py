@@ -72,6 +72,62 @@ def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
   return out
 
 
+def load_run_state(run_dir: pathlib.Path, checkpoint: int | None,
+                   registry: Any = None, verb: str = 'evaluate'):
+  """Restores a run's checkpoint (default: its latest).
+
+  Returns:
+    (record, config, exp, step, state, options): config.json's record, the
+    preset's config and Experiment, the checkpoint's iteration, the train
+    state (leading seed axis for a sweep) and the run's RunOptions.
+
+  Raises:
+    UsageError: not a run folder or no such checkpoint (messages start with
+      'cannot {verb}').
+  """
+  from train import cli  # pylint: disable=import-outside-toplevel
+  record = run_folder.read_config(run_dir, verb)
+  registry = registry if registry is not None else cli.load_registry()
+  name = record['preset']
+  cls = cli.preset_class(registry, name)
+  config = configs.from_json(cls, record.get('config', {}))
+  with contextlib.redirect_stdout(io.StringIO()):
+    exp = registry.build_experiment(config)
+  # Deferred: JAX is not needed for the checks above.
+  import jax  # pylint: disable=import-outside-toplevel
+  from train import checkpoints as checkpoints_lib  # pylint: disable=import-outside-toplevel
+  from train import runner  # pylint: disable=import-outside-toplevel
+  runner.enable_compilation_cache()
+  options = runner.RunOptions(iterations=int(record.get('iterations', 1)),
+                              seeds=int(record.get('seeds', 1)),
+                              base_seed=int(record.get('seed', 0)))
+  directory = run_dir / run_folder.CHECKPOINTS
+  if not directory.is_dir():
+    raise UsageError(f'cannot {verb} {run_dir}: it has no checkpoints')
+  # Never saves, so the preservation policy never deletes anything.
+  ckpts = checkpoints_lib.Checkpoints(directory, create=False)
+  try:
+    steps = ckpts.all_steps()
+    if not steps:
+      raise UsageError(f'cannot {verb} {run_dir}: no complete checkpoint')
+    step = steps[-1] if checkpoint is None else checkpoint
+    if step not in steps:
+      raise UsageError(f'cannot {verb} {run_dir}: no checkpoint at '
+                       f'iteration {step} (there are '
+                       f'{", ".join(map(str, steps))})')
+    init, _ = runner.programs(exp, options.seeds)
+    abstract = jax.eval_shape(init, runner.seed_keys(options))
+    try:
+      state = ckpts.restore(step, abstract)
+    except UsageError as e:
+      # The restore's messages are written for a resume.
+      raise UsageError(str(e).replace('cannot resume', f'cannot {verb}', 1)
+                       ) from None
+  finally:
+    ckpts.close()
+  return record, config, exp, step, state, options
+
+
 def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
                  episodes: int, deterministic: bool, key: int,
                  registry: Any = None) -> dict[str, Any]:
@@ -85,51 +141,14 @@ def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
     UsageError: not a run folder, no such checkpoint, or a preset without
       an evaluation.
   """
-  from train import cli  # pylint: disable=import-outside-toplevel
-  record = run_folder.read_config(run_dir, 'evaluate')
-  registry = registry if registry is not None else cli.load_registry()
+  record, config, exp, step, state, options = load_run_state(
+      run_dir, checkpoint, registry)
   name = record['preset']
-  cls = cli.preset_class(registry, name)
-  config = configs.from_json(cls, record.get('config', {}))
-  with contextlib.redirect_stdout(io.StringIO()):
-    exp = registry.build_experiment(config)
   if exp.evaluate is None:
     raise UsageError(f'preset {name!r} has no evaluation to run afresh; its '
                      f'{exp.task_metric!r} is in metrics.jsonl')
-
-  # Deferred: JAX is not needed for the checks above.
   import jax  # pylint: disable=import-outside-toplevel
-  from train import checkpoints as checkpoints_lib  # pylint: disable=import-outside-toplevel
   from train import runner  # pylint: disable=import-outside-toplevel
-  runner.enable_compilation_cache()
-  options = runner.RunOptions(iterations=int(record.get('iterations', 1)),
-                              seeds=int(record.get('seeds', 1)),
-                              base_seed=int(record.get('seed', 0)))
-  directory = run_dir / run_folder.CHECKPOINTS
-  if not directory.is_dir():
-    raise UsageError(f'cannot evaluate {run_dir}: it has no checkpoints')
-  # Never saves, so the preservation policy never deletes anything.
-  ckpts = checkpoints_lib.Checkpoints(directory, create=False)
-  try:
-    steps = ckpts.all_steps()
-    if not steps:
-      raise UsageError(f'cannot evaluate {run_dir}: no complete checkpoint')
-    step = steps[-1] if checkpoint is None else checkpoint
-    if step not in steps:
-      raise UsageError(f'cannot evaluate {run_dir}: no checkpoint at '
-                       f'iteration {step} (there are '
-                       f'{", ".join(map(str, steps))})')
-    init, _ = runner.programs(exp, options.seeds)
-    abstract = jax.eval_shape(init, runner.seed_keys(options))
-    try:
-      state = ckpts.restore(step, abstract)
-    except UsageError as e:
-      # The restore's messages are written for a resume.
-      raise UsageError(str(e).replace('cannot resume', 'cannot evaluate', 1)
-                       ) from None
-  finally:
-    ckpts.close()
-
   measure = jax.jit(exp.evaluate, static_argnums=(2, 3))
   logged = _logged(run_dir, step, exp.task_metric,
                    getattr(config, 'eval_every', None))

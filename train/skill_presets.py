@@ -120,7 +120,7 @@ def presets(derive) -> dict[str, type]:
                                 'one Gaussian policy per seed, CoM speed, '
                                 'Swimmer'),
       # Fig. A.3: the Snake with alpha_H 0.05.
-      'snn_snake': (dict(task='snake'), 'A.1 Fig. A.3',
+      'snn_snake': (dict(task='snake'), 'ch. 2.5, A.1 Fig. A.3',
                     'SNN, bilinear latent, MI bonus 0.05, Snake'),
   }
   return {name: derive(SNNPretrain, name, spec, ref, what)

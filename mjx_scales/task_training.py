@@ -1,0 +1,107 @@
+"""On-policy training on an env's own task distribution, one jittable iteration.
+
+No curriculum: every iteration plays `num_envs` episodes of tasks the env
+draws itself, then takes one policy-optimiser step. SNN pretraining (a
+latent in the policy's carry plus the MI bonus) and managers over frozen
+skills (a hierarchized env) are this loop with a different acting policy,
+batch transform or env.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jp
+from flax import struct
+
+from mjx_scales import agent, networks, normalizer, rollout
+from mjx_scales.ppo import PolicyOptimizer
+
+# transform(traj, final_obs) -> (traj, final_obs, metrics): rewrites the
+# batch before advantages (e.g. adds a reward bonus, appends a latent).
+Transform = Callable[[rollout.Trajectory, jax.Array],
+                     tuple[rollout.Trajectory, jax.Array, dict]]
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskTrainingConfig:
+  num_envs: int = 100
+  horizon: int = 500
+  gamma: float = 0.99
+  gae_lambda: float = 1.0  # rllab's default.
+  # rllab feeds raw observations.
+  normalize_observations: bool = False
+  # rllab ends the return at the time limit.
+  bootstrap_truncation: bool = False
+
+
+@struct.dataclass
+class TaskTrainState:
+  params: agent.AgentParams
+  opt_state: Any
+  key: jax.Array
+  iteration: jax.Array  # shape=(), int32
+  env_steps: jax.Array  # shape=(), float32
+
+
+def _no_transform(traj, final_obs):
+  return traj, final_obs, {}
+
+
+def make_task_trainer(env, nets: networks.ActorCritic,
+                      optimizer: PolicyOptimizer, config: TaskTrainingConfig,
+                      policy: rollout.Policy | None = None,
+                      transform: Transform = _no_transform,
+                      input_size: int | None = None,
+                      fix_stats: Callable | None = None):
+  """Returns (init, step): init(key) -> TaskTrainState; step(state) ->
+  (state, metrics).
+
+  Args:
+    policy: the acting policy (default: `agent.make_policy(nets)`).
+    transform: the batch rewrite before advantages.
+    input_size: what the networks see (default: the env's observation).
+    fix_stats: applied to the observation statistics after each update
+      (e.g. to keep a one-hot input raw).
+  """
+  policy = policy or agent.make_policy(nets)
+  input_size = input_size or env.observation_size
+
+  def init(key: jax.Array) -> TaskTrainState:
+    key, param_key = jax.random.split(key)
+    params = agent.init_params(nets, input_size, param_key)
+    if not config.normalize_observations:
+      params = params.replace(obs_stats=normalizer.identity(input_size))
+    return TaskTrainState(params, optimizer.init(params), key,
+                          jp.zeros((), jp.int32), jp.zeros(()))
+
+  def step(state: TaskTrainState):
+    key, task_key, run_key, update_key = jax.random.split(state.key, 4)
+    tasks = jax.vmap(env.sample_task)(jax.random.split(task_key,
+                                                       config.num_envs))
+    traj, final, alive = rollout.run_episodes(env, policy, state.params, tasks,
+                                              run_key, config.horizon)
+    episode_return = jp.mean(rollout.episode_return(traj))
+    steps = jp.mean(jp.sum(traj.valid, 0))
+    shaped, final_obs, extra = transform(traj, final.obs)
+    bootstrap = alive if config.bootstrap_truncation else jp.zeros_like(alive)
+    batch = agent.make_batch(nets, state.params, shaped, final_obs, bootstrap,
+                             config.gamma, config.gae_lambda, True)
+    params, opt_state, opt_metrics = optimizer.update(
+        state.params, state.opt_state, batch, update_key)
+    if config.normalize_observations:
+      params = agent.update_obs_stats(params, batch)
+      if fix_stats is not None:
+        params = params.replace(obs_stats=fix_stats(params.obs_stats))
+    env_steps = state.env_steps + config.num_envs * config.horizon
+    iteration = state.iteration + 1
+    metrics = dict(opt_metrics, **extra)
+    metrics.update({'return': episode_return, 'episode_steps': steps,
+                    'success': jp.mean(rollout.episode_success(traj)),
+                    'env_steps': env_steps, 'iteration': iteration})
+    return TaskTrainState(params, opt_state, key, iteration,
+                          env_steps), metrics
+
+  return init, step

@@ -1,0 +1,133 @@
+"""Tests of managers over frozen skills: the hierarchized env and its presets."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from mjx_scales import agent, hierarchy, networks, skills
+from train import cli, hier_presets, presets
+from train.errors import UsageError
+
+T = 4
+
+
+def _scripted_skill(obs, latent, key):
+  """A deterministic skill: z sets the action's sign pattern."""
+  del obs, key
+  return jnp.where(latent % 2 == 0, 1.0, -1.0) * jnp.array([0.7, -0.4])
+
+
+def test_one_manager_step_is_switch_time_skill_steps():
+  robot = envs.make('swimmer', sim_dt=0.01)
+  env = hierarchy.SkillEnv(robot, _scripted_skill, 2, T)
+  assert env.action_size == 2 and env.dt == pytest.approx(T * robot.dt)
+  state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+  high = jax.jit(env.step)(state, jnp.array(1))
+  low, total = state, 0.0
+  step = jax.jit(robot.step)
+  for _ in range(T):
+    low = step(low, _scripted_skill(None, 1, None))
+    total += float(low.reward)
+  np.testing.assert_allclose(high.data.qpos, low.data.qpos, atol=1e-5)
+  np.testing.assert_allclose(high.reward, total, rtol=1e-5)
+  assert float(high.done) == 0.0
+  # Another latent, another motion.
+  other = jax.jit(env.step)(state, jnp.array(0))
+  assert not np.allclose(other.data.qpos, high.data.qpos)
+
+
+def test_an_episode_that_ends_inside_a_manager_step_freezes():
+  goal_env = envs.make('point_2d')
+  env = hierarchy.SkillEnv(goal_env, _scripted_skill, 2, T,
+                           agent_obs_size=4)
+  qpos, qvel = goal_env.sample_start(jax.random.PRNGKey(0))
+  # The goal where the point already is: the first low-level step succeeds.
+  task = envs.Task(goal=qpos[:2], qpos=qpos, qvel=qvel)
+  state = jax.jit(env.reset)(jax.random.PRNGKey(0), task)
+  out = jax.jit(env.step)(state, jnp.array(0))
+  first = jax.jit(goal_env.step)(state, _scripted_skill(None, 0, None))
+  assert float(out.done) == 1.0 and float(out.reward) == 1.0
+  np.testing.assert_array_equal(out.data.qpos, first.data.qpos)
+
+
+def test_snn_and_multi_policy_skills_act_as_their_networks():
+  obs_size, act_size, k = 5, 2, 3
+  obs = jax.random.normal(jax.random.PRNGKey(0), (obs_size,))
+  snn = networks.ActorCritic(networks.snn_policy(obs_size, act_size, k),
+                             networks.value_net(obs_size + k))
+  params = agent.init_params(snn, obs_size + k, jax.random.PRNGKey(1))
+  act = hierarchy.snn_skill(snn, params, k, deterministic=True)
+  for z in range(k):
+    want = agent.dist_params(snn, params, skills.with_latent(
+        obs, jnp.array(z), k))['mean']
+    np.testing.assert_allclose(act(obs, jnp.array(z), None), want)
+  single = networks.ActorCritic(networks.snn_policy(obs_size, act_size, 1),
+                                networks.value_net(obs_size + 1))
+  each = [agent.init_params(single, obs_size + 1, jax.random.PRNGKey(s))
+          for s in range(k)]
+  stacked = jax.tree.map(lambda *p: jnp.stack(p), *each)
+  act = hierarchy.multi_policy_skill(single, stacked, deterministic=True)
+  for z in range(k):
+    want = agent.dist_params(single, each[z], skills.with_latent(
+        obs, jnp.array(0), 1))['mean']
+    np.testing.assert_allclose(act(obs, jnp.array(z), None), want,
+                               rtol=1e-6)
+
+
+def _launch(*argv):
+  out, err = io.StringIO(), io.StringIO()
+  with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    code = cli.main(list(argv))
+  return code, err.getvalue()
+
+
+_TINY_SNN = ('--num_envs', '4', '--horizon', '6', '--sim_dt', '0.01',
+             '--hidden', '8', '--value_hidden', '8')
+
+
+@pytest.fixture(scope='module')
+def skill_run(tmp_path_factory, module_fast_compile):
+  """A one-iteration snn_swimmer run folder."""
+  del module_fast_compile
+  run_dir = tmp_path_factory.mktemp('skills') / 'snn'
+  code, err = _launch('snn_swimmer', *_TINY_SNN, '--iterations', '1',
+                      '--run-dir', str(run_dir))
+  assert code == 0, err
+  return run_dir
+
+
+def test_a_manager_trains_over_a_runs_frozen_skills(skill_run):
+  config = presets.PRESETS['hier_snn_swimmer_gather'](
+      task='swimmer', skill_run=str(skill_run), num_envs=3, horizon=2,
+      switch_time=3, hidden=(8,), value_hidden=(8,))
+  exp = presets.build_experiment(config)
+  # The loaded checkpoint is pinned, so a resume gets the same skills.
+  assert exp.config.skill_checkpoint == 1
+  assert exp.env_steps_per_iteration == 3 * 2 * 3
+  state = jax.jit(exp.init)(jax.random.PRNGKey(0))
+  new, metrics = jax.jit(exp.step)(state)
+  assert int(new.iteration) == 1
+  assert np.isfinite(float(metrics['return']))
+  assert float(metrics['episode_steps']) == 2.0  # manager steps
+  logits = new.params.policy['params']['Dense_1']['kernel']
+  assert logits.shape == (8, 6)  # the manager picks one of 6 skills
+
+
+def test_bad_skill_runs_fail_in_one_line(skill_run, tmp_path):
+  config = presets.PRESETS['hier_multi_policy_swimmer_gather'](
+      task='swimmer', skill_run=str(skill_run))
+  with pytest.raises(UsageError, match='sweep'):
+    hier_presets.load_skills(config)
+  with pytest.raises(ValueError, match='not a run folder'):
+    presets.PRESETS['hier_snn_swimmer_gather'](
+        skill_run=str(tmp_path)).validate()
+  code, err = _launch('hier_snn_swimmer_gather', '--run-dir',
+                      str(tmp_path / 'x'))
+  assert code != 0 and 'skill_run' in err and len(err.strip().splitlines()) == 1

@@ -1,0 +1,179 @@
+"""SNN4HRL downstream presets: a manager over frozen pretrained skills (thesis ch. 2.4-2.5, A.1).
+
+The skills come from a pretraining run folder (`--skill_run DIR`, a
+`snn_*` or, for the Multi-policy baseline, a `single_policy_*` sweep of K
+seeds). The manager, a categorical MLP, picks a skill every `switch_time`
+low-level steps and is trained with TRPO on the sparse task (Fig. 2.7).
+Values are appendix A.1's table, or environments.md where it is silent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+from typing import ClassVar
+
+import jax
+
+import envs
+from mjx_scales import distributions, hierarchy, networks, task_training
+from train import skill_plots, skill_presets
+from train.errors import UsageError
+from train.experiment import Experiment
+
+SKILL_KINDS = ('snn', 'multi_policy')
+
+
+@dataclasses.dataclass(frozen=True)
+class HierarchicalTask:
+  """A TRPO manager over frozen skills on a sparse downstream task."""
+
+  thesis_ref: ClassVar[str] = 'ch. 2.4 (Fig. 2.3), 2.5'
+  description: ClassVar[str] = 'manager over frozen SNN skills'
+  # Fields without a usable default: the command line must give them.
+  required_fields: ClassVar[tuple[str, ...]] = ('skill_run',)
+
+  task: str = 'swimmer_gather'
+  # The pretraining run folder whose skills are frozen; for 'multi_policy',
+  # a sweep of single-skill policies, one per seed.
+  skill_run: str = ''
+  skill_kind: str = 'snn'
+  skill_seed: int = 0  # which seed of an 'snn' sweep.
+  skill_checkpoint: int = -1  # -1: the run's latest.
+  skill_deterministic: bool = False
+  seed: int = 0
+  iterations: int = 2000  # environments.md (Gather).
+  # A.1, Gather: batch 100k low-level steps, episodes of 5k, T = 10.
+  num_envs: int = 20
+  horizon: int = 0  # manager steps; 0: the task's episode over switch_time.
+  switch_time: int = 10
+  hidden: tuple[int, ...] = (32, 32)  # rllab's CategoricalMLPPolicy.
+  value_hidden: tuple[int, ...] = (32, 32)
+  activation: str = 'tanh'
+  normalize_obs: bool = False
+  gamma: float = 0.99
+  gae_lambda: float = 1.0
+  algo: str = 'trpo'
+  max_kl: float = 0.01
+  cg_iterations: int = 10
+  value_learning_rate: float = 1e-3
+  value_epochs: int = 5
+  mean_bound_coef: float = 0.0
+  learning_rate: float = 3e-4
+  clip_eps: float = 0.2
+  ppo_epochs: int = 4
+  ppo_minibatches: int = 4
+  entropy_coef: float = 0.0
+
+  def validate(self) -> None:
+    if self.task not in envs.ALL_ENVS:
+      raise ValueError(f'unknown task {self.task!r}; choose from '
+                       f'{", ".join(envs.ALL_ENVS)}')
+    if not self.skill_run:
+      raise ValueError('a manager needs pretrained skills: pass --skill_run '
+                       'DIR, a snn_* (or single_policy_* sweep) run folder')
+    if not pathlib.Path(self.skill_run, 'config.json').is_file():
+      raise ValueError(f'skill_run {self.skill_run!r} is not a run folder '
+                       '(no config.json)')
+    if self.skill_kind not in SKILL_KINDS:
+      raise ValueError(f'unknown skill_kind {self.skill_kind!r}; choose '
+                       f'from {", ".join(SKILL_KINDS)}')
+    if self.algo not in ('trpo', 'ppo'):
+      raise ValueError(f"unknown algo {self.algo!r}; choose from trpo, ppo")
+    for name in ('iterations', 'num_envs', 'switch_time', 'cg_iterations',
+                 'value_epochs', 'ppo_epochs', 'ppo_minibatches'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.horizon < 0 or self.skill_seed < 0:
+      raise ValueError('horizon and skill_seed must be >= 0')
+    for name in ('gamma', 'gae_lambda'):
+      if not 0.0 < getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in (0, 1], got '
+                         f'{getattr(self, name)}')
+
+
+def presets(derive) -> dict[str, type]:
+  """The presets, each `derive(base, name, spec, ref, what)`
+  (`train.presets._derived_preset`)."""
+  return {
+      'hier_snn_swimmer_gather': derive(
+          HierarchicalTask, 'hier_snn_swimmer_gather', {},
+          'ch. 2.5 Fig. 2.7d, A.1',
+          'manager over frozen SNN skills, Swimmer Gather (T = 10)'),
+      'hier_multi_policy_swimmer_gather': derive(
+          HierarchicalTask, 'hier_multi_policy_swimmer_gather',
+          dict(skill_kind='multi_policy'), 'ch. 2.5 Fig. 2.7d, A.1',
+          'manager over 6 independently pretrained policies, Swimmer '
+          'Gather'),
+  }
+
+
+def load_skills(config: HierarchicalTask):
+  """(skill, num_skills, skill config, checkpoint) from the pretraining run
+  folder; checkpoint is the iteration whose skills were loaded."""
+  from train import evaluate  # pylint: disable=import-outside-toplevel
+  checkpoint = None if config.skill_checkpoint < 0 else config.skill_checkpoint
+  _, skill_config, _, step, state, options = evaluate.load_run_state(
+      pathlib.Path(config.skill_run), checkpoint, verb='load skills from')
+  if not isinstance(skill_config, skill_presets.SNNPretrain):
+    raise UsageError(f'{config.skill_run} is not a skill-pretraining run')
+  robot = skill_presets.make_env(skill_config)
+  nets = skill_presets.make_nets(skill_config, robot)
+  params = state.params
+  if config.skill_kind == 'multi_policy':
+    if skill_config.num_skills != 1 or options.seeds < 2:
+      raise UsageError('multi_policy skills need a sweep (--seeds K) of '
+                       'single-skill runs (num_skills 1)')
+    return (hierarchy.multi_policy_skill(nets, params,
+                                         config.skill_deterministic),
+            options.seeds, skill_config, step)
+  if options.seeds > 1:
+    if config.skill_seed >= options.seeds:
+      raise UsageError(f'skill_seed {config.skill_seed} is not in the '
+                       f'sweep of {options.seeds} seeds')
+    params = jax.tree.map(lambda x: x[config.skill_seed], params)
+  return (hierarchy.snn_skill(nets, params, skill_config.num_skills,
+                              config.skill_deterministic),
+          skill_config.num_skills, skill_config, step)
+
+
+def make_env(config: HierarchicalTask):
+  return envs.make(config.task)
+
+
+def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:
+  from train import presets as goal_presets  # pylint: disable=import-outside-toplevel
+  config.validate()
+  task_env = make_env(config)
+  skill, num_skills, skill_config, step = load_skills(config)
+  # config.json names the checkpoint loaded, so a resume gets the same skills
+  # while the pretraining run goes on.
+  config = dataclasses.replace(config, skill_checkpoint=step)
+  robot = skill_presets.make_env(skill_config)
+  if robot.agent_obs_size != task_env.agent_obs_size:
+    raise UsageError(f'the skills of {config.skill_run} see '
+                     f'{robot.agent_obs_size} robot inputs but '
+                     f'{config.task} gives {task_env.agent_obs_size}')
+  env = hierarchy.SkillEnv(task_env, skill, num_skills, config.switch_time)
+  horizon = config.horizon or max(
+      1, task_env.config.episode_length // config.switch_time)
+  nets = networks.ActorCritic(
+      networks.categorical_policy(env.observation_size, num_skills,
+                                  config.hidden, config.activation),
+      networks.value_net(env.observation_size, config.value_hidden,
+                         config.activation), distributions.Categorical())
+  training = task_training.TaskTrainingConfig(
+      num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
+      gae_lambda=config.gae_lambda,
+      normalize_observations=config.normalize_obs)
+  init, step = task_training.make_task_trainer(
+      env, nets, goal_presets.make_optimizer(config, nets), training)
+  return Experiment(
+      name=name or config.__class__.__name__, config=config, init=init,
+      step=step, num_iterations=config.iterations,
+      env_steps_per_iteration=config.num_envs * horizon * config.switch_time,
+      task_metric='return',
+      plot=lambda out, history, arrays: skill_plots.plot_curves(
+          os.path.join(out, 'return.png'), history, ('return', 'episode_steps')))
