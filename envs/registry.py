@@ -6,7 +6,7 @@ import dataclasses
 import functools
 from typing import Any, Callable
 
-from envs import ant, arm, base, point_maze, point_nd, swimmer
+from envs import ant, arm, base, gather, point_maze, point_nd, swimmer
 
 _ENVS: dict[str, Callable[..., base.MjxTaskEnv]] = {}
 
@@ -67,6 +67,16 @@ register('arm_key', arm.KeyInsertion)
 # SNN4HRL's skill pretraining (ch. 2.4, A.1): CoM speed in a viscous plane.
 register('swimmer', swimmer.Swimmer)
 register('snake', functools.partial(swimmer.Swimmer, num_links=5))
+# Gather (ch. 2.5, A.1; 2.7, A.2): R 6 and 5k low-level steps for the
+# Swimmer; HiPPO's Snake Gather keeps R 6 with 8k steps (A.2,
+# environments.md), SNN4HRL's grows to R 10 with the horizon in proportion
+# (A.1).
+register('swimmer_gather', gather.Gather)
+register('snake_gather', functools.partial(gather.Gather, num_links=5,
+                                           episode_length=8000))
+register('snake_gather_10', functools.partial(
+    gather.Gather, num_links=5, activity_range=10.0,
+    episode_length=round(5000 * 10 / 6)))
 
 
 def __getattr__(name: str):

@@ -58,12 +58,29 @@ class Swimmer(base.MjxTaskEnv):
     super().__init__(config, **overrides)
     if self.config.num_links < 2:
       raise ValueError(f'num_links must be >= 2, got {self.config.num_links}')
+    self._check_reward()
+
+  def _check_reward(self) -> None:
+    """Rejects a config whose `reward` this env does not compute."""
     if self.config.reward != 'com_speed':
       raise ValueError(f"the swimmer's reward is 'com_speed', got "
                        f'{self.config.reward!r}')
 
   def mjcf(self) -> str:
+    return self._chain_mjcf()
+
+  def _chain_mjcf(self, arena: str = '') -> str:
+    """The link chain's MJCF, optionally in an arena it collides with.
+
+    Args:
+      arena: worldbody geoms (e.g. walls, `conaffinity` bit 1) that the links
+        collide with; the links never collide with each other. Empty: the
+        model has no contacts at all.
+    """
     links = self.config.num_links
+    # Links carry contype 1 only when there is something to touch.
+    contype = 1 if arena else 0
+    flag = '' if arena else '\n    <flag contact="disable"/>'
     body = ''
     # Innermost first: link k hangs off the tail of link k - 1 (the torso's
     # tail is half a link behind its centre, the root).
@@ -82,13 +99,12 @@ class Swimmer(base.MjxTaskEnv):
 <mujoco model="swimmer{links}">
   <compiler angle="degree"/>
   <option timestep="{self.config.sim_dt}" viscosity="0.1" density="4000"
-          integrator="Euler" gravity="0 0 0">
-    <flag contact="disable"/>
+          integrator="Euler" gravity="0 0 0">{flag}
   </option>
   <default>
-    <geom size="{_RADIUS}" density="1000" contype="0" conaffinity="0"/>
+    <geom size="{_RADIUS}" density="1000" contype="{contype}" conaffinity="0"/>
   </default>
-  <worldbody>
+  <worldbody>{arena}
     <body name="torso" pos="{0.5 * (links - 1) * _LINK} 0 0">
       <joint name="slide_x" type="slide" axis="1 0 0"/>
       <joint name="slide_y" type="slide" axis="0 1 0"/>

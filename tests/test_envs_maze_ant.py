@@ -38,12 +38,15 @@ def _slow_marked(names, slow=_SLOW):
 
 # Skill-pretraining robots have no goals: the goal-task API tests skip them
 # (tests/test_skills.py covers them); the MJX against C check does not.
-_GOALLESS = ('swimmer', 'snake')
+_GOALLESS = ('swimmer', 'snake', 'swimmer_gather', 'snake_gather',
+             'snake_gather_10')
 NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
 # one's float64 compile (the module's slowest set-up) runs with `-m slow`.
-C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + ('ant_free', 'snake'))
+# The Snake and its Gathers differ from the Swimmer's in link count only.
+C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + (
+    'ant_free', 'snake', 'snake_gather', 'snake_gather_10'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
                        'point_four_rooms', 'ant_u_maze'))
