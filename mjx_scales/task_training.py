@@ -39,7 +39,7 @@ class TaskTrainingConfig:
 
 @struct.dataclass
 class TaskTrainState:
-  params: agent.AgentParams
+  params: Any  # agent.AgentParams, or a hierarchy's per-level params
   opt_state: Any
   key: jax.Array
   iteration: jax.Array  # shape=(), int32
@@ -55,25 +55,45 @@ def make_task_trainer(env, nets: networks.ActorCritic,
                       policy: rollout.Policy | None = None,
                       transform: Transform = _no_transform,
                       input_size: int | None = None,
-                      fix_stats: Callable | None = None):
+                      fix_stats: Callable | None = None,
+                      init_params: Callable | None = None,
+                      make_batch: Callable | None = None):
   """Returns (init, step): init(key) -> TaskTrainState; step(state) ->
   (state, metrics).
 
   Args:
+    nets: the actor-critic (None when init_params, make_batch and policy
+      are all given, e.g. a hierarchy with one per level).
     policy: the acting policy (default: `agent.make_policy(nets)`).
     transform: the batch rewrite before advantages.
     input_size: what the networks see (default: the env's observation).
     fix_stats: applied to the observation statistics after each update
       (e.g. to keep a one-hot input raw).
+    init_params: key -> params (default: `agent.init_params`).
+    make_batch: (params, traj, final_obs, bootstrap [B]) -> the optimiser's
+      batch (default: `agent.make_batch` with the config's gamma, lambda).
   """
   policy = policy or agent.make_policy(nets)
   input_size = input_size or env.observation_size
+  if make_batch is not None and config.normalize_observations:
+    raise ValueError('observation normalisation needs the default batch')
+
+  def default_init(key):
+    params = agent.init_params(nets, input_size, key)
+    if not config.normalize_observations:
+      params = params.replace(obs_stats=normalizer.identity(input_size))
+    return params
+
+  def default_batch(params, traj, final_obs, bootstrap):
+    return agent.make_batch(nets, params, traj, final_obs, bootstrap,
+                            config.gamma, config.gae_lambda, True)
+
+  init_params = init_params or default_init
+  make_batch = make_batch or default_batch
 
   def init(key: jax.Array) -> TaskTrainState:
     key, param_key = jax.random.split(key)
-    params = agent.init_params(nets, input_size, param_key)
-    if not config.normalize_observations:
-      params = params.replace(obs_stats=normalizer.identity(input_size))
+    params = init_params(param_key)
     return TaskTrainState(params, optimizer.init(params), key,
                           jp.zeros((), jp.int32), jp.zeros(()))
 
@@ -87,8 +107,7 @@ def make_task_trainer(env, nets: networks.ActorCritic,
     steps = jp.mean(jp.sum(traj.valid, 0))
     shaped, final_obs, extra = transform(traj, final.obs)
     bootstrap = alive if config.bootstrap_truncation else jp.zeros_like(alive)
-    batch = agent.make_batch(nets, state.params, shaped, final_obs, bootstrap,
-                             config.gamma, config.gae_lambda, True)
+    batch = make_batch(state.params, shaped, final_obs, bootstrap)
     params, opt_state, opt_metrics = optimizer.update(
         state.params, state.opt_state, batch, update_key)
     if config.normalize_observations:

@@ -1,0 +1,312 @@
+"""HiPPO: the manager and its skills trained end to end with PPO (thesis ch. 2.6, Algorithms 2-3).
+
+Acting (Algorithm 2) is a `rollout.Policy` whose carry holds the skill z,
+the steps left of its time-commitment and the commitment p ~ U{p_min..p_max},
+drawn afresh at each manager decision. Both levels see the time feature
+(steps left) / p_max after their observation. Learning uses Lemma 1: z is
+treated as observed, so log P(tau) splits into the manager's and the skills'
+log-likelihoods, each with its own clipped ratio (L^CLIP_HiPPO) and its own
+baseline (Lemma 2): b_h(s) for the manager and the skill-conditioned
+b_l(s, z) for the skills. Each level is an `agent` actor-critic, and their
+two PPO surrogates share one Adam step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jp
+import optax
+from flax import struct
+
+from mjx_scales import agent, distributions, gae, networks, normalizer, ppo
+from mjx_scales import rollout, skills, task_training
+
+
+@dataclasses.dataclass(frozen=True)
+class HiPPOConfig:
+  """Appendix A.2 and environments.md's HiPPO settings."""
+
+  num_skills: int = 6
+  p_min: int = 5
+  p_max: int = 15
+  clip_eps: float = 0.1
+  learning_rate: float = 3e-3
+  epochs: int = 10  # gradient updates per iteration.
+  num_minibatches: int = 1
+  max_grad_norm: float = 0.5
+  entropy_coef: float = 0.0
+  # b_l(s, z) for the skills (Fig. 2.10); False: the manager's b_h(s).
+  skill_baseline: bool = True
+  value_coef: float = 0.5
+
+
+class HiPPONets(NamedTuple):
+  """manager: obs + time -> logits over skills, value b_h; skills: agent
+  obs + time + one-hot z -> Gaussian, value b_l (or unused)."""
+
+  manager: networks.ActorCritic
+  skills: networks.ActorCritic
+
+
+@struct.dataclass
+class HiPPOParams:
+  manager: agent.AgentParams
+  skills: agent.AgentParams
+
+
+@struct.dataclass
+class HiPPOBatch:
+  """Both levels' samples over the same N steps.
+
+  Attributes:
+    manager: the manager's surrogate samples, valid at decision steps only;
+      its obs and target also train b_h at every step.
+    skills: the skills' surrogate samples; its target trains b_l.
+    step_valid: [N] the steps both baselines regress on.
+    skill_value_obs: [N, O + 1 + K] b_l's inputs (the full observation).
+  """
+
+  manager: agent.Batch
+  skills: agent.Batch
+  step_valid: jax.Array
+  skill_value_obs: jax.Array
+
+
+def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
+              config: HiPPOConfig, skill_hidden=(64, 64),
+              manager_hidden=(32, 32), value_hidden=(64, 64),
+              integration: str = 'bilinear',
+              init_std: float = 1.0) -> HiPPONets:
+  """environments.md: manager (32, 32) categorical, bilinear SNN skills
+  (64, 64)."""
+  k = config.num_skills
+  manager = networks.ActorCritic(
+      networks.categorical_policy(obs_size + 1, k, manager_hidden),
+      networks.value_net(obs_size + 1, value_hidden),
+      distributions.Categorical())
+  skill_in = agent_obs_size + 1
+  skill_nets = networks.ActorCritic(
+      networks.snn_policy(skill_in, action_size, k, integration, skill_hidden,
+                          init_std=init_std),
+      networks.value_net(obs_size + 1 + k, value_hidden))
+  return HiPPONets(manager, skill_nets)
+
+
+def init_params(nets: HiPPONets, obs_size: int, agent_obs_size: int,
+                num_skills: int, key: jax.Array) -> HiPPOParams:
+  """Raw observations (rllab feeds them unnormalised)."""
+  m_key, s_key = jax.random.split(key)
+  manager = agent.init_params(nets.manager, obs_size + 1, m_key).replace(
+      obs_stats=normalizer.identity(obs_size + 1))
+  skill_in = agent_obs_size + 1 + num_skills
+  skill = agent.init_params(nets.skills, skill_in, s_key).replace(
+      obs_stats=normalizer.identity(skill_in))
+  return HiPPOParams(manager, skill)
+
+
+def _manager_input(obs, time):
+  return jp.concatenate([obs, time[..., None]], -1)
+
+
+def _skill_input(obs, time, latent, agent_obs_size, num_skills):
+  return skills.with_latent(_manager_input(obs[..., :agent_obs_size], time),
+                            latent, num_skills)
+
+
+def _skill_value_input(obs, time, latent, num_skills):
+  return skills.with_latent(_manager_input(obs, time), latent, num_skills)
+
+
+def hippo_policy(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
+                 deterministic: bool = False) -> rollout.Policy:
+  """Algorithm 2 as a policy; params are `HiPPOParams`.
+
+  extras: 'log_prob' (the skill's), 'manager_log_prob', 'decision' (1 where
+  the manager chose), 'latent', 'time' (the time feature the step saw).
+  """
+  k, p_max = config.num_skills, config.p_max
+
+  def init_carry(key, batch):
+    del key
+    zeros = jp.zeros((batch,), jp.int32)
+    return zeros, zeros  # (latent, steps left): 0 left, decide at once
+
+  def step(params: HiPPOParams, carry, obs, key):
+    latent, left = carry
+    p_key, z_key, a_key = jax.random.split(key, 3)
+    decide = left <= 0
+    period = jax.random.randint(p_key, left.shape, config.p_min,
+                                config.p_max + 1)
+    left = jp.where(decide, period, left)
+    time = left.astype(obs.dtype) / p_max
+    m_dist = agent.dist_params(nets.manager, params.manager,
+                               _manager_input(obs, time))
+    chosen = (nets.manager.dist.mode(m_dist) if deterministic
+              else nets.manager.dist.sample(m_dist, z_key))
+    latent = jp.where(decide, chosen.astype(jp.int32), latent)
+    s_dist = agent.dist_params(
+        nets.skills, params.skills,
+        _skill_input(obs, time, latent, agent_obs_size, k))
+    action = (nets.skills.dist.mode(s_dist) if deterministic
+              else nets.skills.dist.sample(s_dist, a_key))
+    extras = {'log_prob': nets.skills.dist.log_prob(s_dist, action),
+              'manager_log_prob': nets.manager.dist.log_prob(m_dist, latent),
+              'decision': decide.astype(obs.dtype), 'latent': latent,
+              'time': time}
+    return action, (latent, left - 1), extras
+
+  return rollout.Policy(init_carry, step)
+
+
+def make_batch(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
+               params: HiPPOParams, traj: rollout.Trajectory,
+               final_obs: jax.Array, bootstrap: jax.Array, gamma: float,
+               lam: float) -> HiPPOBatch:
+  """Advantages for both levels from the same rewards (Lemma 2): the
+  manager's against b_h(s, time), the skills' against b_l(s, time, z)."""
+  k = config.num_skills
+  ex = traj.extras
+  m_obs = _manager_input(traj.obs, ex['time'])
+  s_obs = _skill_input(traj.obs, ex['time'], ex['latent'], agent_obs_size, k)
+  v_obs = _skill_value_input(traj.obs, ex['time'], ex['latent'], k)
+  # The step after the horizon would decide afresh: time feature 1 at most.
+  last_time = jp.ones_like(ex['time'][-1])
+  v_h = agent.values(nets.manager, params.manager, m_obs)
+  last_h = agent.values(nets.manager, params.manager,
+                        _manager_input(final_obs, last_time)) * bootstrap
+  adv_h, target_h = gae.compute_gae(traj.reward, v_h, traj.done, traj.valid,
+                                    last_h, gamma, lam)
+  if config.skill_baseline:
+    v_l = nets.skills.value.apply(params.skills.value, v_obs)
+    last_l = nets.skills.value.apply(params.skills.value, _skill_value_input(
+        final_obs, last_time, ex['latent'][-1], k)) * bootstrap
+    adv_l, target_l = gae.compute_gae(traj.reward, v_l, traj.done,
+                                      traj.valid, last_l, gamma, lam)
+  else:
+    adv_l, target_l = adv_h, target_h
+  flat = lambda x: x.reshape((-1,) + x.shape[2:])
+  manager = agent.Batch(flat(m_obs), flat(ex['latent']),
+                        flat(ex['manager_log_prob']), flat(adv_h),
+                        flat(target_h), flat(traj.valid * ex['decision']))
+  skill = agent.Batch(flat(s_obs), flat(traj.action), flat(ex['log_prob']),
+                      flat(adv_l), flat(target_l), flat(traj.valid))
+  return HiPPOBatch(manager, skill, flat(traj.valid), flat(v_obs))
+
+
+def value_loss(nets: HiPPONets, weights, batch: HiPPOBatch,
+               skill_baseline: bool) -> jax.Array:
+  """b_h(s) and, with the skill baseline, b_l(s, z), on every valid step."""
+  pred_h = nets.manager.value.apply(weights['manager_value'],
+                                    batch.manager.obs)
+  loss = agent.masked_mean(jp.square(pred_h - batch.manager.target),
+                           batch.step_valid)
+  if skill_baseline:
+    pred_l = nets.skills.value.apply(weights['skill_value'],
+                                     batch.skill_value_obs)
+    loss += agent.masked_mean(jp.square(pred_l - batch.skills.target),
+                              batch.step_valid)
+  return loss
+
+
+@struct.dataclass
+class HiPPOState:
+  opt: Any  # one Adam over both levels' policies and baselines
+
+
+def make_hippo(nets: HiPPONets, config: HiPPOConfig):
+  """The optimiser: init(params) -> state; update(params, state, batch,
+  key) -> (params, state, metrics), epochs x minibatches of Adam on both
+  levels' surrogates and baselines."""
+  tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
+                   optax.adam(config.learning_rate))
+
+  def trainable(params: HiPPOParams):
+    return {'manager': params.manager.policy, 'skills': params.skills.policy,
+            'manager_value': params.manager.value,
+            'skill_value': params.skills.value}
+
+  def init(params: HiPPOParams) -> HiPPOState:
+    return HiPPOState(tx.init(trainable(params)))
+
+  def loss_fn(weights, params: HiPPOParams, batch: HiPPOBatch):
+    m_loss, m_metrics = ppo.surrogate_loss(
+        nets.manager, weights['manager'], params.manager.obs_stats,
+        batch.manager, config.clip_eps, config.entropy_coef)
+    s_loss, s_metrics = ppo.surrogate_loss(
+        nets.skills, weights['skills'], params.skills.obs_stats,
+        batch.skills, config.clip_eps, config.entropy_coef)
+    # L^CLIP_HiPPO sums the manager's terms over its decisions and the
+    # skills' over every step: per step, the manager's weighs 1/p as much.
+    decisions = jp.sum(batch.manager.valid) / jp.maximum(
+        jp.sum(batch.skills.valid), 1.0)
+    v_loss = value_loss(nets, weights, batch, config.skill_baseline)
+    loss = decisions * m_loss + s_loss + config.value_coef * v_loss
+    metrics = {'manager_' + k: v for k, v in m_metrics.items()}
+    metrics.update({'skill_' + k: v for k, v in s_metrics.items()})
+    metrics['value_loss'] = v_loss
+    return loss, metrics
+
+  def update(params: HiPPOParams, state: HiPPOState, batch: HiPPOBatch,
+             key: jax.Array):
+    norm = lambda b: b.replace(advantage=agent.normalize_advantages(
+        b.advantage, b.valid))
+    batch = batch.replace(manager=norm(batch.manager),
+                          skills=norm(batch.skills))
+    n = batch.skills.valid.shape[0]
+    size = n // config.num_minibatches
+
+    def minibatch_step(carry, idx):
+      weights, opt = carry
+      pick = lambda tree: jax.tree.map(lambda x: x[idx], tree)
+      grads, metrics = jax.grad(loss_fn, has_aux=True)(weights, params,
+                                                        pick(batch))
+      updates, opt = tx.update(grads, opt, weights)
+      return (optax.apply_updates(weights, updates), opt), metrics
+
+    def epoch(carry, epoch_key):
+      perm = jax.random.permutation(epoch_key, n)[:size *
+                                                  config.num_minibatches]
+      return jax.lax.scan(minibatch_step, carry,
+                          perm.reshape(config.num_minibatches, size))
+
+    (weights, opt), metrics = jax.lax.scan(
+        epoch, (trainable(params), state.opt),
+        jax.random.split(key, config.epochs))
+    params = HiPPOParams(
+        params.manager.replace(policy=weights['manager'],
+                               value=weights['manager_value']),
+        params.skills.replace(policy=weights['skills'],
+                              value=weights['skill_value']))
+    return params, HiPPOState(opt), jax.tree.map(jp.mean, metrics)
+
+  return ppo.PolicyOptimizer(init, update)
+
+
+def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
+                       training, agent_obs_size: int | None = None):
+  """(init, step) of HiPPO (Algorithm 3) on the env's own tasks: the loop
+  of `task_training` with the hierarchical policy, batch and optimiser.
+
+  training: a `task_training.TaskTrainingConfig` (its normalisation off).
+  """
+  agent_obs_size = agent_obs_size or env.agent_obs_size
+  obs_size = env.observation_size
+
+  def batch(params, traj, final_obs, bootstrap):
+    return make_batch(nets, config, agent_obs_size, params, traj, final_obs,
+                      bootstrap, training.gamma, training.gae_lambda)
+
+  def transform(traj, final_obs):
+    decisions = jp.sum(traj.extras['decision'] * traj.valid)
+    return traj, final_obs, {
+        'mean_period': jp.sum(traj.valid) / jp.maximum(decisions, 1.0)}
+
+  return task_training.make_task_trainer(
+      env, None, make_hippo(nets, config), training,
+      policy=hippo_policy(nets, config, agent_obs_size), transform=transform,
+      init_params=lambda key: init_params(nets, obs_size, agent_obs_size,
+                                          config.num_skills, key),
+      make_batch=batch)

@@ -1,0 +1,138 @@
+"""Tests of HiPPO: the random time-commitment rollout, both levels' batches, the update."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from mjx_scales import hippo, rollout, task_training
+from train import hippo_presets, presets
+
+B, H = 6, 40
+
+
+@functools.cache
+def _setup(p_min=5, p_max=15, skill_baseline=True):
+  env = envs.make('swimmer', sim_dt=0.01)
+  config = hippo.HiPPOConfig(p_min=p_min, p_max=p_max, epochs=2,
+                             skill_baseline=skill_baseline)
+  nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
+                         env.action_size, config, (16,), (8,), (16,))
+  params = hippo.init_params(nets, env.observation_size, env.agent_obs_size,
+                             config.num_skills, jax.random.PRNGKey(0))
+  return env, config, nets, params
+
+
+@functools.cache
+def _rollout(p_min=5, p_max=15):
+  env, config, nets, params = _setup(p_min, p_max)
+  tasks = jax.vmap(env.sample_task)(jax.random.split(jax.random.PRNGKey(1),
+                                                     B))
+  run = jax.jit(lambda p, t, k: rollout.run_episodes(
+      env, hippo.hippo_policy(nets, config, env.agent_obs_size), p, t, k, H))
+  return jax.device_get(run(params, tasks, jax.random.PRNGKey(2)))
+
+
+def test_commitments_are_drawn_in_bounds_and_the_skill_is_held():
+  traj, _, _ = _rollout()
+  decision = np.asarray(traj.extras['decision'])
+  latent = np.asarray(traj.extras['latent'])
+  time = np.asarray(traj.extras['time'])
+  assert (decision[0] == 1).all()  # the manager chooses at the first step
+  periods = []
+  for b in range(B):
+    starts = np.flatnonzero(decision[:, b])
+    periods += list(np.diff(starts))
+    for s, e in zip(starts, list(starts[1:]) + [H]):
+      assert (latent[s:e, b] == latent[s, b]).all()
+      # (p - count) / p_max: p / 15 at the decision, then down by 1 / 15.
+      left = time[s:e, b] * 15
+      np.testing.assert_allclose(np.diff(left), -1.0, atol=1e-5)
+      if e < H:
+        np.testing.assert_allclose(left[0], e - s, atol=1e-5)
+  assert min(periods) >= 5 and max(periods) <= 15
+  assert len(set(periods)) > 3  # random, not fixed
+
+
+def test_a_fixed_commitment_decides_every_p_steps():
+  traj, _, _ = _rollout(3, 3)
+  decision = np.asarray(traj.extras['decision'])
+  want = (np.arange(H) % 3 == 0).astype(float)
+  np.testing.assert_array_equal(decision, np.broadcast_to(want[:, None],
+                                                          (H, B)))
+
+
+def test_the_manager_learns_from_decisions_and_the_skills_from_every_step():
+  env, config, nets, params = _setup()
+  traj, final, alive = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  decision = np.asarray(traj.extras['decision']).reshape(-1)
+  np.testing.assert_array_equal(batch.manager.valid, decision)
+  np.testing.assert_array_equal(batch.skills.valid, 1.0)
+  np.testing.assert_array_equal(batch.step_valid, 1.0)
+  assert batch.manager.obs.shape[-1] == env.observation_size + 1
+  assert batch.skills.obs.shape[-1] == env.agent_obs_size + 1 + 6
+  # Different baselines give different skill and manager advantages...
+  assert not np.allclose(batch.manager.advantage, batch.skills.advantage)
+  # ...and without the skill baseline the skills use the manager's.
+  env, config, nets, params = _setup(skill_baseline=False)
+  plain = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  np.testing.assert_allclose(plain.skills.advantage, plain.manager.advantage)
+
+
+def test_one_update_moves_both_levels_within_the_clip():
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  optimizer = hippo.make_hippo(nets, config)
+  new, _, metrics = jax.jit(optimizer.update)(
+      params, optimizer.init(params), batch, jax.random.PRNGKey(3))
+  for old, moved in ((params.manager.policy, new.manager.policy),
+                     (params.skills.policy, new.skills.policy),
+                     (params.manager.value, new.manager.value),
+                     (params.skills.value, new.skills.value)):
+    changed = jax.tree.map(lambda a, b: bool(jnp.any(a != b)), old, moved)
+    assert any(jax.tree.leaves(changed))
+  for key in ('manager_approx_kl', 'skill_approx_kl', 'value_loss'):
+    assert np.isfinite(float(metrics[key])), key
+  assert abs(float(metrics['skill_approx_kl'])) < 0.1
+
+
+def test_hippo_and_ppo_presets_train_a_step():
+  for method in hippo_presets.METHODS:
+    config = dataclasses.replace(
+        presets.PRESETS['hippo_snake_gather'](), task='swimmer',
+        method=method, num_envs=3, horizon=12, epochs=1, skill_hidden=(8,),
+        manager_hidden=(8,), value_hidden=(8,))
+    exp = presets.build_experiment(config)
+    state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
+        jax.random.PRNGKey(0)))
+    assert int(state.iteration) == 1 and exp.task_metric == 'return'
+    assert np.isfinite(float(metrics['return']))
+    if method == 'hippo':
+      assert 5.0 <= float(metrics['mean_period']) <= 12.0
+
+
+def test_presets_carry_appendix_a2():
+  h = presets.PRESETS['hippo_snake_gather']()
+  assert (h.learning_rate, h.clip_eps, h.epochs, h.gamma) == (3e-3, 0.1, 10,
+                                                              0.999)
+  assert (h.p_min, h.p_max, h.num_skills) == (5, 15, 6)
+  assert (h.skill_hidden, h.manager_hidden) == ((64, 64), (32, 32))
+  assert h.num_envs * envs.get_config('snake_gather').episode_length >= 96_000
+  fixed = presets.PRESETS['hippo_fixed_p_snake_gather']()
+  assert fixed.p_min == fixed.p_max == 10
+  assert not presets.PRESETS['hippo_no_skill_baseline_snake_gather'](
+  ).skill_baseline
+  assert presets.PRESETS['ppo_snake_gather']().method == 'ppo'
+  with pytest.raises(ValueError, match='p_min'):
+    dataclasses.replace(h, p_min=9, p_max=5).validate()

@@ -1,0 +1,152 @@
+"""HiPPO presets and their flat PPO baseline (thesis ch. 2.6-2.7, A.2).
+
+Gather from scratch (Figs. 2.9-2.11): HiPPO with a random time-commitment
+p ~ U{5..15}, with a fixed p = 10 (Fig. 2.9), without the skill-conditioned
+baseline (Fig. 2.10), and flat PPO. Appendix A.2 gives every value for
+both PPO and HiPPO: learning rate 3e-3, clip 0.1, 10 updates per
+iteration, discount 0.999, batch 100,000 steps; environments.md the
+networks and the period bounds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import ClassVar
+
+import envs
+from mjx_scales import hippo, networks, ppo, task_training
+from train import skill_plots
+from train.experiment import Experiment
+
+METHODS = ('hippo', 'ppo')
+
+
+@dataclasses.dataclass(frozen=True)
+class HiPPOTask:
+  """End-to-end hierarchical PPO (Algorithm 3) or flat PPO on a task."""
+
+  thesis_ref: ClassVar[str] = 'ch. 2.6, Algorithms 2-3'
+  description: ClassVar[str] = 'HiPPO'
+
+  task: str = 'snake_gather'
+  method: str = 'hippo'
+  seed: int = 0
+  iterations: int = 2000  # environments.md, the README's command.
+  # Batch 100k low-level steps (A.2): 12 episodes of Snake Gather's 8000.
+  num_envs: int = 12
+  horizon: int = 0  # 0: the task's own episode length.
+  num_skills: int = 6
+  p_min: int = 5
+  p_max: int = 15
+  skill_baseline: bool = True
+  skill_hidden: tuple[int, ...] = (64, 64)
+  manager_hidden: tuple[int, ...] = (32, 32)
+  value_hidden: tuple[int, ...] = (64, 64)
+  integration: str = 'bilinear'
+  init_std: float = 1.0
+  gamma: float = 0.999
+  gae_lambda: float = 1.0  # rllab's default; A.2 is silent.
+  learning_rate: float = 3e-3
+  clip_eps: float = 0.1
+  epochs: int = 10
+  num_minibatches: int = 1
+  entropy_coef: float = 0.0
+
+  def validate(self) -> None:
+    if self.task not in envs.ALL_ENVS:
+      raise ValueError(f'unknown task {self.task!r}; choose from '
+                       f'{", ".join(envs.ALL_ENVS)}')
+    if self.method not in METHODS:
+      raise ValueError(f'unknown method {self.method!r}; choose from '
+                       f'{", ".join(METHODS)}')
+    for name in ('iterations', 'num_envs', 'num_skills', 'p_min', 'epochs',
+                 'num_minibatches'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.p_max < self.p_min:
+      raise ValueError(f'need p_min <= p_max, got {self.p_min} > '
+                       f'{self.p_max}')
+    if self.horizon < 0:
+      raise ValueError('horizon must be >= 0 (0: the task default)')
+    if self.integration not in networks.INTEGRATIONS:
+      raise ValueError(f'unknown integration {self.integration!r}')
+    for name in ('gamma', 'gae_lambda'):
+      if not 0.0 < getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in (0, 1], got '
+                         f'{getattr(self, name)}')
+    for name in ('learning_rate', 'clip_eps', 'init_std'):
+      if not getattr(self, name) > 0.0:
+        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+
+
+def presets(derive) -> dict[str, type]:
+  """The presets, each `derive(base, name, spec, ref, what)`
+  (`train.presets._derived_preset`)."""
+  rows = {
+      'hippo_snake_gather': ({}, 'ch. 2.7 Figs. 2.9-2.11, A.2',
+                             'HiPPO, p ~ U{5..15}, Snake Gather'),
+      'hippo_fixed_p_snake_gather': (dict(p_min=10, p_max=10),
+                                     'ch. 2.7 Fig. 2.9',
+                                     'HiPPO, fixed p = 10, Snake Gather'),
+      'hippo_no_skill_baseline_snake_gather': (
+          dict(skill_baseline=False), 'ch. 2.7 Fig. 2.10',
+          'HiPPO without the skill-conditioned baseline, Snake Gather'),
+      'ppo_snake_gather': (dict(method='ppo'), 'ch. 2.7 Fig. 2.11, A.2',
+                           'flat PPO, Snake Gather'),
+      # Swimmer Gather: 5000 steps (environments.md), 20 episodes = 100k.
+      'hippo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20),
+                               'ch. 2.7, A.2',
+                               'HiPPO, p ~ U{5..15}, Swimmer Gather'),
+      'ppo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20,
+                                  method='ppo'), 'ch. 2.7, A.2',
+                             'flat PPO, Swimmer Gather'),
+  }
+  return {name: derive(HiPPOTask, name, spec, ref, what)
+          for name, (spec, ref, what) in rows.items()}
+
+
+def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
+  config.validate()
+  env = envs.make(config.task)
+  horizon = config.horizon or env.config.episode_length
+  training = task_training.TaskTrainingConfig(
+      num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
+      gae_lambda=config.gae_lambda)
+  if config.method == 'hippo':
+    hippo_config = hippo.HiPPOConfig(
+        num_skills=config.num_skills, p_min=config.p_min, p_max=config.p_max,
+        clip_eps=config.clip_eps, learning_rate=config.learning_rate,
+        epochs=config.epochs, num_minibatches=config.num_minibatches,
+        entropy_coef=config.entropy_coef,
+        skill_baseline=config.skill_baseline)
+    nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
+                           env.action_size, hippo_config,
+                           config.skill_hidden, config.manager_hidden,
+                           config.value_hidden, config.integration,
+                           config.init_std)
+    init, step = hippo.make_hippo_trainer(env, nets, hippo_config, training)
+  else:
+    nets = networks.ActorCritic(
+        networks.gaussian_policy(env.observation_size, env.action_size,
+                                 config.skill_hidden,
+                                 init_std=config.init_std),
+        networks.value_net(env.observation_size, config.value_hidden))
+    # A.2: the same learning rate, clip and updates as HiPPO; one optax
+    # step size for policy and value.
+    optimizer = ppo.make_ppo(nets, ppo.PPOConfig(
+        learning_rate=config.learning_rate,
+        value_learning_rate=config.learning_rate, clip_eps=config.clip_eps,
+        entropy_coef=config.entropy_coef, epochs=config.epochs,
+        num_minibatches=config.num_minibatches))
+    init, step = task_training.make_task_trainer(env, nets, optimizer,
+                                                 training)
+  return Experiment(
+      name=name or config.__class__.__name__, config=config, init=init,
+      step=step, num_iterations=config.iterations,
+      env_steps_per_iteration=config.num_envs * horizon,
+      task_metric='return',
+      plot=lambda out, history, arrays: skill_plots.plot_curves(
+          os.path.join(out, 'return.png'), history,
+          ('return', 'episode_steps')))
