@@ -11,7 +11,8 @@ origin (the original's strict `x^2 + y^2 < 2^2`, so (+-2, 0) and (0, +-2)
 stay in). The robot's centre of mass (CoM, `Swimmer.com`, rllab's torso
 `get_body_com`) collects an object when it comes strictly closer than
 `catch_radius` (1): +1 for an apple, -1 for a bomb, summed over the step's
-catches; the object then vanishes. The reward has no other term. The
+catches; the object then vanishes. The reward has no other term unless
+`com_reward` adds the pretraining task's (SNN4HRL's flat baseline). The
 episode ends when no object is left, or at `episode_length` (5000 low-level
 steps, A.1's maximum path length; the rollout engine applies it).
 
@@ -77,6 +78,9 @@ class GatherConfig(swimmer.SwimmerConfig):
   n_bins: int = 10
   sensor_range: float = 6.0
   sensor_span: float = 2 * math.pi
+  # Weight of the pretraining task's CoM-speed reward added to the sparse
+  # one: SNN4HRL's flat baseline (ch. 2.5, Fig. 2.7). 0: sparse only.
+  com_reward: float = 0.0
 
 
 class Gather(swimmer.Swimmer):
@@ -185,7 +189,9 @@ class Gather(swimmer.Swimmer):
     return state.replace(obs=self._get_obs(state.data, info), info=info)
 
   def step(self, state: base.State, action: jax.Array) -> base.State:
-    state = super().step(state, action)  # physics and the CoM metrics
+    # Physics, the CoM metrics and the proxy reward (CoM speed - control).
+    state = super().step(state, action)
+    proxy = state.reward
     com = self.com(state.data)
     objects, alive = state.info['objects'], state.info['object_alive']
     near = jp.sum(jp.square(objects - com), -1) < self.config.catch_radius ** 2
@@ -197,8 +203,8 @@ class Gather(swimmer.Swimmer):
     success = (~jp.any(alive & is_apple)).astype(jp.float32)
     info = dict(state.info, object_alive=alive, success=success)
     metrics = dict(state.metrics, apples=apples, bombs=bombs)
-    return state.replace(obs=self._get_obs(state.data, info),
-                         reward=apples - bombs,
+    reward = apples - bombs + self.config.com_reward * proxy
+    return state.replace(obs=self._get_obs(state.data, info), reward=reward,
                          done=(~jp.any(alive)).astype(jp.float32),
                          metrics=metrics, info=info)
 

@@ -107,7 +107,18 @@ def test_one_update_moves_both_levels_within_the_clip():
   assert abs(float(metrics['skill_approx_kl'])) < 0.1
 
 
-def test_hippo_and_ppo_presets_train_a_step():
+def test_gather_adds_the_proxy_reward_only_when_asked():
+  plain = envs.make('swimmer_gather', sim_dt=0.01)
+  shaped = envs.make('swimmer_gather', sim_dt=0.01, com_reward=1.0)
+  robot = envs.make('swimmer', sim_dt=0.01)
+  key, action = jax.random.PRNGKey(0), jnp.array([0.9, -0.5])
+  step = lambda env: jax.jit(env.step)(jax.jit(env.reset)(key), action)
+  proxy = float(step(robot).reward)
+  assert float(step(plain).reward) == 0.0  # no object within reach
+  np.testing.assert_allclose(float(step(shaped).reward), proxy, rtol=1e-5)
+
+
+def test_hippo_and_flat_presets_train_a_step():
   for method in hippo_presets.METHODS:
     config = dataclasses.replace(
         presets.PRESETS['hippo_snake_gather'](), task='swimmer',
@@ -134,5 +145,7 @@ def test_presets_carry_appendix_a2():
   assert not presets.PRESETS['hippo_no_skill_baseline_snake_gather'](
   ).skill_baseline
   assert presets.PRESETS['ppo_snake_gather']().method == 'ppo'
+  com = presets.PRESETS['com_reward_swimmer_gather']()
+  assert (com.method, com.com_reward, com.gamma) == ('trpo', 1.0, 0.99)
   with pytest.raises(ValueError, match='p_min'):
     dataclasses.replace(h, p_min=9, p_max=5).validate()

@@ -1,11 +1,12 @@
-"""HiPPO presets and their flat PPO baseline (thesis ch. 2.6-2.7, A.2).
+"""HiPPO presets and the flat baselines on Gather (thesis ch. 2.5-2.7, A.1-A.2).
 
 Gather from scratch (Figs. 2.9-2.11): HiPPO with a random time-commitment
 p ~ U{5..15}, with a fixed p = 10 (Fig. 2.9), without the skill-conditioned
 baseline (Fig. 2.10), and flat PPO. Appendix A.2 gives every value for
 both PPO and HiPPO: learning rate 3e-3, clip 0.1, 10 updates per
 iteration, discount 0.999, batch 100,000 steps; environments.md the
-networks and the period bounds.
+networks and the period bounds. SNN4HRL's flat baseline, TRPO on Gather
+with the pretraining CoM reward added (Fig. 2.7), is here too.
 """
 
 from __future__ import annotations
@@ -15,16 +16,18 @@ import os
 from typing import ClassVar
 
 import envs
-from mjx_scales import hippo, networks, ppo, task_training
+from mjx_scales import hippo, networks, ppo, task_training, trpo
 from train import skill_plots
 from train.experiment import Experiment
 
-METHODS = ('hippo', 'ppo')
+# 'trpo' is SNN4HRL's flat baseline (Fig. 2.7, with `com_reward`).
+METHODS = ('hippo', 'ppo', 'trpo')
 
 
 @dataclasses.dataclass(frozen=True)
 class HiPPOTask:
-  """End-to-end hierarchical PPO (Algorithm 3) or flat PPO on a task."""
+  """End-to-end hierarchical PPO (Algorithm 3), or a flat PPO or TRPO
+  policy, on a task."""
 
   thesis_ref: ClassVar[str] = 'ch. 2.6, Algorithms 2-3'
   description: ClassVar[str] = 'HiPPO'
@@ -52,6 +55,10 @@ class HiPPOTask:
   epochs: int = 10
   num_minibatches: int = 1
   entropy_coef: float = 0.0
+  # TRPO (method 'trpo').
+  max_kl: float = 0.01
+  # Gather's weight on the pretraining CoM-speed reward (0: sparse).
+  com_reward: float = 0.0
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
@@ -76,7 +83,9 @@ class HiPPOTask:
       if not 0.0 < getattr(self, name) <= 1.0:
         raise ValueError(f'{name} must be in (0, 1], got '
                          f'{getattr(self, name)}')
-    for name in ('learning_rate', 'clip_eps', 'init_std'):
+    if self.com_reward < 0:
+      raise ValueError(f'com_reward must be >= 0, got {self.com_reward}')
+    for name in ('learning_rate', 'clip_eps', 'init_std', 'max_kl'):
       if not getattr(self, name) > 0.0:
         raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
 
@@ -102,6 +111,12 @@ def presets(derive) -> dict[str, type]:
       'ppo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20,
                                   method='ppo'), 'ch. 2.7, A.2',
                              'flat PPO, Swimmer Gather'),
+      # SNN4HRL's baseline (Fig. 2.7d): a flat TRPO policy on Gather with
+      # the pretraining CoM reward added, at the manager's A.1 batch.
+      'com_reward_swimmer_gather': (
+          dict(task='swimmer_gather', num_envs=20, method='trpo',
+               com_reward=1.0, gamma=0.99), 'ch. 2.5 Fig. 2.7d, A.1',
+          'flat TRPO with the CoM proxy reward added, Swimmer Gather'),
   }
   return {name: derive(HiPPOTask, name, spec, ref, what)
           for name, (spec, ref, what) in rows.items()}
@@ -109,7 +124,8 @@ def presets(derive) -> dict[str, type]:
 
 def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
   config.validate()
-  env = envs.make(config.task)
+  env = envs.make(config.task, **(
+      {'com_reward': config.com_reward} if config.com_reward else {}))
   horizon = config.horizon or env.config.episode_length
   training = task_training.TaskTrainingConfig(
       num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
@@ -133,13 +149,16 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
                                  config.skill_hidden,
                                  init_std=config.init_std),
         networks.value_net(env.observation_size, config.value_hidden))
-    # A.2: the same learning rate, clip and updates as HiPPO; one optax
-    # step size for policy and value.
-    optimizer = ppo.make_ppo(nets, ppo.PPOConfig(
-        learning_rate=config.learning_rate,
-        value_learning_rate=config.learning_rate, clip_eps=config.clip_eps,
-        entropy_coef=config.entropy_coef, epochs=config.epochs,
-        num_minibatches=config.num_minibatches))
+    if config.method == 'trpo':
+      optimizer = trpo.make_trpo(nets, trpo.TRPOConfig(max_kl=config.max_kl))
+    else:
+      # A.2: the same learning rate, clip and updates as HiPPO; one optax
+      # step size for policy and value.
+      optimizer = ppo.make_ppo(nets, ppo.PPOConfig(
+          learning_rate=config.learning_rate,
+          value_learning_rate=config.learning_rate,
+          clip_eps=config.clip_eps, entropy_coef=config.entropy_coef,
+          epochs=config.epochs, num_minibatches=config.num_minibatches))
     init, step = task_training.make_task_trainer(env, nets, optimizer,
                                                  training)
   return Experiment(

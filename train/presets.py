@@ -302,8 +302,15 @@ def _check_positive(name, value):
     raise ValueError(f'{name} must be a positive integer, got {value}')
 
 
-def make_env(config: PolicyTraining):
-  return envs.make(config.task, reward=config.reward)
+def make_env(config):
+  """The task env of any preset's config (its reward and physics step, if
+  the config sets them)."""
+  overrides = {}
+  if hasattr(config, 'reward'):
+    overrides['reward'] = config.reward
+  if getattr(config, 'sim_dt', 0.0):
+    overrides['sim_dt'] = config.sim_dt
+  return envs.make(config.task, **overrides)
 
 
 def make_curriculum(config: GoalReach, env):
