@@ -183,11 +183,18 @@ def _dimension_table(table, at=None):
   return '\n'.join(lines)
 
 
+def _task_metric(run_dir: str) -> str:
+  """The metric a run folder's config.json names ('coverage' if none)."""
+  with open(os.path.join(run_dir, 'config.json')) as f:
+    return json.load(f).get('task_metric') or 'coverage'
+
+
 def main(argv) -> int:
   parser = argparse.ArgumentParser(prog='python -m train compare',
                                    description=__doc__.splitlines()[0])
   parser.add_argument('runs', nargs='+', help='run folders')
-  parser.add_argument('--metric', default='coverage')
+  parser.add_argument('--metric', default=None,
+                      help="default: the first run's task metric")
   parser.add_argument('--out', required=True, help='folder for PNG + table')
   parser.add_argument('--at', type=int, default=None, metavar='N',
                       help='cut every curve at outer iteration N')
@@ -200,6 +207,8 @@ def main(argv) -> int:
   except (ValueError, json.JSONDecodeError) as err:
     print(f'error: {err}', file=sys.stderr)
     return 2
+  if args.metric is None:
+    args.metric = _task_metric(args.runs[0])
   if not any(curve(g['seeds'], args.metric, args.at)[0].size
              for g in groups.values()):
     print(f'error: no run has the metric {args.metric!r} (goal runs log '

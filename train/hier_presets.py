@@ -42,6 +42,8 @@ class HierarchicalTask:
   skill_seed: int = 0  # which seed of an 'snn' sweep.
   skill_checkpoint: int = -1  # -1: the run's latest.
   skill_deterministic: bool = False
+  # The task's physics step; 0: the one the skills were trained at.
+  sim_dt: float = 0.0
   seed: int = 0
   iterations: int = 2000  # environments.md (Gather).
   # A.1, Gather: batch 100k low-level steps, episodes of 5k, T = 10.
@@ -86,8 +88,8 @@ class HierarchicalTask:
       if getattr(self, name) <= 0:
         raise ValueError(f'{name} must be a positive integer, got '
                          f'{getattr(self, name)}')
-    if self.horizon < 0 or self.skill_seed < 0:
-      raise ValueError('horizon and skill_seed must be >= 0')
+    if self.horizon < 0 or self.skill_seed < 0 or self.sim_dt < 0:
+      raise ValueError('horizon, skill_seed and sim_dt must be >= 0')
     for name in ('gamma', 'gae_lambda'):
       if not 0.0 < getattr(self, name) <= 1.0:
         raise ValueError(f'{name} must be in (0, 1], got '
@@ -139,15 +141,17 @@ def load_skills(config: HierarchicalTask):
           skill_config.num_skills, skill_config, step)
 
 
-def make_env(config: HierarchicalTask):
-  return envs.make(config.task)
+def make_env(config: HierarchicalTask, skill_config=None):
+  """The task at the skills' physics step, unless `sim_dt` sets one."""
+  sim_dt = config.sim_dt or (skill_config.sim_dt if skill_config else 0.0)
+  return envs.make(config.task, **({'sim_dt': sim_dt} if sim_dt else {}))
 
 
 def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:
   from train import presets as goal_presets  # pylint: disable=import-outside-toplevel
   config.validate()
-  task_env = make_env(config)
   skill, num_skills, skill_config, step = load_skills(config)
+  task_env = make_env(config, skill_config)
   # config.json names the checkpoint loaded, so a resume gets the same skills
   # while the pretraining run goes on.
   config = dataclasses.replace(config, skill_checkpoint=step)

@@ -39,6 +39,7 @@ class HiPPOTask:
   # Batch 100k low-level steps (A.2): 12 episodes of Snake Gather's 8000.
   num_envs: int = 12
   horizon: int = 0  # 0: the task's own episode length.
+  sim_dt: float = 0.0  # 0: the task's physics step (1 ms).
   num_skills: int = 6
   p_min: int = 5
   p_max: int = 15
@@ -75,8 +76,9 @@ class HiPPOTask:
     if self.p_max < self.p_min:
       raise ValueError(f'need p_min <= p_max, got {self.p_min} > '
                        f'{self.p_max}')
-    if self.horizon < 0:
-      raise ValueError('horizon must be >= 0 (0: the task default)')
+    if self.horizon < 0 or self.sim_dt < 0:
+      raise ValueError('horizon and sim_dt must be >= 0 (0: the task '
+                       'default)')
     if self.integration not in networks.INTEGRATIONS:
       raise ValueError(f'unknown integration {self.integration!r}')
     for name in ('gamma', 'gae_lambda'):
@@ -124,8 +126,10 @@ def presets(derive) -> dict[str, type]:
 
 def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
   config.validate()
-  env = envs.make(config.task, **(
-      {'com_reward': config.com_reward} if config.com_reward else {}))
+  overrides = {'com_reward': config.com_reward} if config.com_reward else {}
+  if config.sim_dt:
+    overrides['sim_dt'] = config.sim_dt
+  env = envs.make(config.task, **overrides)
   horizon = config.horizon or env.config.episode_length
   training = task_training.TaskTrainingConfig(
       num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,

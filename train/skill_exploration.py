@@ -6,8 +6,9 @@
 One long rollout from the origin in the skills' pretraining env (no task):
 every `--switch-time` steps a uniformly random manager picks a skill (what a
 freshly initialised manager does), and the CoM path is drawn coloured by
-the skill in use. `--gaussian` instead draws actions from N(0, I) (Fig.
-2.6a's flat baseline; clipped to the action box), with no skills. Several
+the skill in use (one point per commitment: the path between is drawn
+straight). `--gaussian` instead draws actions from N(0, I) (Fig. 2.6a's
+flat baseline; clipped to the action box), with no skills. Several
 rollouts (`--rollouts`) run side by side; the first is drawn, all are
 summarised (the farthest CoM distance and the area of 1 m cells visited).
 """
@@ -98,15 +99,14 @@ def main(argv=None) -> int:
   latent = np.asarray(traj.extras['latent'])
   out = pathlib.Path(args.out)
   out.parent.mkdir(parents=True, exist_ok=True)
-  # One rollout, split into its commitments: each segment is one path.
-  segments = xy[:, 0].reshape(-1, 1, 2)
   what = ('N(0, I) actions' if args.gaussian else
           f'random manager, T = {args.switch_time}')
   low_steps = horizon * (1 if args.gaussian else args.switch_time)
-  skill_plots.plot_visitation(
-      out, segments.reshape(horizon, 1, 2).repeat(1, 1) if args.gaussian
-      else xy[:, :1], latent[:, 0] if not args.gaussian else np.zeros(1, int),
-      num_skills, f'{what}: {low_steps:,} steps')
+  # The first rollout, one point per manager step (every step with
+  # --gaussian, thinned to at most 5000 segments).
+  stride = max(1, horizon // 5000)
+  skill_plots.plot_skill_path(out, xy[::stride, 0], latent[::stride, 0],
+                              num_skills, f'{what}: {low_steps:,} steps')
   farthest = np.linalg.norm(xy, axis=-1).max(0)
   summary = {'what': what, 'low_level_steps': low_steps,
              'rollouts': args.rollouts, 'seconds': round(seconds, 1),

@@ -39,6 +39,31 @@ def plot_visitation(path, paths, latents, num_skills: int, title: str,
   plt.close(fig)
 
 
+def plot_skill_path(path, xy, latents, num_skills: int, title: str) -> None:
+  """One CoM path [H, 2] from the origin, segment k coloured by the skill
+  [H] that drove it (Fig. 2.6)."""
+  xy = np.concatenate([np.zeros((1, 2)), np.asarray(xy)], 0)
+  latents = np.asarray(latents)
+  fig, ax = plt.subplots(figsize=(5, 5))
+  colors = plt.get_cmap('tab10')
+  for k, z in enumerate(latents):
+    ax.plot(xy[k:k + 2, 0], xy[k:k + 2, 1], lw=0.8, color=colors(int(z) % 10))
+  for z in range(num_skills if num_skills > 1 else 0):
+    ax.plot([], [], color=colors(z % 10), label=f'z = {z}')
+  ax.plot(0.0, 0.0, 'k+', ms=10)
+  extent = max(2.0, float(np.abs(xy).max()) * 1.05)
+  ax.set_xlim(-extent, extent)
+  ax.set_ylim(-extent, extent)
+  ax.set_aspect('equal')
+  ax.set_xlabel('CoM x (m)')
+  ax.set_ylabel('CoM y (m)')
+  if num_skills > 1:
+    ax.legend(loc='upper right', fontsize=7)
+  ax.set_title(title, fontsize=9)
+  learning_curve.save_figure(fig, path)
+  plt.close(fig)
+
+
 def plot_curves(path, history, keys=('mutual_information', 'proxy_return',
                                      'com_speed')) -> None:
   """One panel per metric against iteration, one line a seed."""
