@@ -307,3 +307,50 @@ def four_rooms() -> Maze:
 
 LAYOUTS = {'u_maze': u_maze, 'g_maze': g_maze, 'multi_path': multi_path,
            'four_rooms': four_rooms}
+
+
+# rllab's ids 8-10 (SNN4HRL's Mazes 1-3, inferred): the U-maze flipped
+# north-south (r and g swapped), east-west (the corridor on the left) and both.
+U_MAZE_REFLECTED = (
+    (1, 1, 1, 1, 1),
+    (1, G, 0, 0, 1),
+    (1, 1, 1, 0, 1),
+    (1, R, 0, 0, 1),
+    (1, 1, 1, 1, 1),
+)
+
+U_MAZE_MIRRORED = (
+    (1, 1, 1, 1, 1),
+    (1, 0, 0, R, 1),
+    (1, 0, 1, 1, 1),
+    (1, 0, 0, G, 1),
+    (1, 1, 1, 1, 1),
+)
+
+U_MAZE_MIRRORED_REFLECTED = (
+    (1, 1, 1, 1, 1),
+    (1, 0, 0, G, 1),
+    (1, 0, 1, 1, 1),
+    (1, 0, 0, R, 1),
+    (1, 1, 1, 1, 1),
+)
+
+
+def u_maze_reflected() -> Maze:
+  """rllab id 8: the goal south of the start."""
+  return Maze(U_MAZE_REFLECTED, scale=2.0)
+
+
+def u_maze_mirrored() -> Maze:
+  """rllab id 9: the corridor west of the start."""
+  return Maze(U_MAZE_MIRRORED, scale=2.0)
+
+
+def u_maze_mirrored_reflected() -> Maze:
+  """rllab id 10: id 9 with r and g swapped."""
+  return Maze(U_MAZE_MIRRORED_REFLECTED, scale=2.0)
+
+
+LAYOUTS['u_maze_reflected'] = u_maze_reflected
+LAYOUTS['u_maze_mirrored'] = u_maze_mirrored
+LAYOUTS['u_maze_mirrored_reflected'] = u_maze_mirrored_reflected

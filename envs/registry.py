@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any, Callable
 
 from envs import ant, arm, base, gather, point_maze, point_nd, swimmer
+from envs import swimmer_maze
 
 _ENVS: dict[str, Callable[..., base.MjxTaskEnv]] = {}
 
@@ -77,6 +79,17 @@ register('snake_gather', functools.partial(gather.Gather, num_links=5,
 register('snake_gather_10', functools.partial(
     gather.Gather, num_links=5, activity_range=10.0,
     episode_length=round(5000 * 10 / 6)))
+# SNN4HRL's mazes (ch. 2.5, Fig. 2.4a-c, A.1): rllab's maze ids 0, 8, 9, 10
+# (Mazes 0-3) for the Swimmer at s = 4 (envs/swimmer_maze.py says why), 10k
+# low-level steps; the Snake's Maze 0 at s = 7, span 2 pi, with the horizon
+# scaled by 7 / 2 as its run script did.
+for _k, _layout in enumerate(('u_maze', 'u_maze_reflected', 'u_maze_mirrored',
+                              'u_maze_mirrored_reflected')):
+  register(f'swimmer_maze{_k}', functools.partial(swimmer_maze.SwimmerMaze,
+                                                  layout=_layout))
+register('snake_maze0', functools.partial(
+    swimmer_maze.SwimmerMaze, num_links=5, layout='u_maze', maze_scaling=7.0,
+    sensor_span=2 * math.pi, episode_length=round(10_000 * 7 / 2)))
 
 
 def __getattr__(name: str):

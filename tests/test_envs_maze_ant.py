@@ -38,15 +38,20 @@ def _slow_marked(names, slow=_SLOW):
 
 # Skill-pretraining robots have no goals: the goal-task API tests skip them
 # (tests/test_skills.py covers them); the MJX against C check does not.
+# SNN4HRL's mazes see their goal only through a rangefinder, not as xy in
+# the observation (tests/test_swimmer_maze.py covers their goal API).
 _GOALLESS = ('swimmer', 'snake', 'swimmer_gather', 'snake_gather',
-             'snake_gather_10')
+             'snake_gather_10', 'swimmer_maze0', 'swimmer_maze1',
+             'swimmer_maze2', 'swimmer_maze3', 'snake_maze0')
 NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
 # one's float64 compile (the module's slowest set-up) runs with `-m slow`.
 # The Snake and its Gathers differ from the Swimmer's in link count only.
+# Mazes 1-3 differ from Maze 0 only in their walls.
 C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + (
-    'ant_free', 'snake', 'snake_gather', 'snake_gather_10'))
+    'ant_free', 'snake', 'snake_gather', 'snake_gather_10', 'snake_maze0',
+    'swimmer_maze1', 'swimmer_maze2', 'swimmer_maze3'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
                        'point_four_rooms', 'ant_u_maze'))

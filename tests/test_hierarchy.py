@@ -131,3 +131,18 @@ def test_bad_skill_runs_fail_in_one_line(skill_run, tmp_path):
   code, err = _launch('hier_snn_swimmer_gather', '--run-dir',
                       str(tmp_path / 'x'))
   assert code != 0 and 'skill_run' in err and len(err.strip().splitlines()) == 1
+
+
+def test_fig_2_6_exploration_runs_over_a_runs_skills(skill_run, tmp_path):
+  from train import skill_exploration  # pylint: disable=import-outside-toplevel
+  out, summary = tmp_path / 'fig.png', tmp_path / 'summary.json'
+  with contextlib.redirect_stdout(io.StringIO()):
+    code = skill_exploration.main([
+        '--skill-run', str(skill_run), '--out', str(out), '--steps', '12',
+        '--switch-time', '3', '--rollouts', '2', '--json', str(summary)])
+  assert code == 0 and out.is_file()
+  import json  # pylint: disable=import-outside-toplevel
+  result = json.loads(summary.read_text())
+  assert result['low_level_steps'] == 12 and len(result['farthest_m']) == 2
+  # 12 steps barely move the swimmer: the origin's cell at least.
+  assert all(c >= 1 for c in result['visited_cells_m2'])
