@@ -99,17 +99,32 @@ class HierarchicalTask:
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
   (`train.presets._derived_preset`)."""
-  return {
-      'hier_snn_swimmer_gather': derive(
-          HierarchicalTask, 'hier_snn_swimmer_gather', {},
-          'ch. 2.5 Fig. 2.7d, A.1',
-          'manager over frozen SNN skills, Swimmer Gather (T = 10)'),
-      'hier_multi_policy_swimmer_gather': derive(
-          HierarchicalTask, 'hier_multi_policy_swimmer_gather',
-          dict(skill_kind='multi_policy'), 'ch. 2.5 Fig. 2.7d, A.1',
-          'manager over 6 independently pretrained policies, Swimmer '
-          'Gather'),
+  # A.1's table: Gather batch 100k, paths of 5k, T = 10; mazes batch 1M,
+  # paths of 10k, T = 500. The Snake (A.1, environments.md): Gather of
+  # size 10 with paths in proportion; Maze 0 at s = 7, T = 500.
+  tasks = {
+      'swimmer_gather': (dict(), 'ch. 2.5 Fig. 2.7d, A.1',
+                         'Swimmer Gather (T = 10)'),
+      'snake_gather': (dict(task='snake_gather_10', num_envs=12),
+                       'ch. 2.5, A.1 Fig. A.4b', 'Snake Gather, size 10'),
+      **{f'swimmer_maze{k}': (
+          dict(task=f'swimmer_maze{k}', switch_time=500, num_envs=100),
+          f'ch. 2.5 Fig. 2.7{"abcc"[k]}, A.1', f'Swimmer Maze {k} (T = 500)')
+         for k in range(4)},
+      'snake_maze0': (dict(task='snake_maze0', switch_time=500, num_envs=28),
+                      'ch. 2.5, A.1 Fig. A.4a', 'Snake Maze 0 (T = 500)'),
   }
+  kinds = {'snn': (dict(), 'manager over frozen SNN skills'),
+           'multi_policy': (dict(skill_kind='multi_policy'),
+                            'manager over K independently pretrained '
+                            'policies')}
+  out = {}
+  for task, (spec, ref, what) in tasks.items():
+    for kind, (kind_spec, kind_what) in kinds.items():
+      name = f'hier_{kind}_{task}'
+      out[name] = derive(HierarchicalTask, name, dict(spec, **kind_spec), ref,
+                         f'{kind_what}, {what}')
+  return out
 
 
 def load_skills(config: HierarchicalTask):
