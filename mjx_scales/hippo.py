@@ -211,6 +211,30 @@ def value_loss(nets: HiPPONets, weights, batch: HiPPOBatch,
   return loss
 
 
+def skill_overlap(nets: HiPPONets, params: HiPPOParams, batch: agent.Batch,
+                  num_skills: int) -> jax.Array:
+  """Lemma 1's epsilon as Table 2.2 measures it: the mean over steps of
+  max_{z' != z} pi_l(a | s, z') / pi_l(a | s, z), z the step's own skill.
+
+  Small values mean diverse skills, where treating z as observed (Eq. 2.6)
+  is accurate.
+  """
+  obs, own = batch.obs[..., :-num_skills], batch.obs[..., -num_skills:]
+  z = jp.argmax(own, -1)
+
+  def log_prob(latent):
+    x = skills.with_latent(obs, jp.full(z.shape, latent), num_skills)
+    dist = agent.dist_params(nets.skills, params.skills, x)
+    return nets.skills.dist.log_prob(dist, batch.action)
+
+  logps = jax.vmap(log_prob)(jp.arange(num_skills))  # [K, N]
+  mine = jp.take_along_axis(logps, z[None], 0)[0]
+  others = jp.where(jp.arange(num_skills)[:, None] == z[None], -jp.inf, logps)
+  # Clipped at 1e4 so that one improbable action cannot swamp the mean.
+  ratio = jp.exp(jp.minimum(jp.max(others, 0) - mine, jp.log(1e4)))
+  return agent.masked_mean(ratio, batch.valid)
+
+
 @struct.dataclass
 class HiPPOState:
   opt: Any  # one Adam over both levels' policies and baselines
@@ -251,6 +275,8 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
 
   def update(params: HiPPOParams, state: HiPPOState, batch: HiPPOBatch,
              key: jax.Array):
+    overlap = (skill_overlap(nets, params, batch.skills, config.num_skills)
+               if config.num_skills > 1 else jp.zeros(()))
     norm = lambda b: b.replace(advantage=agent.normalize_advantages(
         b.advantage, b.valid))
     batch = batch.replace(manager=norm(batch.manager),
@@ -280,7 +306,9 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
                                value=weights['manager_value']),
         params.skills.replace(policy=weights['skills'],
                               value=weights['skill_value']))
-    return params, HiPPOState(opt), jax.tree.map(jp.mean, metrics)
+    metrics = jax.tree.map(jp.mean, metrics)
+    metrics['skill_overlap'] = overlap
+    return params, HiPPOState(opt), metrics
 
   return ppo.PolicyOptimizer(init, update)
 

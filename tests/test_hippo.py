@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import envs
-from mjx_scales import hippo, rollout, task_training
+from mjx_scales import agent, hippo, rollout
 from train import hippo_presets, presets
 
 B, H = 6, 40
@@ -105,6 +105,33 @@ def test_one_update_moves_both_levels_within_the_clip():
   for key in ('manager_approx_kl', 'skill_approx_kl', 'value_loss'):
     assert np.isfinite(float(metrics[key])), key
   assert abs(float(metrics['skill_approx_kl'])) < 0.1
+  # Freshly initialised skills barely differ: Lemma 1's epsilon is near 1.
+  assert 0.3 < float(metrics['skill_overlap']) <= 1e4
+
+
+def test_skill_overlap_is_small_for_distinct_skills_and_one_for_equal_ones():
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0).skills
+  # Zero kernels: the mean ignores z, every skill is the same Gaussian.
+  flat = jax.tree.map(jnp.zeros_like, params.skills.policy)
+  flat['params']['GaussianPolicyNet_0']['log_std'] = params.skills.policy[
+      'params']['GaussianPolicyNet_0']['log_std']
+  same = params.replace(skills=params.skills.replace(policy=flat))
+  np.testing.assert_allclose(
+      hippo.skill_overlap(nets, same, batch, config.num_skills), 1.0,
+      rtol=1e-5)
+  # Actions far from every other skill's mean: a tiny std makes the others'
+  # likelihood vanish.
+  sharp = jax.tree.map(lambda x: x, params.skills.policy)
+  sharp['params']['GaussianPolicyNet_0']['log_std'] = jnp.full_like(
+      sharp['params']['GaussianPolicyNet_0']['log_std'], -6.0)
+  sharp_params = params.replace(skills=params.skills.replace(policy=sharp))
+  on_mean = batch.replace(action=agent.dist_params(
+      nets.skills, sharp_params.skills, batch.obs)['mean'])
+  assert float(hippo.skill_overlap(nets, sharp_params, on_mean,
+                                   config.num_skills)) < 0.02
 
 
 def test_gather_adds_the_proxy_reward_only_when_asked():
