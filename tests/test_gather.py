@@ -11,13 +11,13 @@ import functools
 
 import jax
 import jax.numpy as jp
-import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 import envs
 from envs import base
+
+import wall_contacts
 
 NAME = 'swimmer_gather'
 STEPS = 2
@@ -255,54 +255,20 @@ def test_sensor_range_occlusion_and_alive_mask():
 # -- MJX against MuJoCo C beside the walls -----------------------------------
 
 
-def _mjx_rollout(model, data, ctrls):
-  def body(d, u):
-    d = mjx.step(model, d.replace(ctrl=u))
-    return d, d.qpos
-
-  return jax.lax.scan(body, data, ctrls)[1]
-
-
 @pytest.mark.parametrize('name', ['swimmer_gather', 'snake_gather'])
 def test_mjx_matches_mujoco_c_at_the_walls(name, x64):
   """Head-on into the +x wall and side-on against the -y wall, random
   velocity and controls (float64)."""
   del x64
   env = envs.make(name)  # under x64: a float64 MJX model
-  m = env.mj_model
-  wall = np.array([(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or '')
-                   .startswith('wall') for g in range(m.ngeom)])
-  rollout = jax.jit(_mjx_rollout)
   d7 = env.config.activity_range + 1
   # The straight chain's CoM is its middle, its head's tip 0.5 m a link
   # plus the capsule radius ahead: 2 cm from the wall.
   tip = 0.5 * env.config.num_links + 0.1
   starts = [([d7 - tip - 0.02, 0.0, 0.0], [1.0, 0.0]),
             ([0.0, -d7 + 0.12, 0.0], [0.0, -1.0])]
-  for seed, (root, push) in enumerate(starts):
-    rng = np.random.default_rng(seed)
-    qpos = np.asarray(env.mj_model.qpos0, np.float64).copy()
-    qpos[:3] = root
-    qvel = rng.normal(size=m.nv)
-    qvel[:2] += push
-    lo, hi = m.actuator_ctrlrange.T
-    ctrls = np.repeat(rng.uniform(lo, hi, (NUM_STEPS // HOLD, m.nu)), HOLD, 0)
-
-    d = mujoco.MjData(m)
-    d.qpos[:], d.qvel[:] = qpos, qvel
-    want, touching = np.empty((NUM_STEPS, m.nq)), 0
-    for t, u in enumerate(ctrls):
-      d.ctrl[:] = u
-      mujoco.mj_step(m, d)
-      want[t] = d.qpos
-      touching += any(wall[c.geom1] or wall[c.geom2]
-                      for c in d.contact[:d.ncon])
-
-    data = mjx.make_data(env.mjx_model).replace(qpos=jp.asarray(qpos),
-                                                qvel=jp.asarray(qvel))
-    assert data.qpos.dtype == jp.float64
-    got = np.asarray(rollout(env.mjx_model, data, jp.asarray(ctrls)))
-    err = float(np.abs(got - want).max())
+  for seed, (err, touching) in enumerate(wall_contacts.wall_errors(
+      env, starts, NUM_STEPS, HOLD)):
     print(f'{name} start {seed}: max |dqpos| {err:.2e}, {touching} steps '
           'touching')
     assert touching > 0

@@ -16,10 +16,11 @@ import jax.numpy as jp
 import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 import envs
 from envs import base, maze as maze_lib
+
+import wall_contacts
 
 NAME = 'swimmer_maze0'
 MAZES = ('swimmer_maze0', 'swimmer_maze1', 'swimmer_maze2', 'swimmer_maze3')
@@ -326,14 +327,6 @@ def test_goal_rangefinder_bins(name, bearing, want_bin):
 # -- MJX against MuJoCo C beside the walls -------------------------------------
 
 
-def _mjx_rollout(model, data, ctrls):
-  def body(d, u):
-    d = mjx.step(model, d.replace(ctrl=u))
-    return d, d.qpos
-
-  return jax.lax.scan(body, data, ctrls)[1]
-
-
 # The Snake's differs in link count and scaling only.
 @pytest.mark.parametrize('name', [
     NAME, pytest.param('snake_maze0', marks=pytest.mark.slow)])
@@ -343,36 +336,11 @@ def test_mjx_matches_mujoco_c_against_walls(name, x64):
   (float64)."""
   del x64
   env = envs.make(name)  # under x64: a float64 MJX model
-  m, s, links = env.mj_model, env.maze.scale, env.config.num_links
-  wall = np.array([(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or '')
-                   .startswith('wall') for g in range(m.ngeom)])
-  rollout = jax.jit(_mjx_rollout)
+  s, links = env.maze.scale, env.config.num_links
   starts = [(_head_at((-s / 2 + 0.02, 0.3), np.pi, links), (-1.0, 0.0)),
             _at_the_corner(s, links)]
-  for seed, (root, push) in enumerate(starts):
-    rng = np.random.default_rng(seed)
-    qpos = np.asarray(m.qpos0, np.float64).copy()
-    qpos[:3] = root
-    qvel = rng.normal(size=m.nv)
-    qvel[:2] += push
-    lo, hi = m.actuator_ctrlrange.T
-    ctrls = np.repeat(rng.uniform(lo, hi, (NUM_STEPS // HOLD, m.nu)), HOLD, 0)
-
-    d = mujoco.MjData(m)
-    d.qpos[:], d.qvel[:] = qpos, qvel
-    want, touching = np.empty((NUM_STEPS, m.nq)), 0
-    for t, u in enumerate(ctrls):
-      d.ctrl[:] = u
-      mujoco.mj_step(m, d)
-      want[t] = d.qpos
-      touching += any(wall[c.geom1] or wall[c.geom2]
-                      for c in d.contact[:d.ncon])
-
-    data = mjx.make_data(env.mjx_model).replace(qpos=jp.asarray(qpos),
-                                                qvel=jp.asarray(qvel))
-    assert data.qpos.dtype == jp.float64
-    got = np.asarray(rollout(env.mjx_model, data, jp.asarray(ctrls)))
-    err = float(np.abs(got - want).max())
+  for seed, (err, touching) in enumerate(wall_contacts.wall_errors(
+      env, starts, NUM_STEPS, HOLD)):
     print(f'{name} start {seed}: max |dqpos| {err:.2e}, {touching} steps '
           'touching')
     assert touching > 0

@@ -26,7 +26,7 @@ SKILL_KINDS = ('snn', 'multi_policy')
 
 
 @dataclasses.dataclass(frozen=True)
-class HierarchicalTask:
+class HierarchicalTask(skill_presets.OnPolicyFields):
   """A TRPO manager over frozen skills on a sparse downstream task."""
 
   thesis_ref: ClassVar[str] = 'ch. 2.4 (Fig. 2.3), 2.5'
@@ -52,21 +52,6 @@ class HierarchicalTask:
   switch_time: int = 10
   hidden: tuple[int, ...] = (32, 32)  # rllab's CategoricalMLPPolicy.
   value_hidden: tuple[int, ...] = (32, 32)
-  activation: str = 'tanh'
-  normalize_obs: bool = False
-  gamma: float = 0.99
-  gae_lambda: float = 1.0
-  algo: str = 'trpo'
-  max_kl: float = 0.01
-  cg_iterations: int = 10
-  value_learning_rate: float = 1e-3
-  value_epochs: int = 5
-  mean_bound_coef: float = 0.0
-  learning_rate: float = 3e-4
-  clip_eps: float = 0.2
-  ppo_epochs: int = 4
-  ppo_minibatches: int = 4
-  entropy_coef: float = 0.0
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:

@@ -18,14 +18,38 @@ from train.experiment import Experiment
 
 
 @dataclasses.dataclass(frozen=True)
-class SNNPretrain:
+class OnPolicyFields:
+  """The on-policy optimiser's settings that skill pretraining and managers
+  share: TRPO (the thesis's, for both phases) or PPO, on raw observations
+  with rllab's discount and GAE lambda."""
+
+  algo: str = 'trpo'
+  activation: str = 'tanh'
+  normalize_obs: bool = False
+  gamma: float = 0.99
+  gae_lambda: float = 1.0
+  # TRPO.
+  max_kl: float = 0.01
+  cg_iterations: int = 10
+  value_learning_rate: float = 1e-3
+  value_epochs: int = 5
+  mean_bound_coef: float = 0.0
+  # PPO (--algo ppo).
+  learning_rate: float = 3e-4
+  clip_eps: float = 0.2
+  ppo_epochs: int = 4
+  ppo_minibatches: int = 4
+  entropy_coef: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SNNPretrain(OnPolicyFields):
   """Skills from an SNN in the CoM-speed pretraining task (Algorithm 1)."""
 
   thesis_ref: ClassVar[str] = 'ch. 2.4, Algorithm 1'
   description: ClassVar[str] = 'SNN skill pretraining'
 
   task: str = 'swimmer'
-  algo: str = 'trpo'  # the thesis's optimiser for both phases.
   seed: int = 0
   iterations: int = 500
   # Batch 50,000 steps: 100 episodes of 500.
@@ -42,24 +66,8 @@ class SNNPretrain:
   hidden: tuple[int, ...] = (64, 64)
   # rllab fits a linear baseline; a value MLP stands in for it.
   value_hidden: tuple[int, ...] = (64, 64)
-  activation: str = 'tanh'
   init_std: float = 1.0
   learn_std: bool = True
-  normalize_obs: bool = False
-  gamma: float = 0.99
-  gae_lambda: float = 1.0
-  # TRPO.
-  max_kl: float = 0.01
-  cg_iterations: int = 10
-  value_learning_rate: float = 1e-3
-  value_epochs: int = 5
-  mean_bound_coef: float = 0.0
-  # PPO (--algo ppo).
-  learning_rate: float = 3e-4
-  clip_eps: float = 0.2
-  ppo_epochs: int = 4
-  ppo_minibatches: int = 4
-  entropy_coef: float = 0.0
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
