@@ -114,9 +114,12 @@ def make_batch(nets: networks.ActorCritic, params: AgentParams,
                flat(traj.valid))
 
 
-def minibatches(key: jax.Array, batch: Batch, num_minibatches: int) -> Batch:
-  """Shuffles and splits into [M, N // M, ...] (the remainder is dropped)."""
-  n = batch.valid.shape[0]
+def minibatches(key: jax.Array, batch, num_minibatches: int):
+  """Shuffles and splits into [M, N // M, ...] (the remainder is dropped).
+
+  batch: a `Batch`, or any pytree whose leaves share the leading axis N.
+  """
+  n = jax.tree.leaves(batch)[0].shape[0]
   size = n // num_minibatches
   perm = jax.random.permutation(key, n)[:size * num_minibatches]
   return jax.tree.map(

@@ -281,22 +281,16 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
         b.advantage, b.valid))
     batch = batch.replace(manager=norm(batch.manager),
                           skills=norm(batch.skills))
-    n = batch.skills.valid.shape[0]
-    size = n // config.num_minibatches
 
-    def minibatch_step(carry, idx):
+    def minibatch_step(carry, mb):
       weights, opt = carry
-      pick = lambda tree: jax.tree.map(lambda x: x[idx], tree)
-      grads, metrics = jax.grad(loss_fn, has_aux=True)(weights, params,
-                                                        pick(batch))
+      grads, metrics = jax.grad(loss_fn, has_aux=True)(weights, params, mb)
       updates, opt = tx.update(grads, opt, weights)
       return (optax.apply_updates(weights, updates), opt), metrics
 
     def epoch(carry, epoch_key):
-      perm = jax.random.permutation(epoch_key, n)[:size *
-                                                  config.num_minibatches]
-      return jax.lax.scan(minibatch_step, carry,
-                          perm.reshape(config.num_minibatches, size))
+      return jax.lax.scan(minibatch_step, carry, agent.minibatches(
+          epoch_key, batch, config.num_minibatches))
 
     (weights, opt), metrics = jax.lax.scan(
         epoch, (trainable(params), state.opt),
