@@ -72,9 +72,31 @@ def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
   return out
 
 
+def load_run_experiment(run_dir: pathlib.Path, registry: Any = None,
+                        verb: str = 'evaluate'):
+  """(record, config, exp): config.json's record, the preset's config and
+  its Experiment, built without touching the checkpoints.
+
+  Raises:
+    UsageError: not a run folder (the message starts with 'cannot {verb}').
+  """
+  from train import cli  # pylint: disable=import-outside-toplevel
+  record = run_folder.read_config(run_dir, verb)
+  registry = registry if registry is not None else cli.load_registry()
+  cls = cli.preset_class(registry, record['preset'])
+  config = configs.from_json(cls, record.get('config', {}))
+  with contextlib.redirect_stdout(io.StringIO()):
+    exp = registry.build_experiment(config)
+  return record, config, exp
+
+
 def load_run_state(run_dir: pathlib.Path, checkpoint: int | None,
-                   registry: Any = None, verb: str = 'evaluate'):
+                   registry: Any = None, verb: str = 'evaluate',
+                   loaded=None):
   """Restores a run's checkpoint (default: its latest).
+
+  Args:
+    loaded: `load_run_experiment`'s result, if the caller has it already.
 
   Returns:
     (record, config, exp, step, state, options): config.json's record, the
@@ -85,14 +107,7 @@ def load_run_state(run_dir: pathlib.Path, checkpoint: int | None,
     UsageError: not a run folder or no such checkpoint (messages start with
       'cannot {verb}').
   """
-  from train import cli  # pylint: disable=import-outside-toplevel
-  record = run_folder.read_config(run_dir, verb)
-  registry = registry if registry is not None else cli.load_registry()
-  name = record['preset']
-  cls = cli.preset_class(registry, name)
-  config = configs.from_json(cls, record.get('config', {}))
-  with contextlib.redirect_stdout(io.StringIO()):
-    exp = registry.build_experiment(config)
+  record, config, exp = loaded or load_run_experiment(run_dir, registry, verb)
   # Deferred: JAX is not needed for the checks above.
   import jax  # pylint: disable=import-outside-toplevel
   from train import checkpoints as checkpoints_lib  # pylint: disable=import-outside-toplevel
@@ -141,12 +156,15 @@ def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
     UsageError: not a run folder, no such checkpoint, or a preset without
       an evaluation.
   """
-  record, config, exp, step, state, options = load_run_state(
-      run_dir, checkpoint, registry)
+  loaded = load_run_experiment(run_dir, registry)
+  record, _, exp = loaded
   name = record['preset']
+  # Checked before the checkpoints are read.
   if exp.evaluate is None:
     raise UsageError(f'preset {name!r} has no evaluation to run afresh; its '
                      f'{exp.task_metric!r} is in metrics.jsonl')
+  record, config, exp, step, state, options = load_run_state(
+      run_dir, checkpoint, registry, loaded=loaded)
   import jax  # pylint: disable=import-outside-toplevel
   from train import runner  # pylint: disable=import-outside-toplevel
   measure = jax.jit(exp.evaluate, static_argnums=(2, 3))
