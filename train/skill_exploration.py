@@ -16,6 +16,7 @@ summarised (the farthest CoM distance and the area of 1 m cells visited).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
@@ -75,8 +76,7 @@ def main(argv=None) -> int:
     hier.validate()
     skill, num_skills, skill_config, _ = hier_presets.load_skills(hier)
     if args.sim_dt:
-      skill_config = skill_config.__class__(
-          **{**skill_config.__dict__, 'sim_dt': args.sim_dt})
+      skill_config = dataclasses.replace(skill_config, sim_dt=args.sim_dt)
     robot = skill_presets.make_env(skill_config)
     env = hierarchy.SkillEnv(robot, skill, num_skills, args.switch_time)
     horizon = args.steps // args.switch_time
