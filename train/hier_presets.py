@@ -113,8 +113,9 @@ def presets(derive) -> dict[str, type]:
 
 
 def load_skills(config: HierarchicalTask):
-  """(skill, num_skills, skill config, checkpoint) from the pretraining run
-  folder; checkpoint is the iteration whose skills were loaded."""
+  """(skill, num_skills, skill config, checkpoint, robot) from the
+  pretraining run folder; checkpoint is the iteration whose skills were
+  loaded, robot the env they were trained in."""
   from train import evaluate  # pylint: disable=import-outside-toplevel
   checkpoint = None if config.skill_checkpoint < 0 else config.skill_checkpoint
   _, skill_config, _, step, state, options = evaluate.load_run_state(
@@ -130,7 +131,7 @@ def load_skills(config: HierarchicalTask):
                        'single-skill runs (num_skills 1)')
     return (hierarchy.multi_policy_skill(nets, params,
                                          config.skill_deterministic),
-            options.seeds, skill_config, step)
+            options.seeds, skill_config, step, robot)
   if options.seeds > 1:
     if config.skill_seed >= options.seeds:
       raise UsageError(f'skill_seed {config.skill_seed} is not in the '
@@ -138,7 +139,7 @@ def load_skills(config: HierarchicalTask):
     params = jax.tree.map(lambda x: x[config.skill_seed], params)
   return (hierarchy.snn_skill(nets, params, skill_config.num_skills,
                               config.skill_deterministic),
-          skill_config.num_skills, skill_config, step)
+          skill_config.num_skills, skill_config, step, robot)
 
 
 def make_env(config: HierarchicalTask, skill_config=None):
@@ -150,12 +151,11 @@ def make_env(config: HierarchicalTask, skill_config=None):
 def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:
   from train import presets as goal_presets  # pylint: disable=import-outside-toplevel
   config.validate()
-  skill, num_skills, skill_config, step = load_skills(config)
+  skill, num_skills, skill_config, step, robot = load_skills(config)
   task_env = make_env(config, skill_config)
   # config.json names the checkpoint loaded, so a resume gets the same skills
   # while the pretraining run goes on.
   config = dataclasses.replace(config, skill_checkpoint=step)
-  robot = skill_presets.make_env(skill_config)
   if robot.agent_obs_size != task_env.agent_obs_size:
     raise UsageError(f'the skills of {config.skill_run} see '
                      f'{robot.agent_obs_size} robot inputs but '

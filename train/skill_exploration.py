@@ -74,10 +74,10 @@ def main(argv=None) -> int:
     hier = presets.PRESETS['hier_snn_swimmer_gather'](
         skill_run=args.skill_run, task='swimmer')
     hier.validate()
-    skill, num_skills, skill_config, _ = hier_presets.load_skills(hier)
+    skill, num_skills, skill_config, _, robot = hier_presets.load_skills(hier)
     if args.sim_dt:
-      skill_config = dataclasses.replace(skill_config, sim_dt=args.sim_dt)
-    robot = skill_presets.make_env(skill_config)
+      robot = skill_presets.make_env(
+          dataclasses.replace(skill_config, sim_dt=args.sim_dt))
     env = hierarchy.SkillEnv(robot, skill, num_skills, args.switch_time)
     horizon = args.steps // args.switch_time
 
