@@ -148,21 +148,11 @@ class Gather(swimmer.Swimmer):
       alive: [num_objects] bool, objects not yet collected.
     """
     cfg = self.config
-    rel = objects - com
-    dist = jp.sqrt(jp.sum(jp.square(rel), -1))
-    angle = jp.arctan2(rel[:, 1], rel[:, 0]) - heading
-    angle = jp.mod(angle + jp.pi, 2 * jp.pi) - jp.pi  # into [-pi, pi)
-    half = 0.5 * cfg.sensor_span
-    seen = alive & (dist <= cfg.sensor_range) & (jp.abs(angle) <= half)
-    # Rounding can put a bearing of exactly +half (or a hair below pi) one
-    # past the last bin.
-    bins = jp.clip(jp.floor((angle + half) * (cfg.n_bins / cfg.sensor_span)),
-                   0, cfg.n_bins - 1).astype(jp.int32)
-    intensity = jp.where(seen, 1.0 - dist / cfg.sensor_range, 0.0)
     # [objects, bins]: each object's intensity in its own bin; the max over
     # objects is the closest one's, as the original's occlusion order gives.
-    hits = jp.where(bins[:, None] == jp.arange(cfg.n_bins), intensity[:, None],
-                    0.0)
+    hits = swimmer.bearing_readings(com, heading, objects, cfg.n_bins,
+                                    cfg.sensor_span, cfg.sensor_range)
+    hits = jp.where(alive[:, None], hits, 0.0)
     is_apple = jp.asarray(self._is_apple)[:, None]
     apples = jp.max(jp.where(is_apple, hits, 0.0), axis=0)
     bombs = jp.max(jp.where(is_apple, 0.0, hits), axis=0)

@@ -31,6 +31,32 @@ _MAX_TORQUE = 50.0
 _JOINT_RANGE_DEG = 100.0
 
 
+def bearing_readings(com: jax.Array, heading: jax.Array, points: jax.Array,
+                     n_bins: int, span: float,
+                     sensor_range: float) -> jax.Array:
+  """[P, n_bins] the downstream tasks' point sensor (Gather's objects, the
+  mazes' goal): point p reads 1 - d / range in the bin of its bearing
+  relative to the heading, wrapped into [-pi, pi), 0 elsewhere and beyond
+  the range or the span.
+
+  Args:
+    com: [2] the robot's CoM; heading: [] its heading (rad).
+    points: [P, 2].
+  """
+  rel = points - com
+  dist = jp.sqrt(jp.sum(jp.square(rel), -1))
+  angle = jp.arctan2(rel[:, 1], rel[:, 0]) - heading
+  angle = jp.mod(angle + jp.pi, 2 * jp.pi) - jp.pi  # into [-pi, pi)
+  half = 0.5 * span
+  seen = (dist <= sensor_range) & (jp.abs(angle) <= half)
+  # Rounding can put a bearing of exactly +half (or a hair below pi) one
+  # past the last bin.
+  bins = jp.clip(jp.floor((angle + half) * (n_bins / span)), 0,
+                 n_bins - 1).astype(jp.int32)
+  intensity = jp.where(seen, 1.0 - dist / sensor_range, 0.0)
+  return jp.where(bins[:, None] == jp.arange(n_bins), intensity[:, None], 0.0)
+
+
 @dataclasses.dataclass(frozen=True)
 class SwimmerConfig(base.EnvConfig):
   """Attributes:

@@ -204,16 +204,8 @@ class SwimmerMaze(swimmer.Swimmer):
     near = lambda d: jp.where(d <= cfg.sensor_range,
                               1.0 - d / cfg.sensor_range, 0.0)
     walls = near(self.wall_distances(com, heading))
-    rel = goal - com
-    dist = jp.sqrt(jp.sum(jp.square(rel)))
-    angle = jp.arctan2(rel[1], rel[0]) - heading
-    angle = jp.mod(angle + jp.pi, 2 * jp.pi) - jp.pi  # into [-pi, pi)
-    half = 0.5 * cfg.sensor_span
-    # Rounding can put a bearing of exactly +half one past the last bin.
-    k = jp.clip(jp.floor((angle + half) * (cfg.n_bins / cfg.sensor_span)),
-                0, cfg.n_bins - 1)
-    seen = jp.abs(angle) <= half
-    goals = jp.where(seen & (jp.arange(cfg.n_bins) == k), near(dist), 0.0)
+    goals = swimmer.bearing_readings(com, heading, goal[None], cfg.n_bins,
+                                     cfg.sensor_span, cfg.sensor_range)[0]
     return jp.concatenate([walls, goals])
 
   # -- the env contract -----------------------------------------------------
