@@ -101,7 +101,7 @@ class MjxTaskEnv(brax_base.Env):
     data = mjx.make_data(self.mjx_model)
     data = data.replace(qpos=task.qpos, qvel=task.qvel,
                         ctrl=jp.zeros(self.mjx_model.nu, data.qpos.dtype))
-    data = mjx.forward(self.mjx_model, data)
+    data = mjx.forward(self.mjx_model, self._place(data, task))
     # Brax's wrappers sum metrics per episode and assume scalars, so the
     # achieved goal f(s) (a vector) rides in info.
     info = {'task': task, 'rng': rng, 'success': jp.zeros((), jp.float32),
@@ -113,8 +113,8 @@ class MjxTaskEnv(brax_base.Env):
 
   def step(self, state: State, action: jax.Array) -> State:
     """Applies `action` in [-1, 1]^action_size for one control step."""
-    ctrl = self._ctrl_from_action(action)
-    data = state.pipeline_state.replace(ctrl=ctrl)
+    data = state.pipeline_state
+    data = data.replace(ctrl=self._ctrl_from_action(action, data))
 
     def substep(d, _):
       return mjx.step(self.mjx_model, d), None
@@ -152,8 +152,17 @@ class MjxTaskEnv(brax_base.Env):
 
   # -- hooks ---------------------------------------------------------------
 
-  def _ctrl_from_action(self, action: jax.Array) -> jax.Array:
-    """Maps [-1, 1] actions onto the actuators' control range."""
+  def _place(self, data: mjx.Data, task: Task) -> mjx.Data:
+    """Hook placing the task's scene before the first forward pass (e.g.
+    mocap bodies at the goal)."""
+    del task
+    return data
+
+  def _ctrl_from_action(self, action: jax.Array,
+                        data: mjx.Data) -> jax.Array:
+    """Maps [-1, 1] actions onto the actuators' control range (`data`:
+    the state the action is taken in, for relative controllers)."""
+    del data
     low = jp.asarray(self.mj_model.actuator_ctrlrange[:, 0])
     high = jp.asarray(self.mj_model.actuator_ctrlrange[:, 1])
     action = jp.clip(action, -1.0, 1.0)

@@ -188,14 +188,11 @@ class PointFourRooms(PointMaze):
         for k, a in enumerate('xy'))
     return body, actuators
 
-  def step(self, state: base.State, action: jax.Array) -> base.State:
-    """Targets xy + 0.2 * clip(action, -1, 1), held for the whole step."""
-    target = (state.pipeline_state.qpos[:2]
-              + self.config.max_step * jp.clip(action, -1.0, 1.0))
-    return super().step(state, target)
-
-  def _ctrl_from_action(self, action: jax.Array) -> jax.Array:
-    # `step` already turned the action into an absolute target.
+  def _ctrl_from_action(self, action: jax.Array,
+                        data: mjx.Data) -> jax.Array:
+    """Targets xy + max_step * clip(action, -1, 1), held for the whole
+    step."""
+    target = data.qpos[:2] + self.config.max_step * jp.clip(action, -1.0, 1.0)
     low = jp.asarray(self.mj_model.actuator_ctrlrange[:, 0])
     high = jp.asarray(self.mj_model.actuator_ctrlrange[:, 1])
-    return jp.clip(action, low, high)
+    return jp.clip(target, low, high)

@@ -7,7 +7,8 @@ import functools
 import math
 from typing import Any, Callable
 
-from envs import ant, arm, base, gather, point_maze, point_nd, swimmer
+from envs import ant, arm, base, gather, peg_insertion, point_maze, point_nd
+from envs import swimmer
 from envs import swimmer_maze
 
 _ENVS: dict[str, Callable[..., base.MjxTaskEnv]] = {}
@@ -90,6 +91,8 @@ for _k, _layout in enumerate(('u_maze', 'u_maze_reflected', 'u_maze_mirrored',
 register('snake_maze0', functools.partial(
     swimmer_maze.SwimmerMaze, num_links=5, layout='u_maze', maze_scaling=7.0,
     sensor_span=2 * math.pi, episode_length=round(10_000 * 7 / 2)))
+# GUAPO (ch. 4.6-4.7): peg insertion with a coarse estimate of the hole.
+register('peg_insertion', peg_insertion.PegInsertion)
 
 
 def __getattr__(name: str):

@@ -148,3 +148,82 @@ def sample(buffer: EpisodeReplay, key: jax.Array, batch_size: int,
       action=buffer.action[episode, step], reward=reward,
       next_obs=obs_with_goal(buffer.next_obs[episode, step], goal),
       terminal=reward)
+
+
+@struct.dataclass
+class TransitionReplay:
+  """A ring of C single transitions, for learners that need no relabelling.
+
+  Attributes:
+    data: `Transitions` with leading axis C.
+    size: () int32 transitions stored (at most C).
+    cursor: () int32 the next row to write.
+  """
+
+  data: Transitions
+  size: jax.Array
+  cursor: jax.Array
+
+  @property
+  def capacity(self) -> int:
+    return self.data.reward.shape[-1]
+
+
+def init_transitions(capacity: int, obs_size: int,
+                     action_size: int) -> TransitionReplay:
+  if capacity <= 0:
+    raise ValueError(f'capacity must be positive, got {capacity}')
+  zeros = lambda *shape: jp.zeros((capacity,) + shape)
+  data = Transitions(obs=zeros(obs_size), action=zeros(action_size),
+                     reward=zeros(), next_obs=zeros(obs_size),
+                     terminal=zeros())
+  return TransitionReplay(data, jp.zeros((), jp.int32),
+                          jp.zeros((), jp.int32))
+
+
+def add_transitions(buffer: TransitionReplay, batch: Transitions,
+                    mask: jax.Array) -> TransitionReplay:
+  """Writes the rows of `batch` [N] where mask [N] is set, in order, over
+  the oldest ones; the rest are dropped. N must not exceed the capacity."""
+  num = mask.shape[0]
+  if num > buffer.capacity:
+    raise ValueError(f'adding {num} transitions to a replay of '
+                     f'{buffer.capacity}')
+  keep = mask > 0
+  offset = jp.cumsum(keep) - 1
+  rows = jp.where(keep, (buffer.cursor + offset) % buffer.capacity,
+                  buffer.capacity)  # out of range: dropped
+  data = jax.tree.map(
+      lambda dst, src: dst.at[rows].set(src.astype(dst.dtype), mode='drop'),
+      buffer.data, batch)
+  added = jp.sum(keep).astype(jp.int32)
+  return TransitionReplay(data, jp.minimum(buffer.size + added,
+                                           buffer.capacity),
+                          (buffer.cursor + added) % buffer.capacity)
+
+
+def sample_transitions(buffer: TransitionReplay, key: jax.Array,
+                       batch_size: int) -> Transitions:
+  """Draws rows uniformly from the stored ones (row 0 while empty)."""
+  rows = jp.floor(jax.random.uniform(key, (batch_size,))
+                  * jp.maximum(buffer.size, 1)).astype(jp.int32)
+  return jax.tree.map(lambda x: x[rows], buffer.data)
+
+
+def trajectory_transitions(traj: rollout.Trajectory, final_obs: jax.Array,
+                           obs_fn: Callable = lambda obs: obs,
+                           action: jax.Array | None = None,
+                           ) -> tuple[Transitions, jax.Array]:
+  """A `rollout.run_episodes` trajectory [T, B] as flat transitions [T * B]
+  and their valid mask: the reward is the env's, a step that ended its
+  episode (success or failure) is terminal, and obs_fn maps observations to
+  what the learner sees. `action` [T, B, A] replaces the executed one (e.g.
+  a residual policy's own part)."""
+  next_obs = jp.concatenate([traj.obs[1:], final_obs[None]], 0)
+  action = traj.action if action is None else action
+  flat = lambda x: x.reshape((-1,) + x.shape[2:])
+  batch = Transitions(obs=flat(obs_fn(traj.obs)), action=flat(action),
+                      reward=flat(traj.reward),
+                      next_obs=flat(obs_fn(next_obs)),
+                      terminal=flat(traj.done))
+  return batch, flat(traj.valid)

@@ -282,13 +282,14 @@ def _register_start_presets() -> None:
   # hindsight-replay ones (ch. 4.4-4.5) in train/her_presets.py, SNN skill
   # pretraining (ch. 2.4-2.5) in train/skill_presets.py and managers over
   # its skills in train/hier_presets.py, HiPPO (ch. 2.6-2.7) in
-  # train/hippo_presets.py.
-  from train import her_presets, hier_presets, hippo_presets, skill_presets, start_presets  # pylint: disable=import-outside-toplevel,line-too-long
+  # train/hippo_presets.py, GUAPO (ch. 4.6-4.7) in train/guapo_presets.py.
+  from train import guapo_presets, her_presets, hier_presets, hippo_presets, skill_presets, start_presets  # pylint: disable=import-outside-toplevel,line-too-long
   PRESETS.update(start_presets.presets(_derived_preset))
   PRESETS.update(her_presets.presets(_derived_preset))
   PRESETS.update(skill_presets.presets(_derived_preset))
   PRESETS.update(hier_presets.presets(_derived_preset))
   PRESETS.update(hippo_presets.presets(_derived_preset))
+  PRESETS.update(guapo_presets.presets(_derived_preset))
 
 
 def _check_choice(name, value, choices):
@@ -393,7 +394,9 @@ def training_config(config: PolicyTraining, horizon: int,
 def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
   """The launcher's Experiment for a goal (Goal GAN) or start (reverse
   curriculum) preset."""
-  from train import her_presets, hier_presets, hippo_presets, skill_presets, start_presets  # pylint: disable=import-outside-toplevel,line-too-long
+  from train import guapo_presets, her_presets, hier_presets, hippo_presets, skill_presets, start_presets  # pylint: disable=import-outside-toplevel,line-too-long
+  if isinstance(config, guapo_presets.PegInsertionTask):
+    return guapo_presets.build_experiment(config, name)
   if isinstance(config, her_presets.HERGoalReach):
     return her_presets.build_experiment(config, name)
   if isinstance(config, skill_presets.SNNPretrain):
