@@ -12,7 +12,10 @@ compiled model serves every hole position.
 
 The goal is the centre of the hole's opening (3-d). The reward is the
 indicator of Sg: the peg's tip at least `insert_depth` below the opening,
-inside the hole (Algorithm 8's r_t = 1[s_t in Sg]); the episode ends there.
+inside the hole (Algorithm 8's r_t = 1[s_t in Sg]). Episodes run their
+whole length, as Algorithm 8's loop does, so the reward accrues while the
+peg stays in: an episode that ended at Sg would be worth less to SAC than
+its entropy bonus for carrying on.
 
 Observations, concatenated in `OBS_LAYOUT` order:
 - 'tip' (3): the tip's position, from the robot's kinematics (certain);
@@ -208,6 +211,10 @@ class PegInsertion(base.MjxTaskEnv):
     low = jp.asarray([lo for lo, _ in _WORKSPACE])
     high = jp.asarray([hi for _, hi in _WORKSPACE])
     return jp.clip(target, low, high)
+
+  def step(self, state: base.State, action: jax.Array) -> base.State:
+    state = super().step(state, action)
+    return state.replace(done=jp.zeros_like(state.done))
 
   def achieved_goal(self, data: mjx.Data) -> jax.Array:
     return data.qpos[:3]

@@ -4,7 +4,9 @@ Episodes are stored whole ([C, T, ...] with a length per slot) so that a
 sampled transition can be relabelled with a goal its own episode achieved
 later: HER's 'future' strategy (Andrychowicz et al. 2017), which goalGAIL
 (thesis Algorithm 7) also applies to the expert's demonstrations. Slots are
-overwritten oldest first; nothing grows.
+overwritten oldest first; nothing grows. Learners with nothing to relabel
+(GUAPO's SAC) use `TransitionReplay`, a ring of single transitions written
+through a validity mask.
 """
 
 from __future__ import annotations

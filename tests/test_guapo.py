@@ -55,6 +55,8 @@ def test_scripted_insertion_succeeds_and_mjx_matches_mujoco_c():
   first = int(np.argmax(success > 0))
   assert success.any() and 60 < first < 110, first  # 75 cm at 1 cm a step
   assert env.in_goal_set(qpos[first], GOAL)
+  # Algorithm 8 plays on: the script keeps the peg in, earning every step.
+  assert success[first:].all()
   # The same controls in MuJoCo C, through the contact with the hole.
   m = env.mj_model
   d = mujoco.MjData(m)
@@ -229,8 +231,8 @@ def test_guapo_iteration_compiles_once_and_learns_from_every_transition():
   state, metrics = step(state)
   assert step._cache_size() == 1
   assert jax.tree.map(lambda x: (x.shape, x.dtype), state) == shapes
-  # Two robots x 40 steps x 2 iterations, MB and RL steps alike (no
-  # episode can end within 40 steps of a 75 cm start).
+  # Two robots x 40 steps x 2 iterations, MB and RL steps alike (episodes
+  # run their whole length).
   np.testing.assert_array_equal(metrics['replay_size'], [160, 160])
   np.testing.assert_array_equal(metrics['env_steps'], [160, 160])
   for key in ('success', 'steps', 'critic_loss', 'q_mean', 'rl_fraction'):
