@@ -84,8 +84,9 @@ class GUAPOTask(NamedTuple):
 @dataclasses.dataclass(frozen=True)
 class GUAPOConfig:
   method: str = 'guapo'
-  # Fig. 4.9: each iteration plays two episodes of 1000 steps; here two
-  # robots (env slots), each with its own hole, play one each.
+  # Robots (env slots), each with its own hole, playing
+  # episodes_per_iteration episodes each per iteration (Fig. 4.9: one
+  # robot, two episodes).
   num_envs: int = 2
   episodes_per_iteration: int = 1
   horizon: int = 1000

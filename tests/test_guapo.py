@@ -214,7 +214,7 @@ def test_transition_ring_writes_masked_rows_in_order_and_wraps():
 
 # ------------------------------------------------------------- the loop
 
-_TINY = dict(iterations=2, horizon=40, updates_per_iteration=3,
+_TINY = dict(iterations=2, num_envs=2, horizon=40, updates_per_iteration=3,
              batch_size=16, replay_capacity=200, hidden=(16,),
              eval_episodes=1)
 
@@ -265,7 +265,8 @@ def test_scripted_baselines_follow_table_4_1_in_order():
   # Perfect perception inserts every time; DOPE-like noise mostly misses.
   results = {}
   for name in ('mb_perfect_peg', 'mb_dope_peg'):
-    config = presets.PRESETS[name](horizon=150, eval_episodes=4)
+    config = presets.PRESETS[name](num_envs=4, horizon=150,
+                                    eval_episodes=2)
     exp = presets.build_experiment(config, name)
     state = jax.jit(exp.init)(jax.random.PRNGKey(0))
     results[name] = float(state.last_eval['success'])

@@ -3,10 +3,11 @@
 GUAPO (Algorithm 8) and, on the same task and loop, SAC alone, the residual
 policy, and the scripted model-based policy with perfect or DOPE-like
 estimates, with and without random actions (Table 4.1, Fig. 4.9). The
-thesis's robot and its hyperparameters are not published; what the thesis
-gives is used (20 Hz, 1000-step episodes, two episodes per iteration, 60
-iterations, DOPE's 2.5-3.5 cm error, a start 75 cm from the goal) and
-the rest is SAC's usual values (Haarnoja et al. 2018), said where set.
+thesis's robot and its hyperparameters are not published. What the thesis
+gives is used (20 Hz, 1000-step episodes, DOPE's 2.5-3.5 cm error, a start
+75 cm from the goal); its one robot playing two episodes per iteration
+becomes 16 robots playing one each (`num_envs` says why), and the rest is
+SAC's usual values (Haarnoja et al. 2018), said where set.
 """
 
 from __future__ import annotations
@@ -16,11 +17,16 @@ import os
 from typing import ClassVar
 
 import jax.numpy as jp
+import matplotlib
 
-import envs
-from mjx_scales import guapo, networks, sac
-from train import skill_plots
-from train.experiment import Experiment
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import envs  # noqa: E402
+from mjx_scales import guapo, networks, sac  # noqa: E402
+from train import learning_curve  # noqa: E402
+from train.experiment import Experiment  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,9 +39,14 @@ class PegInsertionTask:
   task: str = 'peg_insertion'
   method: str = 'guapo'
   seed: int = 0
-  iterations: int = 60  # Fig. 4.9.
-  # Two episodes per iteration (Fig. 4.9): two robots, one hole each.
-  num_envs: int = 2
+  # Fig. 4.9 trains one robot for 60 iterations of two episodes (120
+  # episodes). Here 16 robots, each with its own hole, play one episode
+  # each per iteration, and 30 iterations are 480 episodes. At two a
+  # iteration with 2000 SAC steps each (`--num_envs 2 --iterations 60`),
+  # the critic diverged on so little data (session 27: Q 250 against the
+  # bound 1 / (1 - gamma) = 100 at iteration 32).
+  iterations: int = 30
+  num_envs: int = 16
   episodes_per_iteration: int = 1
   horizon: int = 0  # 0: the task's 1000 steps.
   # DOPE's error, per horizontal axis (ch. 4.7); 0: perfect perception.
@@ -64,7 +75,7 @@ class PegInsertionTask:
   # uncertainty"; 3 cm would saturate every step).
   model_based_noise: float = 0.0
   eval_every: int = 1
-  eval_episodes: int = 5  # greedy trials per robot
+  eval_episodes: int = 1  # greedy trials per robot, 16 per evaluation
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
@@ -103,9 +114,9 @@ class PegInsertionTask:
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
   (`train.presets._derived_preset`)."""
-  # The scripted baselines learn nothing: two iterations of 15 trials per
-  # robot are Table 4.1's 30 trials, twice.
-  scripted = dict(method='model_based', iterations=2, eval_episodes=15)
+  # The scripted baselines learn nothing: two iterations of 2 trials per
+  # robot are Table 4.1's 30 trials (32), twice.
+  scripted = dict(method='model_based', iterations=2, eval_episodes=2)
   rows = {
       'guapo_peg': ({}, 'ch. 4.6-4.7 Algorithm 8, Fig. 4.9, Table 4.1',
                     'GUAPO: MB outside hat S_u, local SAC inside'),
@@ -150,6 +161,32 @@ def guapo_task(env, config: PegInsertionTask) -> guapo.GUAPOTask:
       std=jp.asarray([std, std, 0.0]))
 
 
+def plot_fig_4_9(path, history) -> None:
+  """Fig. 4.9: insertion success and steps to insert against iteration
+  (greedy trials solid, training episodes dashed; steps only where some
+  trial inserted), one line a seed."""
+  fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+  for prefix, style in (('', '-'), ('train_', '--')):
+    for seed, records in sorted(learning_curve.measured_series(
+        history, prefix + 'success').items()):
+      its = np.array([r['iteration'] for r in records])
+      success = np.array([r[prefix + 'success'] for r in records])
+      steps = np.array([r[prefix + 'steps'] for r in records], float)
+      label = f'{"trials" if not prefix else "training"} seed {seed}'
+      axes[0].plot(its, success, style, label=label)
+      axes[1].plot(its, np.where(success > 0, steps, np.nan), style,
+                   label=label)
+  axes[0].set_ylim(-0.05, 1.05)
+  for ax, title in zip(axes, ('task success', 'steps to insert')):
+    ax.set_xlabel('iteration')
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+  axes[0].legend(fontsize=7)
+  fig.tight_layout()
+  learning_curve.save_figure(fig, path)
+  plt.close(fig)
+
+
 def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
   config.validate()
   env = envs.make(config.task, perception_std=config.perception_std)
@@ -176,7 +213,6 @@ def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
       step=step, num_iterations=config.iterations,
       env_steps_per_iteration=guapo.steps_per_iteration(training),
       task_metric='success',
-      plot=lambda out, history, arrays: skill_plots.plot_curves(
-          os.path.join(out, 'fig_4_9.png'), history,
-          ('success', 'steps', 'train_success', 'in_estimated_region')),
+      plot=lambda out, history, arrays: plot_fig_4_9(
+          os.path.join(out, 'fig_4_9.png'), history),
       evaluate=evaluate_state)
