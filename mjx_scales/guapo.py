@@ -213,7 +213,8 @@ def make_policy(task: GUAPOTask, nets: sac.SACNets, config: GUAPOConfig,
       learner_action, active = rl_action, ones
     else:
       action = task.script(point, estimate)
-      if config.model_based_noise and not deterministic:
+      # MB-Rand's noise is the policy itself, in trials too.
+      if config.model_based_noise:
         action += config.model_based_noise * jax.random.normal(
             noise_key, action.shape)
       action = jp.clip(action, -1.0, 1.0)

@@ -174,6 +174,22 @@ def test_hybrid_policy_switches_on_the_estimated_region(method):
                                              else 0)
 
 
+def test_mb_rand_noise_is_part_of_the_policy_in_trials_too():
+  env, task, nets, params, training = _policy_setup('model_based',
+                                                    model_based_noise=1.0)
+  policy, _ = guapo.make_policy(task, nets, training, deterministic=True)
+  obs = np.zeros((64, env.observation_size), np.float32)
+  obs[:, env.obs_slices['tip']] = peg_insertion.START_TIP
+  obs[:, env.obs_slices['estimate']] = GOAL
+  belief = guapo.Belief(jp.zeros(64, bool), jp.zeros((64, 3)))
+  action = np.asarray(policy.step((params, belief), (), jp.asarray(obs),
+                                  jax.random.PRNGKey(0))[0])
+  script = np.asarray(env.insertion_action(
+      jp.asarray(obs[:, env.obs_slices['tip']]), jp.asarray(GOAL)))
+  assert np.abs(action - script).mean() > 0.2
+  assert np.abs(action).max() <= 1.0
+
+
 def test_a_located_goal_replaces_the_estimate_and_its_uncertainty():
   env, task, nets, params, training = _policy_setup('guapo')
   policy, _ = guapo.make_policy(task, nets, training, deterministic=True)
@@ -281,3 +297,27 @@ def test_bad_guapo_configs_fail_in_one_line_before_building():
     presets.PRESETS['guapo_peg'](replay_capacity=100).validate()
   with pytest.raises(ValueError, match='threshold'):
     presets.PRESETS['guapo_peg'](threshold=1.0).validate()
+
+
+def test_table_4_1_reads_the_last_trials_of_each_run(tmp_path):
+  import json
+  from train import guapo_table
+  run = tmp_path / 'run'
+  run.mkdir()
+  (run / 'config.json').write_text(json.dumps({'preset': 'guapo_peg',
+                                               'config': {}}))
+  rows = [dict(iteration=i, seed=s, eval_iteration=i, success=v,
+               steps=90.0 + s, in_region=1.0, in_estimated_region=1.0,
+               localized=v) for i, v in ((1, 0.0), (2, 1.0)) for s in (0, 1)]
+  (run / 'metrics.jsonl').write_text(
+      '\n'.join(json.dumps(r) for r in rows) + '\n')
+  text = guapo_table.table([str(run)])
+  assert 'guapo_peg (it 2, 2 seeds)' in text
+  assert '| success rate | 1 |' in text
+  assert '| steps to insert | 90.5 |' in text
+  empty = tmp_path / 'empty'
+  empty.mkdir()
+  (empty / 'config.json').write_text('{}')
+  (empty / 'metrics.jsonl').write_text('')
+  with pytest.raises(ValueError, match='no metrics yet'):
+    guapo_table.table([str(empty)])

@@ -26,6 +26,8 @@ def table(run_dirs) -> str:
   for run_dir in run_dirs:
     preset, _, per_seed = compare.load_run(run_dir)
     last = [rows[max(rows)] for rows in per_seed.values() if rows]
+    if not last:
+      raise ValueError(f'{run_dir} has no metrics yet')
     cells = []
     for key, _ in ROWS:
       values = np.array([row.get(key, np.nan) for row in last], float)
