@@ -168,8 +168,9 @@ class PegInsertion(base.MjxTaskEnv):
   # -- tasks ----------------------------------------------------------------
 
   def goal_bounds(self):
-    low = np.array([-GOAL_HALF_RANGE, -GOAL_HALF_RANGE, BOX_TOP])
-    high = np.array([GOAL_HALF_RANGE, GOAL_HALF_RANGE, BOX_TOP])
+    # float32, as the goals are: the box top is both bounds.
+    low = np.array([-GOAL_HALF_RANGE, -GOAL_HALF_RANGE, BOX_TOP], np.float32)
+    high = np.array([GOAL_HALF_RANGE, GOAL_HALF_RANGE, BOX_TOP], np.float32)
     return low, high
 
   def is_feasible_goal(self, goals: jax.Array) -> jax.Array:

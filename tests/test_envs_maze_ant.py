@@ -40,9 +40,11 @@ def _slow_marked(names, slow=_SLOW):
 # (tests/test_skills.py covers them); the MJX against C check does not.
 # SNN4HRL's mazes see their goal only through a rangefinder, not as xy in
 # the observation (tests/test_swimmer_maze.py covers their goal API).
+# GUAPO's peg sees only a noisy estimate of its goal and plays on after
+# reaching it (tests/test_guapo.py).
 _GOALLESS = ('swimmer', 'snake', 'swimmer_gather', 'snake_gather',
              'snake_gather_10', 'swimmer_maze0', 'swimmer_maze1',
-             'swimmer_maze2', 'swimmer_maze3', 'snake_maze0')
+             'swimmer_maze2', 'swimmer_maze3', 'snake_maze0', 'peg_insertion')
 NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
