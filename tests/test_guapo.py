@@ -12,7 +12,7 @@ import pytest
 
 import envs
 from envs import base, peg_insertion
-from mjx_scales import guapo, replay, sac
+from mjx_scales import guapo, networks, replay, sac
 from train import guapo_presets, presets
 
 GOAL = np.array([0.05, -0.03, peg_insertion.BOX_TOP])
@@ -138,7 +138,7 @@ def _policy_setup(method, **overrides):
   task = guapo_presets.guapo_task(env, config)
   size = guapo.rl_input_size(task, env.observation_size, training)
   nets = sac.SACNets(sac.tanh_gaussian_policy(size, 3, (8,)),
-                     guapo_presets.networks.q_network(size, 3, (8,)))
+                     networks.q_network(size, 3, (8,)))
   params = sac.init_params(nets, size, jax.random.PRNGKey(0))
   return env, task, nets, params, training
 
