@@ -321,3 +321,26 @@ def test_table_4_1_reads_the_last_trials_of_each_run(tmp_path):
   (empty / 'metrics.jsonl').write_text('')
   with pytest.raises(ValueError, match='no metrics yet'):
     guapo_table.table([str(empty)])
+
+
+def test_presets_keep_the_thesis_values():
+  # Ch. 4.7: 20 Hz, episodes of 1000 steps, a start about 75 cm from the
+  # goal, DOPE's 2.5-3.5 cm error; Table 4.1's Perfect baselines see no
+  # error and the MB-Rand ones add random actions.
+  config = envs.get_config('peg_insertion')
+  assert config.ctrl_dt == 0.05 and config.episode_length == 1000
+  start = np.asarray(peg_insertion.START_TIP)
+  assert abs(np.linalg.norm(start - [0, 0, peg_insertion.BOX_TOP]) - 0.75) < 0.01
+  guapo_peg = presets.PRESETS['guapo_peg']()
+  assert 0.025 <= guapo_peg.perception_std <= 0.035
+  assert guapo_peg.method == 'guapo' and guapo_peg.close_loop
+  for name, std, noise in (('mb_perfect_peg', 0.0, 0.0),
+                           ('mb_dope_peg', 0.03, 0.0),
+                           ('mb_rand_perfect_peg', 0.0, 1.0),
+                           ('mb_rand_dope_peg', 0.03, 1.0)):
+    cfg = presets.PRESETS[name]()
+    assert (cfg.method, cfg.perception_std, cfg.model_based_noise) == (
+        'model_based', std, noise), name
+  assert not presets.PRESETS['guapo_open_loop_peg']().close_loop
+  assert presets.PRESETS['sac_peg']().method == 'sac'
+  assert presets.PRESETS['residual_peg']().method == 'residual'
