@@ -158,6 +158,16 @@ class MjxTaskEnv(brax_base.Env):
     del task
     return data
 
+  def _position_targets(self, action: jax.Array, data: mjx.Data,
+                        max_step: float) -> jax.Array:
+    """Position-servo controls qpos[:nu] + max_step * clip(action, -1, 1),
+    within the actuators' ranges (one servo per leading joint)."""
+    nu = self.mjx_model.nu
+    target = data.qpos[:nu] + max_step * jp.clip(action, -1.0, 1.0)
+    low = jp.asarray(self.mj_model.actuator_ctrlrange[:, 0])
+    high = jp.asarray(self.mj_model.actuator_ctrlrange[:, 1])
+    return jp.clip(target, low, high)
+
   def _ctrl_from_action(self, action: jax.Array,
                         data: mjx.Data) -> jax.Array:
     """Maps [-1, 1] actions onto the actuators' control range (`data`:

@@ -208,10 +208,7 @@ class PegInsertion(base.MjxTaskEnv):
                         data: mjx.Data) -> jax.Array:
     # Targets relative to the tip, so the servo's push on contact is at
     # most servo_gain * max_step.
-    target = data.qpos[:3] + self.config.max_step * jp.clip(action, -1.0, 1.0)
-    low = jp.asarray([lo for lo, _ in _WORKSPACE])
-    high = jp.asarray([hi for _, hi in _WORKSPACE])
-    return jp.clip(target, low, high)
+    return self._position_targets(action, data, self.config.max_step)
 
   def step(self, state: base.State, action: jax.Array) -> base.State:
     state = super().step(state, action)

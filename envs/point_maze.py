@@ -192,7 +192,4 @@ class PointFourRooms(PointMaze):
                         data: mjx.Data) -> jax.Array:
     """Targets xy + max_step * clip(action, -1, 1), held for the whole
     step."""
-    target = data.qpos[:2] + self.config.max_step * jp.clip(action, -1.0, 1.0)
-    low = jp.asarray(self.mj_model.actuator_ctrlrange[:, 0])
-    high = jp.asarray(self.mj_model.actuator_ctrlrange[:, 1])
-    return jp.clip(target, low, high)
+    return self._position_targets(action, data, self.config.max_step)
