@@ -18,6 +18,7 @@ MB-Rand-*: the env's perception noise sets Perfect or DOPE).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -169,7 +170,7 @@ def rl_input_size(task: GUAPOTask, obs_size: int,
 
 
 def make_policy(task: GUAPOTask, nets: sac.SACNets, config: GUAPOConfig,
-                deterministic: bool) -> rollout.Policy:
+                deterministic: bool) -> tuple[rollout.Policy, Callable]:
   """(the acting policy of `config.method`, obs -> pi_RL's input); the
   policy's params are (SACParams, Belief).
 
@@ -225,32 +226,49 @@ def make_policy(task: GUAPOTask, nets: sac.SACNets, config: GUAPOConfig,
   return rollout.stateless(step), rl_input
 
 
-def episode_stats(traj: rollout.Trajectory, goals: jax.Array,
-                  region: Region) -> dict:
-  """Table 4.1's rows for a batch of episodes [T, B] on goals [B, 3]."""
-  success = rollout.episode_success(traj)
-  steps = jp.argmax(traj.metrics['success'] > 0, 0) + 1.0
-  valid = traj.valid > 0
-  in_region = jp.any(valid & region_contains(
-      region, traj.metrics['achieved_goal'], goals[None]), 0)
-  in_estimate = jp.any(valid & (traj.extras['in_estimated_region'] > 0), 0)
-  num_valid = jp.maximum(jp.sum(traj.valid), 1.0)
-  return {
-      'success': jp.mean(success),
-      # Mean over the episodes that succeeded; 0 when none did.
-      'steps': jp.sum(steps * success) / jp.maximum(jp.sum(success), 1.0),
-      'in_region': jp.mean(in_region.astype(jp.float32)),
-      'in_estimated_region': jp.mean(in_estimate.astype(jp.float32)),
-      'rl_fraction': jp.sum(traj.extras['rl_active'] * traj.valid)
-                     / num_valid,
-  }
+def _first_success(traj: rollout.Trajectory) -> jax.Array:
+  """[B] int32 the step index of each episode's first success (0 if none)."""
+  return jp.argmax(traj.metrics['success'] > 0, 0)
 
 
 def _first_success_point(traj: rollout.Trajectory) -> jax.Array:
   """[B, 3] the achieved point at each episode's first success."""
-  first = jp.argmax(traj.metrics['success'] > 0, 0)
   return jp.take_along_axis(traj.metrics['achieved_goal'],
-                            first[None, :, None], 0)[0]
+                            _first_success(traj)[None, :, None], 0)[0]
+
+
+def episode_outcomes(traj: rollout.Trajectory, goals: jax.Array,
+                     region: Region) -> dict:
+  """Per episode [B] of a batch [T, B] on goals [B, 3]: whether it
+  inserted, in how many steps, whether it entered S_u and hat S_u, and its
+  steps taken by pi_RL and in all."""
+  valid = traj.valid > 0
+  return {
+      'success': rollout.episode_success(traj),
+      'steps': _first_success(traj) + 1.0,
+      'in_region': jp.any(valid & region_contains(
+          region, traj.metrics['achieved_goal'], goals[None]), 0),
+      'in_estimated_region': jp.any(
+          valid & (traj.extras['in_estimated_region'] > 0), 0),
+      'rl_steps': jp.sum(traj.extras['rl_active'] * traj.valid, 0),
+      'valid_steps': jp.sum(traj.valid, 0),
+  }
+
+
+def table_4_1(outcomes: dict) -> dict:
+  """Table 4.1's rows over episodes (`episode_outcomes`, any leading
+  shape): steps to insert are over the episodes that did (0 when none)."""
+  success = outcomes['success']
+  rate = lambda x: jp.mean(x.astype(jp.float32))
+  return {
+      'success': jp.mean(success),
+      'steps': jp.sum(outcomes['steps'] * success)
+               / jp.maximum(jp.sum(success), 1.0),
+      'in_region': rate(outcomes['in_region']),
+      'in_estimated_region': rate(outcomes['in_estimated_region']),
+      'rl_fraction': jp.sum(outcomes['rl_steps'])
+                     / jp.maximum(jp.sum(outcomes['valid_steps']), 1.0),
+  }
 
 
 def steps_per_iteration(config: GUAPOConfig) -> int:
@@ -282,19 +300,17 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
     return rollout.run_episodes(env, policy, (params, belief), tasks,
                                 run_key, config.horizon)
 
-  def trials(params, belief, goals, key, count):
-    """Greedy trials, `count` per env slot, no belief update."""
+  def trial_outcomes(params, belief, goals, key, count):
+    """[count, B] outcomes of greedy trials, no belief update."""
 
     def one(_, k):
       traj, _, _ = episodes(greedy, params, belief, goals, k)
-      return None, episode_stats(traj, goals, config.region)
+      return None, episode_outcomes(traj, goals, config.region)
 
-    _, stats = jax.lax.scan(one, None, jax.random.split(key, count))
-    success = stats['success']
-    steps = (jp.sum(stats['steps'] * success)
-             / jp.maximum(jp.sum(success), 1e-9))
-    stats = jax.tree.map(jp.mean, stats)
-    return dict(stats, steps=jp.where(jp.sum(success) > 0, steps, 0.0))
+    return jax.lax.scan(one, None, jax.random.split(key, count))[1]
+
+  def trials(params, belief, goals, key, count):
+    return table_4_1(trial_outcomes(params, belief, goals, key, count))
 
   def init(key: jax.Array) -> GUAPOTrainState:
     key, goal_key, param_key, eval_key = jax.random.split(key, 4)
@@ -309,10 +325,10 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
         belief, key, jp.zeros((), jp.int32), jp.zeros(()),
         trials(params, belief, goals, eval_key, config.eval_episodes))
 
-  def play(carry, key):
-    params, buffer, belief, goals = carry
+  def play(goals, carry, key):
+    params, buffer, belief = carry
     traj, final, _ = episodes(explore, params, belief, goals, key)
-    stats = episode_stats(traj, goals, config.region)
+    outcomes = episode_outcomes(traj, goals, config.region)
     if config.learns:
       batch, valid = replay.trajectory_transitions(
           traj, final.obs, rl_input, traj.extras['learner_action'])
@@ -328,7 +344,7 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
       belief = Belief(belief.localized | hit,
                       jp.where((hit & ~belief.localized)[:, None], found,
                                belief.located))
-    return (params, buffer, belief, goals), stats
+    return (params, buffer, belief), outcomes
 
   def update(carry, key):
     params, opt_state, buffer = carry
@@ -340,8 +356,10 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
 
   def step(state: GUAPOTrainState):
     key, play_key, update_key, eval_key = jax.random.split(state.key, 4)
-    (params, buffer, belief, goals), stats = jax.lax.scan(
-        play, (state.params, state.replay, state.belief, state.goals),
+    goals = state.goals
+    (params, buffer, belief), outcomes = jax.lax.scan(
+        functools.partial(play, goals),
+        (state.params, state.replay, state.belief),
         jax.random.split(play_key, config.episodes_per_iteration))
     opt_state, learner_metrics = state.opt_state, {}
     if config.learns:
@@ -357,7 +375,8 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
         lambda: state.last_eval)
     env_steps = state.env_steps + steps_per_iteration(config)
     metrics = dict(learner_metrics)
-    metrics.update({f'train_{k}': jp.mean(v) for k, v in stats.items()})
+    metrics.update({f'train_{k}': v
+                    for k, v in table_4_1(outcomes).items()})
     metrics.update(last_eval)
     metrics.update({
         'localized': jp.mean(belief.localized.astype(jp.float32)),
@@ -370,13 +389,7 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
   def evaluate(params, key: jax.Array, episodes_per_goal: int = 1):
     goals = jp.asarray(env.eval_goals(), jp.float32)
     belief = Belief(jp.zeros((goals.shape[0],), bool), jp.zeros_like(goals))
-
-    def one(_, k):
-      traj, _, _ = episodes(greedy, params, belief, goals, k)
-      return None, rollout.episode_success(traj)
-
-    _, success = jax.lax.scan(one, None,
-                              jax.random.split(key, episodes_per_goal))
-    return jp.mean(success, 0)
+    outcomes = trial_outcomes(params, belief, goals, key, episodes_per_goal)
+    return jp.mean(outcomes['success'], 0)
 
   return init, step, evaluate

@@ -102,6 +102,11 @@ def add(buffer: EpisodeReplay, obs, action, next_obs, achieved, goal,
       cursor=(buffer.cursor + batch) % buffer.capacity)
 
 
+def _next_obs(traj: rollout.Trajectory, final_obs: jax.Array) -> jax.Array:
+  """[T, B, O] the observation after each step of `traj`."""
+  return jp.concatenate([traj.obs[1:], final_obs[None]], 0)
+
+
 def add_trajectory(buffer: EpisodeReplay, traj: rollout.Trajectory,
                    final_obs: jax.Array, goal: jax.Array) -> EpisodeReplay:
   """Stores the B episodes of a `rollout.run_episodes` trajectory [T, B].
@@ -109,7 +114,7 @@ def add_trajectory(buffer: EpisodeReplay, traj: rollout.Trajectory,
   final_obs [B, O] is the observation after the last step (the rollout's
   final state); goal [B, G] the goals the episodes were played for.
   """
-  next_obs = jp.concatenate([traj.obs[1:], final_obs[None]], 0)
+  next_obs = _next_obs(traj, final_obs)
   batch_major = lambda x: jp.swapaxes(x, 0, 1)
   length = jp.sum(traj.valid, 0).astype(jp.int32)
   return add(buffer, batch_major(traj.obs), batch_major(traj.action),
@@ -221,7 +226,7 @@ def trajectory_transitions(traj: rollout.Trajectory, final_obs: jax.Array,
   episode (success or failure) is terminal, and obs_fn maps observations to
   what the learner sees. `action` [T, B, A] replaces the executed one (e.g.
   a residual policy's own part)."""
-  next_obs = jp.concatenate([traj.obs[1:], final_obs[None]], 0)
+  next_obs = _next_obs(traj, final_obs)
   action = traj.action if action is None else action
   flat = lambda x: x.reshape((-1,) + x.shape[2:])
   batch = Transitions(obs=flat(obs_fn(traj.obs)), action=flat(action),
