@@ -49,10 +49,12 @@ NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
 # one's float64 compile (the module's slowest set-up) runs with `-m slow`.
+# GUAPO's peg has its own check against C, through the hole's contacts
+# (tests/test_guapo.py); its float64 compile here runs with `-m slow`.
 # The Snake and its Gathers differ from the Swimmer's in link count only.
 # Mazes 1-3 differ from Maze 0 only in their walls.
 C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + (
-    'ant_free', 'snake', 'snake_gather', 'snake_gather_10', 'snake_maze0',
+    'ant_free', 'peg_insertion', 'snake', 'snake_gather', 'snake_gather_10', 'snake_maze0',
     'swimmer_maze1', 'swimmer_maze2', 'swimmer_maze3'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',

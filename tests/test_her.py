@@ -208,9 +208,11 @@ _TINY_HER = dict(iterations=2, num_envs=4, horizon=30, cycles=2,
 
 
 def test_her_sweep_compiles_once_fills_the_ring_and_keeps_state_fixed():
+  # With the SAC learner (GUAPO's); DDPG's HER epoch runs end to end in the
+  # BC+HER and goalGAIL tests below.
   from mjx_scales import sweep
   from train import presets
-  config = presets.PRESETS['her_four_rooms'](**_TINY_HER)
+  config = presets.PRESETS['her_four_rooms'](**_TINY_HER, learner='sac')
   exp = presets.build_experiment(config, 'her_four_rooms')
   keys = jax.random.split(jax.random.PRNGKey(0), 2)
   state = jax.jit(sweep.vmap(exp.init))(keys)
@@ -227,15 +229,16 @@ def test_her_sweep_compiles_once_fills_the_ring_and_keeps_state_fixed():
   assert np.asarray(metrics['env_steps']).tolist() == [480, 480]
   assert exp.env_steps_per_iteration == 240
   assert np.asarray(metrics['eval_success']).shape == (2, 8)
-  for key in ('coverage', 'critic_loss', 'actor_loss', 'q_mean'):
+  for key in ('coverage', 'critic_loss', 'actor_loss', 'q_mean',
+              'temperature', 'entropy'):
     assert np.isfinite(np.asarray(metrics[key])).all(), key
-  # Seeds differ; the targets trail the online nets.
-  kernel = lambda tree: np.asarray(
-      tree['params']['MLP_0']['Dense_0']['kernel'])
-  assert not np.allclose(kernel(state.params.actor)[0],
-                         kernel(state.params.actor)[1])
-  assert not np.allclose(kernel(state.params.actor),
-                         kernel(state.params.target_actor))
+  # Seeds differ; the targets trail the online critics.
+  flat = lambda tree, seed: np.concatenate(
+      [np.ravel(x[seed]) for x in jax.tree.leaves(tree)])
+  assert not np.allclose(flat(state.params.actor, 0),
+                         flat(state.params.actor, 1))
+  assert not np.allclose(flat(state.params.critics, 0),
+                         flat(state.params.target_critics, 0))
 
 
 def test_her_rejects_a_dense_reward_and_a_goal_free_task():
@@ -353,17 +356,6 @@ def test_sac_targets_are_clipped_to_the_return_bounds():
   # The same sampled next actions, so clipping is all that differs.
   np.testing.assert_allclose(clipped, np.clip(free, low, high), rtol=1e-6)
   assert (free < low).any() and (free > high).any()
-
-
-def test_her_runs_with_the_sac_learner():
-  from train import presets
-  config = presets.PRESETS['her_four_rooms'](**_TINY_HER, learner='sac')
-  exp = presets.build_experiment(config, 'her_four_rooms')
-  state = jax.jit(exp.init)(jax.random.PRNGKey(0))
-  state, metrics = jax.jit(exp.step)(state)
-  for key in ('coverage', 'critic_loss', 'temperature', 'entropy'):
-    assert np.isfinite(float(metrics[key])), key
-  assert int(metrics['replay_episodes']) == 6
 
 
 # ------------------------------------------- demonstrations and BC (ch. 4.4)
