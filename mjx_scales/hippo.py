@@ -34,6 +34,9 @@ class HiPPOConfig:
   p_max: int = 15
   clip_eps: float = 0.1
   learning_rate: float = 3e-3
+  # The baselines' Adam step size; A.2 gives one rate for all (equal rates
+  # are one Adam step over every weight: Adam is elementwise).
+  value_learning_rate: float = 3e-3
   epochs: int = 10  # gradient updates per iteration.
   num_minibatches: int = 1
   max_grad_norm: float = 0.5
@@ -79,19 +82,19 @@ def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
               config: HiPPOConfig, skill_hidden=(64, 64),
               manager_hidden=(32, 32), value_hidden=(64, 64),
               integration: str = 'bilinear',
-              init_std: float = 1.0) -> HiPPONets:
+              init_std: float = 1.0, act: str = 'tanh') -> HiPPONets:
   """environments.md: manager (32, 32) categorical, bilinear SNN skills
   (64, 64)."""
   k = config.num_skills
   manager = networks.ActorCritic(
-      networks.categorical_policy(obs_size + 1, k, manager_hidden),
-      networks.value_net(obs_size + 1, value_hidden),
+      networks.categorical_policy(obs_size + 1, k, manager_hidden, act),
+      networks.value_net(obs_size + 1, value_hidden, act),
       distributions.Categorical())
   skill_in = agent_obs_size + 1
   skill_nets = networks.ActorCritic(
       networks.snn_policy(skill_in, action_size, k, integration, skill_hidden,
-                          init_std=init_std),
-      networks.value_net(obs_size + 1 + k, value_hidden))
+                          act, init_std=init_std),
+      networks.value_net(obs_size + 1 + k, value_hidden, act))
   return HiPPONets(manager, skill_nets)
 
 
@@ -237,15 +240,20 @@ def skill_overlap(nets: HiPPONets, params: HiPPOParams, batch: agent.Batch,
 
 @struct.dataclass
 class HiPPOState:
-  opt: Any  # one Adam over both levels' policies and baselines
+  opt: Any  # Adam over both levels' policies and baselines
 
 
 def make_hippo(nets: HiPPONets, config: HiPPOConfig):
   """The optimiser: init(params) -> state; update(params, state, batch,
   key) -> (params, state, metrics), epochs x minibatches of Adam on both
   levels' surrogates and baselines."""
-  tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
-                   optax.adam(config.learning_rate))
+  tx = optax.chain(
+      optax.clip_by_global_norm(config.max_grad_norm),
+      optax.multi_transform(
+          {'policy': optax.adam(config.learning_rate),
+           'value': optax.adam(config.value_learning_rate)},
+          {'manager': 'policy', 'skills': 'policy',
+           'manager_value': 'value', 'skill_value': 'value'}))
 
   def trainable(params: HiPPOParams):
     return {'manager': params.manager.policy, 'skills': params.skills.policy,

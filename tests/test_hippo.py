@@ -107,6 +107,17 @@ def test_one_update_moves_both_levels_within_the_clip():
   assert abs(float(metrics['skill_approx_kl'])) < 0.1
   # Freshly initialised skills barely differ: Lemma 1's epsilon is near 1.
   assert 0.3 < float(metrics['skill_overlap']) <= 1e4
+  # The baselines take their own step size: at 0 they stay, the policies
+  # still move.
+  frozen = hippo.make_hippo(nets, dataclasses.replace(
+      config, value_learning_rate=0.0))
+  new, _, _ = jax.jit(frozen.update)(params, frozen.init(params), batch,
+                                     jax.random.PRNGKey(3))
+  same = lambda a, b: all(jax.tree.leaves(jax.tree.map(
+      lambda x, y: bool(jnp.all(x == y)), a, b)))
+  assert same(params.manager.value, new.manager.value)
+  assert same(params.skills.value, new.skills.value)
+  assert not same(params.skills.policy, new.skills.policy)
 
 
 def test_skill_overlap_is_small_for_distinct_skills_and_one_for_equal_ones():
@@ -149,7 +160,8 @@ def test_hippo_and_flat_presets_train_a_step():
   for method in hippo_presets.METHODS:
     config = dataclasses.replace(
         presets.PRESETS['hippo_snake_gather'](), task='swimmer',
-        method=method, num_envs=3, horizon=12, epochs=1, skill_hidden=(8,),
+        method=method, num_envs=3, horizon=12, ppo_epochs=1,
+        skill_hidden=(8,),
         manager_hidden=(8,), value_hidden=(8,))
     exp = presets.build_experiment(config)
     state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
@@ -162,8 +174,9 @@ def test_hippo_and_flat_presets_train_a_step():
 
 def test_presets_carry_appendix_a2():
   h = presets.PRESETS['hippo_snake_gather']()
-  assert (h.learning_rate, h.clip_eps, h.epochs, h.gamma) == (3e-3, 0.1, 10,
-                                                              0.999)
+  assert (h.algo, h.learning_rate, h.value_learning_rate, h.clip_eps,
+          h.ppo_epochs, h.ppo_minibatches, h.gamma) == (
+              'ppo', 3e-3, 3e-3, 0.1, 10, 1, 0.999)
   assert (h.p_min, h.p_max, h.num_skills) == (5, 15, 6)
   assert (h.skill_hidden, h.manager_hidden) == ((64, 64), (32, 32))
   assert h.num_envs * envs.get_config('snake_gather').episode_length >= 96_000
@@ -171,8 +184,19 @@ def test_presets_carry_appendix_a2():
   assert fixed.p_min == fixed.p_max == 10
   assert not presets.PRESETS['hippo_no_skill_baseline_snake_gather'](
   ).skill_baseline
-  assert presets.PRESETS['ppo_snake_gather']().method == 'ppo'
+  flat = presets.PRESETS['ppo_snake_gather']()
+  assert (flat.method, flat.algo) == ('flat', 'ppo')
   com = presets.PRESETS['com_reward_swimmer_gather']()
-  assert (com.method, com.com_reward, com.gamma) == ('trpo', 1.0, 0.99)
+  assert (com.method, com.algo, com.com_reward, com.gamma,
+          com.value_learning_rate) == ('flat', 'trpo', 1.0, 0.99, 1e-3)
   with pytest.raises(ValueError, match='p_min'):
     dataclasses.replace(h, p_min=9, p_max=5).validate()
+  # HiPPO's own PPO (Algorithm 3) takes none of the flat optimisers' extras.
+  for bad, match in ((dict(algo='trpo'), 'trains with PPO'),
+                     (dict(normalize_obs=True), 'raw observations'),
+                     (dict(ppo_epochs=0), 'ppo_epochs'),
+                     (dict(method='ppo'), 'unknown method')):
+    with pytest.raises(ValueError, match=match):
+      dataclasses.replace(h, **bad).validate()
+  dataclasses.replace(h, method='flat', algo='trpo',
+                      normalize_obs=True).validate()

@@ -16,16 +16,17 @@ import os
 from typing import ClassVar
 
 import envs
-from mjx_scales import hippo, networks, ppo, task_training, trpo
-from train import skill_plots
+from mjx_scales import hippo, networks, task_training
+from train import on_policy, skill_plots
 from train.experiment import Experiment
 
-# 'trpo' is SNN4HRL's flat baseline (Fig. 2.7, with `com_reward`).
-METHODS = ('hippo', 'ppo', 'trpo')
+# 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
+# or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`).
+METHODS = ('hippo', 'flat')
 
 
 @dataclasses.dataclass(frozen=True)
-class HiPPOTask:
+class HiPPOTask(on_policy.OnPolicyFields):
   """End-to-end hierarchical PPO (Algorithm 3), or a flat PPO or TRPO
   policy, on a task."""
 
@@ -49,17 +50,18 @@ class HiPPOTask:
   value_hidden: tuple[int, ...] = (64, 64)
   integration: str = 'bilinear'
   init_std: float = 1.0
-  gamma: float = 0.999
-  gae_lambda: float = 1.0  # rllab's default; A.2 is silent.
-  learning_rate: float = 3e-3
-  clip_eps: float = 0.1
-  epochs: int = 10
-  num_minibatches: int = 1
-  entropy_coef: float = 0.0
-  # TRPO (method 'trpo').
-  max_kl: float = 0.01
   # Gather's weight on the pretraining CoM-speed reward (0: sparse).
   com_reward: float = 0.0
+  # A.2, for HiPPO and flat PPO alike: one learning rate for policies and
+  # baselines, clip 0.1, 10 full-batch updates per iteration, discount
+  # 0.999; gae_lambda is rllab's default (A.2 is silent).
+  algo: str = 'ppo'
+  gamma: float = 0.999
+  learning_rate: float = 3e-3
+  value_learning_rate: float = 3e-3
+  clip_eps: float = 0.1
+  ppo_epochs: int = 10
+  ppo_minibatches: int = 1
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
@@ -68,8 +70,17 @@ class HiPPOTask:
     if self.method not in METHODS:
       raise ValueError(f'unknown method {self.method!r}; choose from '
                        f'{", ".join(METHODS)}')
-    for name in ('iterations', 'num_envs', 'num_skills', 'p_min', 'epochs',
-                 'num_minibatches'):
+    self.validate_optimizer()
+    if self.method == 'hippo':
+      # Algorithm 3's own PPO on raw observations (rllab's), no mean bound.
+      if self.algo != 'ppo':
+        raise ValueError('HiPPO trains with PPO (Algorithm 3); --algo '
+                         f'{self.algo} is for --method flat')
+      if self.normalize_obs or self.mean_bound_coef:
+        raise ValueError('HiPPO feeds raw observations and bounds no means: '
+                         'normalize_obs and mean_bound_coef are for '
+                         '--method flat')
+    for name in ('iterations', 'num_envs', 'num_skills', 'p_min'):
       if getattr(self, name) <= 0:
         raise ValueError(f'{name} must be a positive integer, got '
                          f'{getattr(self, name)}')
@@ -81,15 +92,10 @@ class HiPPOTask:
                        'default)')
     if self.integration not in networks.INTEGRATIONS:
       raise ValueError(f'unknown integration {self.integration!r}')
-    for name in ('gamma', 'gae_lambda'):
-      if not 0.0 < getattr(self, name) <= 1.0:
-        raise ValueError(f'{name} must be in (0, 1], got '
-                         f'{getattr(self, name)}')
     if self.com_reward < 0:
       raise ValueError(f'com_reward must be >= 0, got {self.com_reward}')
-    for name in ('learning_rate', 'clip_eps', 'init_std', 'max_kl'):
-      if not getattr(self, name) > 0.0:
-        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+    if not self.init_std > 0.0:
+      raise ValueError(f'init_std must be > 0, got {self.init_std}')
 
 
 def presets(derive) -> dict[str, type]:
@@ -104,20 +110,22 @@ def presets(derive) -> dict[str, type]:
       'hippo_no_skill_baseline_snake_gather': (
           dict(skill_baseline=False), 'ch. 2.7 Fig. 2.10',
           'HiPPO without the skill-conditioned baseline, Snake Gather'),
-      'ppo_snake_gather': (dict(method='ppo'), 'ch. 2.7 Fig. 2.11, A.2',
+      'ppo_snake_gather': (dict(method='flat'), 'ch. 2.7 Fig. 2.11, A.2',
                            'flat PPO, Snake Gather'),
       # Swimmer Gather: 5000 steps (environments.md), 20 episodes = 100k.
       'hippo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20),
                                'ch. 2.7, A.2',
                                'HiPPO, p ~ U{5..15}, Swimmer Gather'),
       'ppo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20,
-                                  method='ppo'), 'ch. 2.7, A.2',
+                                  method='flat'), 'ch. 2.7, A.2',
                              'flat PPO, Swimmer Gather'),
       # SNN4HRL's baseline (Fig. 2.7d): a flat TRPO policy on Gather with
-      # the pretraining CoM reward added, at the manager's A.1 batch.
+      # the pretraining CoM reward added, at the manager's A.1 batch, with
+      # rllab's baseline step size.
       'com_reward_swimmer_gather': (
-          dict(task='swimmer_gather', num_envs=20, method='trpo',
-               com_reward=1.0, gamma=0.99), 'ch. 2.5 Fig. 2.7d, A.1',
+          dict(task='swimmer_gather', num_envs=20, method='flat',
+               algo='trpo', value_learning_rate=1e-3, com_reward=1.0,
+               gamma=0.99), 'ch. 2.5 Fig. 2.7d, A.1',
           'flat TRPO with the CoM proxy reward added, Swimmer Gather'),
   }
   return {name: derive(HiPPOTask, name, spec, ref, what)
@@ -133,38 +141,31 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
   horizon = config.horizon or env.config.episode_length
   training = task_training.TaskTrainingConfig(
       num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
-      gae_lambda=config.gae_lambda)
+      gae_lambda=config.gae_lambda,
+      normalize_observations=config.normalize_obs)
   if config.method == 'hippo':
     hippo_config = hippo.HiPPOConfig(
         num_skills=config.num_skills, p_min=config.p_min, p_max=config.p_max,
         clip_eps=config.clip_eps, learning_rate=config.learning_rate,
-        epochs=config.epochs, num_minibatches=config.num_minibatches,
+        value_learning_rate=config.value_learning_rate,
+        epochs=config.ppo_epochs, num_minibatches=config.ppo_minibatches,
         entropy_coef=config.entropy_coef,
         skill_baseline=config.skill_baseline)
     nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
                            env.action_size, hippo_config,
                            config.skill_hidden, config.manager_hidden,
                            config.value_hidden, config.integration,
-                           config.init_std)
+                           config.init_std, config.activation)
     init, step = hippo.make_hippo_trainer(env, nets, hippo_config, training)
   else:
     nets = networks.ActorCritic(
         networks.gaussian_policy(env.observation_size, env.action_size,
-                                 config.skill_hidden,
+                                 config.skill_hidden, config.activation,
                                  init_std=config.init_std),
-        networks.value_net(env.observation_size, config.value_hidden))
-    if config.method == 'trpo':
-      optimizer = trpo.make_trpo(nets, trpo.TRPOConfig(max_kl=config.max_kl))
-    else:
-      # A.2: the same learning rate, clip and updates as HiPPO; one optax
-      # step size for policy and value.
-      optimizer = ppo.make_ppo(nets, ppo.PPOConfig(
-          learning_rate=config.learning_rate,
-          value_learning_rate=config.learning_rate,
-          clip_eps=config.clip_eps, entropy_coef=config.entropy_coef,
-          epochs=config.epochs, num_minibatches=config.num_minibatches))
-    init, step = task_training.make_task_trainer(env, nets, optimizer,
-                                                 training)
+        networks.value_net(env.observation_size, config.value_hidden,
+                           config.activation))
+    init, step = task_training.make_task_trainer(
+        env, nets, on_policy.make_optimizer(config, nets), training)
   return Experiment(
       name=name or config.__class__.__name__, config=config, init=init,
       step=step, num_iterations=config.iterations,

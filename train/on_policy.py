@@ -2,8 +2,9 @@
 they build.
 
 Every preset trained by an on-policy optimiser (the curricula of ch. 3, SNN
-skill pretraining and the managers over frozen skills of ch. 2.4) carries
-these fields; each family keeps its own defaults by redefining a field.
+skill pretraining, the managers over frozen skills of ch. 2.4, HiPPO and its
+flat baselines) carries these fields; each family keeps its own defaults by
+redefining a field.
 """
 
 from __future__ import annotations
