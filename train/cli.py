@@ -236,10 +236,10 @@ def _preset_help(name: str, cls: type) -> None:
   rows = configs.describe(cls)
   width = max((len(flag) for flag, _, _ in rows), default=0)
   # The shared optimiser fields (train/on_policy.py) come last, apart, so
-  # the experiment's own fields lead.
-  shared = {f.name for base in cls.__mro__[1:]
-            if base.__name__ == 'OnPolicyFields'
-            for f in dataclasses.fields(base)}
+  # the experiment's own fields lead. (The preset modules import on_policy.)
+  from train import on_policy  # pylint: disable=g-import-not-at-top
+  shared = ({f.name for f in dataclasses.fields(on_policy.OnPolicyFields)}
+            if issubclass(cls, on_policy.OnPolicyFields) else set())
   for title, part in (
       ('config fields (defaults are the preset):',
        [r for r in rows if r[0][2:] not in shared]),
