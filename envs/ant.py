@@ -105,6 +105,44 @@ def _leg_xml(k: int) -> str:
       </body>"""
 
 
+def ant_mjcf(name: str, sim_dt: float, gear: float, arena: str = '',
+             custom: str = '') -> str:
+  """The Ant's MJCF: motors of +-`gear` N m on a [-1, 1] control, and
+  `arena` worldbody geoms (walls: contype 0, conaffinity bit 2, which the
+  torso, knee and foot spheres meet) beside the floor."""
+  legs = ''.join(_leg_xml(k) for k in range(4))
+  motors = '\n'.join(
+      f'    <motor joint="{j}{k}" gear="{gear:g}" ctrllimited="true" '
+      f'ctrlrange="-1 1"/>' for k in range(4) for j in ('hip', 'knee'))
+  rest = ' '.join(['0 0', f'{_REST_Z:.6f}', '1 0 0 0']
+                  + [f'0 {_KNEE_REST}'] * 4)
+  return f"""
+<mujoco model="{name}">
+  <compiler angle="radian"/>
+  <option timestep="{sim_dt}" integrator="Euler"
+          iterations="20" ls_iterations="20"/>
+  {custom}
+  <default>
+    <joint limited="true" armature="1" damping="1"/>
+    <geom condim="3" density="5" friction="1 0.5 0.5" size="{_LIMB_R}"
+          contype="3" conaffinity="0" rgba=".8 .6 .4 1"/>
+  </default>
+  <worldbody>
+    <geom name="floor" type="plane" size="40 40 0.1" contype="0"
+          conaffinity="1" condim="3" priority="1" rgba=".9 .9 .9 1"/>
+{arena}
+    <body name="torso" pos="0 0 {_REST_Z:.6f}">
+      <freejoint name="root"/>
+      <geom name="torso" type="sphere" size="{_TORSO_R}"/>{legs}
+    </body>
+  </worldbody>
+  <actuator>
+{motors}
+  </actuator>
+  <keyframe><key name="rest" qpos="{rest}"/></keyframe>
+</mujoco>"""
+
+
 class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
   """Goal-conditioned Ant; goal = CoM xy."""
 
@@ -133,37 +171,9 @@ class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
           'rgba=".6 .6 .7 1"')
       custom = ('<custom><numeric name="max_contact_points" '
                 f'data="{self._contact_cap()}"/></custom>')
-    legs = ''.join(_leg_xml(k) for k in range(4))
-    motors = '\n'.join(
-        f'    <motor joint="{j}{k}" gear="150" ctrllimited="true" '
-        f'ctrlrange="-1 1"/>' for k in range(4) for j in ('hip', 'knee'))
-    rest = ' '.join(['0 0', f'{_REST_Z:.6f}', '1 0 0 0']
-                    + [f'0 {_KNEE_REST}'] * 4)
-    return f"""
-<mujoco model="ant_{self.config.layout or 'free'}">
-  <compiler angle="radian"/>
-  <option timestep="{self.config.sim_dt}" integrator="Euler"
-          iterations="20" ls_iterations="20"/>
-  {custom}
-  <default>
-    <joint limited="true" armature="1" damping="1"/>
-    <geom condim="3" density="5" friction="1 0.5 0.5" size="{_LIMB_R}"
-          contype="3" conaffinity="0" rgba=".8 .6 .4 1"/>
-  </default>
-  <worldbody>
-    <geom name="floor" type="plane" size="40 40 0.1" contype="0"
-          conaffinity="1" condim="3" priority="1" rgba=".9 .9 .9 1"/>
-{walls}
-    <body name="torso" pos="0 0 {_REST_Z:.6f}">
-      <freejoint name="root"/>
-      <geom name="torso" type="sphere" size="{_TORSO_R}"/>{legs}
-    </body>
-  </worldbody>
-  <actuator>
-{motors}
-  </actuator>
-  <keyframe><key name="rest" qpos="{rest}"/></keyframe>
-</mujoco>"""
+    return ant_mjcf(f"ant_{self.config.layout or 'free'}",
+                    self.config.sim_dt, gear=150.0, arena=walls,
+                    custom=custom)
 
   def _post_init(self) -> None:
     self._torso = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY,

@@ -1,24 +1,29 @@
 """Gather, SNN4HRL's and HiPPO's downstream task (thesis ch. 2.5, A.1, A.2).
 
-A Swimmer or Snake (envs/swimmer.py) in a square arena collects apples and
-avoids bombs, after rllab's `GatherEnv` as SNN4HRL ran it.
+A Swimmer or Snake (envs/swimmer.py), or HiPPO's low-gear Ant
+(envs/ego_ant.py), in a square arena collects apples and avoids bombs,
+after rllab's `GatherEnv` as SNN4HRL and HiPPO ran it. `GatherTask` holds
+the task for any robot of envs/locomotion.py; `Gather` and `AntGather` put
+it on the two robots.
 
 Objects. 8 apples and 8 bombs (the first 8 of the 16 objects are apples),
 drawn at reset without replacement from the even-integer points of
 [-R, R)^2, R = `activity_range` (6: x, y in -6, -4, ..., 4), leaving out the
 points closer than `robot_object_spacing` (2) to the robot's start, the
 origin (the original's strict `x^2 + y^2 < 2^2`, so (+-2, 0) and (0, +-2)
-stay in). The robot's centre of mass (CoM, `Swimmer.com`, rllab's torso
+stay in). The robot's centre of mass (CoM, the robot's `com`; rllab's torso
 `get_body_com`) collects an object when it comes strictly closer than
 `catch_radius` (1): +1 for an apple, -1 for a bomb, summed over the step's
 catches; the object then vanishes. The reward has no other term unless
 `com_reward` adds the pretraining task's (SNN4HRL's flat baseline). The
 episode ends when no object is left, or at `episode_length` (5000 low-level
-steps, A.1's maximum path length; the rollout engine applies it).
+steps, A.1's maximum path length; the rollout engine applies it). A robot
+that fails (the Ant's torso leaving its height range) ends the episode with
+`death_reward` (-10, rllab's) in place of the step's reward.
 
 Sensors. For apples and bombs alike, `n_bins` (10) bins split a span of
-`sensor_span` (2 pi) around the robot's heading (qpos[2], the `heading`
-hinge). Each object left within `sensor_range` (6) of the CoM falls in the
+`sensor_span` (2 pi) around the robot's heading (the Swimmer's root
+hinge, the Ant torso's yaw). Each object left within `sensor_range` (6) of the CoM falls in the
 bin of its bearing relative to the heading, wrapped into [-pi, pi); a bin
 reads the largest 1 - distance / range over its objects (the original
 sorts the objects so that the closest one is written last), 0 if none.
@@ -26,8 +31,9 @@ The observation is the robot's egocentric one (qpos[2:] + qvel, the first
 `agent_obs_size` entries, what a pretrained skill reads), then the 10 apple
 readings, then the 10 bomb readings.
 
-Walls. Four planes at x, y = +-(R + 1) bound the arena; the links collide
-with them (and with nothing else). The walls are frictionless (condim 1,
+Walls. Four planes at x, y = +-(R + 1) bound the arena; the Swimmer's links
+collide with them (and with nothing else), as do the Ant's torso, knee and
+foot spheres (its maze walls' contacts, envs/ant.py). The walls are frictionless (condim 1,
 priority 1 so that it overrides the links' condim 3): MuJoCo C and MJX
 orient a capsule-on-plane contact's friction pyramid differently when the
 capsule points into the plane (envs/ant.py), which a swimmer hitting a wall
@@ -52,12 +58,14 @@ import jax.numpy as jp
 import numpy as np
 from mujoco import mjx
 
-from envs import base, swimmer
+from envs import base, ego_ant, locomotion, swimmer
 
 
 @dataclasses.dataclass(frozen=True)
-class GatherConfig(swimmer.SwimmerConfig):
-  """Attributes:
+class GatherFields:
+  """The task's settings, added to a robot's config.
+
+  Attributes:
     activity_range: R; objects lie on the even integers of [-R, R)^2 and the
       walls stand at +-(R + 1).
     n_apples, n_bombs: objects of each kind (apples first in `info`).
@@ -66,6 +74,7 @@ class GatherConfig(swimmer.SwimmerConfig):
     n_bins: bins per sensor (one sensor for apples, one for bombs).
     sensor_range: objects farther than this from the CoM are not sensed.
     sensor_span: angle the bins cover, centred on the heading.
+    death_reward: the reward of a step on which the robot fails.
   """
 
   episode_length: int = 5000
@@ -78,15 +87,25 @@ class GatherConfig(swimmer.SwimmerConfig):
   n_bins: int = 10
   sensor_range: float = 6.0
   sensor_span: float = 2 * math.pi
+  death_reward: float = -10.0
   # Weight of the pretraining task's CoM-speed reward added to the sparse
   # one: SNN4HRL's flat baseline (ch. 2.5, Fig. 2.7). 0: sparse only.
   com_reward: float = 0.0
 
 
-class Gather(swimmer.Swimmer):
-  """The Swimmer (or, with `num_links=5`, the Snake) collecting apples."""
+@dataclasses.dataclass(frozen=True)
+class GatherConfig(GatherFields, swimmer.SwimmerConfig):
+  """The Swimmer's (or Snake's) Gather."""
 
-  config_class = GatherConfig
+
+@dataclasses.dataclass(frozen=True)
+class AntGatherConfig(GatherFields, ego_ant.EgoAntConfig):
+  """The low-gear Ant's Gather."""
+
+
+class GatherTask(locomotion.CoMSpeedTask):
+  """Apples and bombs around a pretraining robot (a mixin: list it before
+  the robot's class)."""
 
   def _check_reward(self) -> None:
     if self.config.reward != 'gather':
@@ -101,9 +120,9 @@ class Gather(swimmer.Swimmer):
     arena = ''.join(
         f'\n    <geom name="{name}" type="plane" pos="{x:g} {y:g} 0" '
         f'zaxis="{nx} {ny} 0" size="{d:g} {d:g} 0.1" contype="0" '
-        f'conaffinity="1" condim="1" priority="1" rgba=".8 .9 .8 1"/>'
-        for name, (x, y), (nx, ny) in planes)
-    return self._chain_mjcf(arena)
+        f'conaffinity="{self.wall_affinity}" condim="1" priority="1" '
+        f'rgba=".8 .9 .8 1"/>' for name, (x, y), (nx, ny) in planes)
+    return self._arena_mjcf(arena)
 
   def _post_init(self) -> None:
     super()._post_init()
@@ -194,9 +213,12 @@ class Gather(swimmer.Swimmer):
     info = dict(state.info, object_alive=alive, success=success)
     metrics = dict(state.metrics, apples=apples, bombs=bombs)
     reward = apples - bombs + self.config.com_reward * proxy
+    failed = self._failure(state.data)
+    reward = jp.where(failed, self.config.death_reward, reward)
+    done = (~jp.any(alive)) | failed
     return state.replace(obs=self._get_obs(state.data, info), reward=reward,
-                         done=(~jp.any(alive)).astype(jp.float32),
-                         metrics=metrics, info=info)
+                         done=done.astype(jp.float32), metrics=metrics,
+                         info=info)
 
   def _get_obs(self, data: mjx.Data, info: dict) -> jax.Array:
     agent = super()._get_obs(data, info)
@@ -205,6 +227,18 @@ class Gather(swimmer.Swimmer):
       # objects; that one is replaced.
       return jp.concatenate([agent, jp.zeros(2 * self.config.n_bins,
                                              agent.dtype)])
-    readings = self.sensor_readings(self.com(data), data.qpos[2],
+    readings = self.sensor_readings(self.com(data), self.heading(data),
                                     info['objects'], info['object_alive'])
     return jp.concatenate([agent, readings.astype(agent.dtype)])
+
+
+class Gather(GatherTask, swimmer.Swimmer):
+  """The Swimmer (or, with `num_links=5`, the Snake) collecting apples."""
+
+  config_class = GatherConfig
+
+
+class AntGather(GatherTask, ego_ant.EgoAnt):
+  """HiPPO's low-gear Ant collecting apples (Fig. 2.8d)."""
+
+  config_class = AntGatherConfig

@@ -7,7 +7,8 @@ import functools
 import math
 from typing import Any, Callable
 
-from envs import ant, arm, base, gather, peg_insertion, point_maze, point_nd
+from envs import ant, arm, base, ego_ant, gather, peg_insertion, point_maze
+from envs import point_nd
 from envs import swimmer
 from envs import swimmer_maze
 
@@ -70,6 +71,8 @@ register('arm_key', arm.KeyInsertion)
 # SNN4HRL's skill pretraining (ch. 2.4, A.1): CoM speed in a viscous plane.
 register('swimmer', swimmer.Swimmer)
 register('snake', functools.partial(swimmer.Swimmer, num_links=5))
+# HiPPO's quadruped (ch. 2.7, A.2): rllab's low-gear Ant, egocentric.
+register('low_gear_ant', ego_ant.EgoAnt)
 # Gather (ch. 2.5, A.1; 2.7, A.2): R 6 and 5k low-level steps for the
 # Swimmer; HiPPO's Snake Gather keeps R 6 with 8k steps (A.2,
 # environments.md), SNN4HRL's grows to R 10 with the horizon in proportion
@@ -80,6 +83,8 @@ register('snake_gather', functools.partial(gather.Gather, num_links=5,
 register('snake_gather_10', functools.partial(
     gather.Gather, num_links=5, activity_range=10.0,
     episode_length=round(5000 * 10 / 6)))
+# HiPPO's Ant Gather (Fig. 2.8d, A.2): R 6, 5k steps.
+register('ant_gather', gather.AntGather)
 # SNN4HRL's mazes (ch. 2.5, Fig. 2.4a-c, A.1): rllab's maze ids 0, 8, 9, 10
 # (Mazes 0-3) for the Swimmer at s = 4 (envs/swimmer_maze.py says why), 10k
 # low-level steps; the Snake's Maze 0 at s = 7, span 2 pi, with the horizon

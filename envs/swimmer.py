@@ -9,9 +9,10 @@ contacts, timestep 1 ms and 50 sub-steps per 0.05 s control step.
 
 Pretraining task (environments.md, `swimmer_env.py`): reward the speed of
 the centre of mass in any direction, minus 0.5e-2 |a|^2 on the [-1, 1]
-action; no termination, 500 steps. The observation is egocentric,
-qpos[2:] + qvel (the CoM xy is left out); the CoM rides in the metrics as
-`com_x`, `com_y`, which the mutual-information bonus (Eq. 2.1) bins.
+action; no termination, 500 steps (envs/locomotion.py, shared with the
+Ant). The observation is egocentric, qpos[2:] + qvel (the CoM xy is left
+out); the CoM rides in the metrics as `com_x`, `com_y`, which the
+mutual-information bonus (Eq. 2.1) bins.
 """
 
 from __future__ import annotations
@@ -20,10 +21,9 @@ import dataclasses
 
 import jax
 import jax.numpy as jp
-import numpy as np
 from mujoco import mjx
 
-from envs import base
+from envs import base, locomotion
 
 _LINK = 1.0
 _RADIUS = 0.1
@@ -75,7 +75,7 @@ class SwimmerConfig(base.EnvConfig):
   reset_noise: float = 0.0
 
 
-class Swimmer(base.MjxTaskEnv):
+class Swimmer(locomotion.CoMSpeedTask):
   """A planar link chain rewarded for moving its centre of mass."""
 
   config_class = SwimmerConfig
@@ -84,18 +84,11 @@ class Swimmer(base.MjxTaskEnv):
     super().__init__(config, **overrides)
     if self.config.num_links < 2:
       raise ValueError(f'num_links must be >= 2, got {self.config.num_links}')
-    self._check_reward()
-
-  def _check_reward(self) -> None:
-    """Rejects a config whose `reward` this env does not compute."""
-    if self.config.reward != 'com_speed':
-      raise ValueError(f"the swimmer's reward is 'com_speed', got "
-                       f'{self.config.reward!r}')
 
   def mjcf(self) -> str:
-    return self._chain_mjcf()
+    return self._arena_mjcf()
 
-  def _chain_mjcf(self, arena: str = '') -> str:
+  def _arena_mjcf(self, arena: str = '') -> str:
     """The link chain's MJCF, optionally in an arena it collides with.
 
     Args:
@@ -150,35 +143,12 @@ class Swimmer(base.MjxTaskEnv):
     """[2] the whole robot's centre of mass in the plane."""
     return data.subtree_com[self._torso, :2]
 
+  def heading(self, data: mjx.Data) -> jax.Array:
+    """[] the root hinge's angle (rad)."""
+    return data.qpos[2]
+
   def sample_start(self, key: jax.Array):
     noise = self.config.reset_noise
     qpos = self._init_qpos.at[3:].add(jax.random.uniform(
         key, (self.mj_model.nq - 3,), minval=-noise, maxval=noise))
     return qpos, jp.zeros(self.mj_model.nv)
-
-  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
-    state = super().reset(rng, task)
-    com = self.com(state.data)
-    return state.replace(metrics=dict(state.metrics, com_x=com[0],
-                                      com_y=com[1], com_speed=jp.zeros(())))
-
-  def step(self, state: base.State, action: jax.Array) -> base.State:
-    before = self.com(state.data)
-    state = super().step(state, action)
-    com = self.com(state.data)
-    speed = jp.linalg.norm(com - before) / self.config.ctrl_dt
-    action = jp.clip(action, -1.0, 1.0)
-    reward = speed - self.config.ctrl_cost * jp.sum(jp.square(action))
-    metrics = dict(state.metrics, com_x=com[0], com_y=com[1], com_speed=speed)
-    return state.replace(reward=reward, metrics=metrics)
-
-  def _get_obs(self, data: mjx.Data, info: dict) -> jax.Array:
-    return jp.concatenate([data.qpos[2:], data.qvel])
-
-  @property
-  def agent_obs_size(self) -> int:
-    """The robot's own observation, what a skill sees (S_agent, ch. 2.3)."""
-    return self.mj_model.nq - 2 + self.mj_model.nv
-
-  def eval_goals(self) -> np.ndarray:
-    return np.zeros((1, 0), np.float32)

@@ -128,7 +128,7 @@ class SwimmerMaze(swimmer.Swimmer):
         for k, (cx, cy, hx, hy) in enumerate(self.maze.wall_boxes))
     xml, found = re.subn(
         r'( *)(<geom name="link(\d+)" type="capsule" fromto="([^"]+)")/>',
-        self._with_wall_spheres, self._chain_mjcf(walls))
+        self._with_wall_spheres, self._arena_mjcf(walls))
     if found != self.config.num_links:
       raise ValueError(f'found {found} link geoms in the swimmer MJCF, '
                        f'expected {self.config.num_links}')
@@ -212,7 +212,7 @@ class SwimmerMaze(swimmer.Swimmer):
 
   def _get_obs(self, data: mjx.Data, info: dict) -> jax.Array:
     agent = super()._get_obs(data, info)
-    readings = self.sensor_readings(self.com(data), data.qpos[2],
+    readings = self.sensor_readings(self.com(data), self.heading(data),
                                     info['task'].goal)
     return jp.concatenate([agent, readings.astype(agent.dtype)])
 

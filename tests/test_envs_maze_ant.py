@@ -44,18 +44,22 @@ def _slow_marked(names, slow=_SLOW):
 # reaching it (tests/test_guapo.py).
 _GOALLESS = ('swimmer', 'snake', 'swimmer_gather', 'snake_gather',
              'snake_gather_10', 'swimmer_maze0', 'swimmer_maze1',
-             'swimmer_maze2', 'swimmer_maze3', 'snake_maze0', 'peg_insertion')
+             'swimmer_maze2', 'swimmer_maze3', 'snake_maze0', 'peg_insertion',
+             'low_gear_ant', 'ant_gather')
 NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
 # one's float64 compile (the module's slowest set-up) runs with `-m slow`.
 # GUAPO's peg has its own check against C, through the hole's contacts
-# (tests/test_guapo.py); its float64 compile here runs with `-m slow`.
+# (tests/test_guapo.py); its float64 compile here runs with `-m slow`, as do
+# HiPPO's low-gear Ant's and its Gather's (tests/test_ant_gather.py checks
+# the Gather's walls against C with `-m slow`).
 # The Snake and its Gathers differ from the Swimmer's in link count only.
 # Mazes 1-3 differ from Maze 0 only in their walls.
 C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + (
-    'ant_free', 'peg_insertion', 'snake', 'snake_gather', 'snake_gather_10', 'snake_maze0',
-    'swimmer_maze1', 'swimmer_maze2', 'swimmer_maze3'))
+    'ant_free', 'peg_insertion', 'low_gear_ant', 'ant_gather', 'snake',
+    'snake_gather', 'snake_gather_10', 'snake_maze0', 'swimmer_maze1',
+    'swimmer_maze2', 'swimmer_maze3'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
                        'point_four_rooms', 'ant_u_maze'))

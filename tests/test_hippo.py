@@ -186,6 +186,17 @@ def test_presets_carry_appendix_a2():
   ).skill_baseline
   flat = presets.PRESETS['ppo_snake_gather']()
   assert (flat.method, flat.algo) == ('flat', 'ppo')
+  # Ant Gather (A.2): 5000 steps, the same batch and settings.
+  for name in ('hippo_ant_gather', 'hippo_fixed_p_ant_gather',
+               'hippo_no_skill_baseline_ant_gather', 'ppo_ant_gather'):
+    a = presets.PRESETS[name]()
+    assert a.task == 'ant_gather'
+    assert a.num_envs * envs.get_config(a.task).episode_length == 100_000
+    assert (a.learning_rate, a.clip_eps, a.gamma) == (3e-3, 0.1, 0.999)
+  assert presets.PRESETS['hippo_fixed_p_ant_gather']().p_min == 10
+  assert not presets.PRESETS['hippo_no_skill_baseline_ant_gather'](
+  ).skill_baseline
+  assert presets.PRESETS['ppo_ant_gather']().method == 'flat'
   com = presets.PRESETS['com_reward_swimmer_gather']()
   assert (com.method, com.algo, com.com_reward, com.gamma,
           com.value_learning_rate) == ('flat', 'trpo', 1.0, 0.99, 1e-3)

@@ -20,12 +20,14 @@ def _mjx_rollout(model, data, ctrls):
 _ROLLOUT = jax.jit(_mjx_rollout)
 
 
-def wall_errors(env, starts, num_steps: int, hold: int):
+def wall_errors(env, starts, num_steps: int, hold: int, pose=None):
   """[(max |qpos_mjx - qpos_c|, steps touching a 'wall*' geom)] per start.
 
-  Each start is (root qpos[:3], push added to qvel[:2]); velocities are
-  random and controls random, held for `hold` steps (seed = start index).
-  The env must be built under x64 (a float64 MJX model).
+  Each start is `pose` (default: the model's qpos0) with qpos[:3] set to
+  the start's root (slide x, slide y, heading; the Ant's torso x, y, z) and
+  a push added to qvel[:2]; velocities are random and controls random,
+  held for `hold` steps (seed = start index). The env must be built under
+  x64 (a float64 MJX model).
   """
   m = env.mj_model
   wall = np.array([(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or '')
@@ -33,7 +35,7 @@ def wall_errors(env, starts, num_steps: int, hold: int):
   out = []
   for seed, (root, push) in enumerate(starts):
     rng = np.random.default_rng(seed)
-    qpos = np.asarray(m.qpos0, np.float64).copy()
+    qpos = np.asarray(m.qpos0 if pose is None else pose, np.float64).copy()
     qpos[:3] = root
     qvel = rng.normal(size=m.nv)
     qvel[:2] += push

@@ -1,6 +1,6 @@
 """HiPPO presets and the flat baselines on Gather (thesis ch. 2.5-2.7, A.1-A.2).
 
-Gather from scratch (Figs. 2.9-2.11): HiPPO with a random time-commitment
+Snake and Ant Gather from scratch (Figs. 2.9-2.11): HiPPO with a random time-commitment
 p ~ U{5..15}, with a fixed p = 10 (Fig. 2.9), without the skill-conditioned
 baseline (Fig. 2.10), and flat PPO. Appendix A.2 gives every value for
 both PPO and HiPPO: learning rate 3e-3, clip 0.1, 10 updates per
@@ -112,6 +112,20 @@ def presets(derive) -> dict[str, type]:
           'HiPPO without the skill-conditioned baseline, Snake Gather'),
       'ppo_snake_gather': (dict(method='flat'), 'ch. 2.7 Fig. 2.11, A.2',
                            'flat PPO, Snake Gather'),
+      # Ant Gather (Fig. 2.8d): 5000 steps (A.2), 20 episodes = 100k.
+      'hippo_ant_gather': (dict(task='ant_gather', num_envs=20),
+                           'ch. 2.7 Figs. 2.9-2.11, A.2',
+                           'HiPPO, p ~ U{5..15}, Ant Gather'),
+      'hippo_fixed_p_ant_gather': (dict(task='ant_gather', num_envs=20,
+                                        p_min=10, p_max=10),
+                                   'ch. 2.7 Fig. 2.9',
+                                   'HiPPO, fixed p = 10, Ant Gather'),
+      'hippo_no_skill_baseline_ant_gather': (
+          dict(task='ant_gather', num_envs=20, skill_baseline=False),
+          'ch. 2.7 Fig. 2.10',
+          'HiPPO without the skill-conditioned baseline, Ant Gather'),
+      'ppo_ant_gather': (dict(task='ant_gather', num_envs=20, method='flat'),
+                         'ch. 2.7 Fig. 2.11, A.2', 'flat PPO, Ant Gather'),
       # Swimmer Gather: 5000 steps (environments.md), 20 episodes = 100k.
       'hippo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20),
                                'ch. 2.7, A.2',

@@ -48,9 +48,9 @@ class SNNPretrain(on_policy.OnPolicyFields):
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
-    if not hasattr(envs.get_config(self.task), 'num_links'):
+    if envs.get_config(self.task).reward != 'com_speed':
       raise ValueError(f'task {self.task!r} is not a skill-pretraining '
-                       'robot; use swimmer or snake')
+                       'robot; use swimmer, snake or low_gear_ant')
     self.validate_optimizer()
     if self.integration not in networks.INTEGRATIONS:
       raise ValueError(f'unknown integration {self.integration!r}; choose '

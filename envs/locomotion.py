@@ -1,0 +1,73 @@
+"""SNN4HRL's skill-pretraining task, shared by its robots (thesis ch. 2.4, A.1).
+
+A robot on a plane, rewarded for the speed of its centre of mass (CoM) in
+any direction minus `ctrl_cost` |a|^2 on the [-1, 1] action, observing
+itself egocentrically: qpos[2:] + qvel, the planar root's xy left out. The
+CoM rides in the metrics as `com_x`, `com_y` (the mutual-information bonus,
+Eq. 2.1, bins them) and `com_speed`. A robot supplies `com(data)` [2] and
+`heading(data)` [] (the bearing its downstream sensors measure from), and
+`_arena_mjcf(arena)`, its model among the downstream task's geoms, whose
+`conaffinity` is `wall_affinity`.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jp
+import numpy as np
+from mujoco import mjx
+
+from envs import base
+
+
+class CoMSpeedTask(base.MjxTaskEnv):
+  """Base of the pretraining robots (envs/swimmer.py, envs/ego_ant.py)."""
+
+  # The contype bits of the geoms that walls should meet.
+  wall_affinity: int = 1
+
+  def __init__(self, config=None, **overrides):
+    super().__init__(config, **overrides)
+    self._check_reward()
+
+  def _check_reward(self) -> None:
+    """Rejects a config whose `reward` this env does not compute."""
+    if self.config.reward != 'com_speed':
+      raise ValueError(f"{type(self).__name__}'s reward is 'com_speed', got "
+                       f'{self.config.reward!r}')
+
+  def com(self, data: mjx.Data) -> jax.Array:
+    raise NotImplementedError
+
+  def heading(self, data: mjx.Data) -> jax.Array:
+    raise NotImplementedError
+
+  def _arena_mjcf(self, arena: str = '') -> str:
+    raise NotImplementedError
+
+  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+    state = super().reset(rng, task)
+    com = self.com(state.data)
+    return state.replace(metrics=dict(state.metrics, com_x=com[0],
+                                      com_y=com[1], com_speed=jp.zeros(())))
+
+  def step(self, state: base.State, action: jax.Array) -> base.State:
+    before = self.com(state.data)
+    state = super().step(state, action)
+    com = self.com(state.data)
+    speed = jp.linalg.norm(com - before) / self.config.ctrl_dt
+    action = jp.clip(action, -1.0, 1.0)
+    reward = speed - self.config.ctrl_cost * jp.sum(jp.square(action))
+    metrics = dict(state.metrics, com_x=com[0], com_y=com[1], com_speed=speed)
+    return state.replace(reward=reward, metrics=metrics)
+
+  def _get_obs(self, data: mjx.Data, info: dict) -> jax.Array:
+    return jp.concatenate([data.qpos[2:], data.qvel])
+
+  @property
+  def agent_obs_size(self) -> int:
+    """The robot's own observation, what a skill sees (S_agent, ch. 2.3)."""
+    return self.mj_model.nq - 2 + self.mj_model.nv
+
+  def eval_goals(self) -> np.ndarray:
+    return np.zeros((1, 0), np.float32)
