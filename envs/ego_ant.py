@@ -30,7 +30,7 @@ from envs import ant, base, locomotion
 
 
 @dataclasses.dataclass(frozen=True)
-class EgoAntConfig(base.EnvConfig):
+class EgoAntConfig(locomotion.DynamicsFields, base.EnvConfig):
   """Attributes:
     gear: motor torque (N m) at control 1.
     ctrl_cost: weight of |a|^2 (a in [-1, 1]) in the CoM-speed reward.

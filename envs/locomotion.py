@@ -8,16 +8,48 @@ Eq. 2.1, bins them) and `com_speed`. A robot supplies `com(data)` [2] and
 `heading(data)` [] (the bearing its downstream sensors measure from), and
 `_arena_mjcf(arena)`, its model among the downstream task's geoms, whose
 `conaffinity` is `wall_affinity`.
+
+Dynamics perturbations (HiPPO's zero-shot transfer, Table 2.1): the
+config's `mass_scale`, `damping_scale`, `inertia_scale` and
+`friction_scale` multiply every body's mass, every joint's damping, every
+body's inertia and every geom's friction of the built model, one at a
+time or together (1: the training robot).
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jp
+import mujoco
 import numpy as np
 from mujoco import mjx
 
 from envs import base
+
+
+@dataclasses.dataclass(frozen=True)
+class DynamicsFields:
+  """Multipliers on the built model (Table 2.1's perturbed robots)."""
+
+  mass_scale: float = 1.0
+  damping_scale: float = 1.0
+  inertia_scale: float = 1.0
+  friction_scale: float = 1.0
+
+
+def perturb(model: mujoco.MjModel, config: DynamicsFields) -> None:
+  """Scales `model`'s masses, joint damping, inertias and frictions in
+  place by the config's multipliers."""
+  scales = (config.mass_scale, config.damping_scale, config.inertia_scale,
+            config.friction_scale)
+  if min(scales) <= 0:
+    raise ValueError(f'dynamics multipliers must be > 0, got {scales}')
+  model.body_mass[:] *= config.mass_scale
+  model.dof_damping[:] *= config.damping_scale
+  model.body_inertia[:] *= config.inertia_scale
+  model.geom_friction[:] *= config.friction_scale
 
 
 class CoMSpeedTask(base.MjxTaskEnv):
@@ -35,6 +67,11 @@ class CoMSpeedTask(base.MjxTaskEnv):
     if self.config.reward != 'com_speed':
       raise ValueError(f"{type(self).__name__}'s reward is 'com_speed', got "
                        f'{self.config.reward!r}')
+
+  def _build_mjmodel(self) -> mujoco.MjModel:
+    model = super()._build_mjmodel()
+    perturb(model, self.config)
+    return model
 
   def com(self, data: mjx.Data) -> jax.Array:
     raise NotImplementedError

@@ -58,7 +58,7 @@ def bearing_readings(com: jax.Array, heading: jax.Array, points: jax.Array,
 
 
 @dataclasses.dataclass(frozen=True)
-class SwimmerConfig(base.EnvConfig):
+class SwimmerConfig(locomotion.DynamicsFields, base.EnvConfig):
   """Attributes:
     num_links: 3 (Swimmer) or more (5: Snake).
     ctrl_cost: weight of |a|^2 (a in [-1, 1]) in the proxy reward.

@@ -124,3 +124,25 @@ def make_task_trainer(env, nets: networks.ActorCritic,
                           env_steps), metrics
 
   return init, step
+
+
+def make_return_evaluator(env, policies: dict[bool, rollout.Policy],
+                          horizon: int):
+  """evaluate(state, key, episodes, deterministic) -> [1] mean return.
+
+  The env's own task distribution is the one test point: the undiscounted
+  return over `horizon` steps averaged over `episodes` fresh tasks (HiPPO's
+  Table 2.1: 25 rollouts), from the TaskTrainState's params. `policies`
+  maps `deterministic` to the acting policy (sampled, or each level's
+  mode).
+  """
+
+  def evaluate(state: TaskTrainState, key: jax.Array, episodes: int,
+               deterministic: bool) -> jax.Array:
+    task_key, run_key = jax.random.split(key)
+    tasks = jax.vmap(env.sample_task)(jax.random.split(task_key, episodes))
+    traj, _, _ = rollout.run_episodes(env, policies[deterministic],
+                                      state.params, tasks, run_key, horizon)
+    return jp.mean(rollout.episode_return(traj))[None]
+
+  return evaluate

@@ -211,3 +211,58 @@ def test_presets_carry_appendix_a2():
       dataclasses.replace(h, **bad).validate()
   dataclasses.replace(h, method='flat', algo='trpo',
                       normalize_obs=True).validate()
+
+
+def test_dynamics_multipliers_scale_the_robot():
+  base, heavy = envs.make('ant_gather'), envs.make(
+      'ant_gather', mass_scale=1.5, damping_scale=2.0, inertia_scale=3.0,
+      friction_scale=0.5)
+  for field, factor in (('body_mass', 1.5), ('dof_damping', 2.0),
+                        ('body_inertia', 3.0), ('geom_friction', 0.5)):
+    np.testing.assert_allclose(getattr(heavy.mj_model, field),
+                               factor * getattr(base.mj_model, field))
+  # The Snake swims without joint damping: Table 2.1's dampening leaves it
+  # be (the thesis's Snake rows read the same under dampening and friction).
+  np.testing.assert_array_equal(envs.make('snake_gather').mj_model.dof_damping,
+                                0.0)
+  with pytest.raises(ValueError, match='multipliers'):
+    envs.make('swimmer', mass_scale=0.0)
+  with pytest.raises(ValueError, match='mass_scale'):
+    dataclasses.replace(presets.PRESETS['hippo_ant_gather'](),
+                        mass_scale=-1.0).validate()
+
+
+def test_transfer_table_evaluates_a_checkpoint_under_each_perturbation(
+    tmp_path, monkeypatch):
+  import contextlib
+  import io
+  from train import cli, evaluate, transfer_table
+  from train.errors import UsageError
+  run_dir = tmp_path / 'run'
+  # The CoM reward makes a 20-step return depend on the robot's mass.
+  flags = dict(num_envs=2, horizon=20, sim_dt=0.01, ppo_epochs=1,
+               skill_hidden='8', manager_hidden='8', value_hidden='8',
+               com_reward=1.0, iterations=1)
+  # The flat baseline: Table 2.1's method-agnostic path, at less compile.
+  argv = ['ppo_swimmer_gather'] + [
+      a for k, v in flags.items() for a in (f'--{k}', str(v))] + [
+          '--checkpoint-every', '1', '--plot-every', '0', '--run-dir',
+          str(run_dir)]
+  with contextlib.redirect_stdout(io.StringIO()):
+    assert cli.main(argv) == 0
+  monkeypatch.setattr(transfer_table, 'PERTURBATIONS',
+                      (('mass', 'mass_scale'),))
+  res = transfer_table.measure(run_dir, episodes=3, scale=3.0, key=0)
+  assert res['preset'] == 'ppo_swimmer_gather' and res['checkpoint'] == 1
+  row = res['seeds'][0]
+  assert set(row) == {'initial', 'mass'}
+  assert np.isfinite([row['initial'], row['mass']]).all()
+  assert row['initial'] != row['mass']  # the heavier swimmer moves otherwise
+  text = transfer_table.table([res], 3.0, 3)
+  change = 100 * (row['mass'] - row['initial']) / abs(row['initial'])
+  assert f'{row["mass"]:.2f} ({change:+.0f}%)' in text
+  # Bad changes fail in one line, before any restore.
+  for bad, match in (({'mass_scale': '0'}, 'mass_scale must be > 0'),
+                     ({'no_such': '1'}, 'unknown option')):
+    with pytest.raises(UsageError, match=match):
+      evaluate.evaluate_run(run_dir, None, 1, False, 0, overrides=bad)

@@ -32,7 +32,8 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
        python -m train PRESET --help
        python -m train compare RUN_DIR ... --out DIR   (train/compare.py)
        python -m train evaluate RUN_DIR [--checkpoint N] [--episodes K]
-                                         [--deterministic] (train/evaluate.py)
+                                         [--deterministic] [--set FIELD=VALUE ...]
+                                         (train/evaluate.py)
 
 Runs a preset (train/presets.py) into a run folder: config.json,
 metrics.jsonl, tb/, checkpoints/, plots/.

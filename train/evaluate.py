@@ -6,7 +6,9 @@ checkpoint of a run folder, each seed of a sweep in turn, and measures the
 metric again on the preset's test points with as many episodes per point
 as asked, stochastic or deterministic. It prints one row per seed next to
 what metrics.jsonl logged at that iteration, and writes nothing into the
-run folder.
+run folder. `--set FIELD=VALUE` measures the checkpoint under a changed
+config (e.g. a perturbed robot, `--set mass_scale=1.5`: HiPPO's zero-shot
+transfer, Table 2.1); a change to what the state holds fails the restore.
 """
 
 from __future__ import annotations
@@ -43,7 +45,21 @@ def _parser() -> argparse.ArgumentParser:
                       help='PRNG seed of the evaluation episodes')
   parser.add_argument('--json', default=None,
                       help='also write the results, per test point, here')
+  parser.add_argument('--set', nargs='*', default=[], metavar='FIELD=VALUE',
+                      help='measure under these config changes (e.g. '
+                      'mass_scale=1.5)')
   return parser
+
+
+def parse_settings(pairs: Sequence[str]) -> dict[str, str]:
+  """{'FIELD': 'VALUE'} from `FIELD=VALUE` strings."""
+  out = {}
+  for pair in pairs:
+    key, sep, value = pair.partition('=')
+    if not sep or not key:
+      raise UsageError(f'--set {pair!r}: expected FIELD=VALUE')
+    out[key] = value
+  return out
 
 
 def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
@@ -73,9 +89,11 @@ def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
 
 
 def load_run_experiment(run_dir: pathlib.Path, registry: Any = None,
-                        verb: str = 'evaluate'):
-  """(record, config, exp): config.json's record, the preset's config and
-  its Experiment, built without touching the checkpoints.
+                        verb: str = 'evaluate',
+                        overrides: dict[str, str] | None = None):
+  """(record, config, exp): config.json's record, the preset's config (with
+  `overrides`, FIELD -> text, applied and validated) and its Experiment,
+  built without touching the checkpoints.
 
   Raises:
     UsageError: not a run folder (the message starts with 'cannot {verb}').
@@ -85,6 +103,12 @@ def load_run_experiment(run_dir: pathlib.Path, registry: Any = None,
   registry = registry if registry is not None else cli.load_registry()
   cls = cli.preset_class(registry, record['preset'])
   config = configs.from_json(cls, record.get('config', {}))
+  if overrides:
+    config = configs.apply_overrides(config, overrides, record['preset'])
+    try:
+      config.validate()
+    except ValueError as e:
+      raise UsageError(f'cannot {verb} {run_dir} with --set: {e}') from None
   with contextlib.redirect_stdout(io.StringIO()):
     exp = registry.build_experiment(config)
   return record, config, exp
@@ -145,18 +169,21 @@ def load_run_state(run_dir: pathlib.Path, checkpoint: int | None,
 
 def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
                  episodes: int, deterministic: bool, key: int,
-                 registry: Any = None) -> dict[str, Any]:
-  """Restores a checkpoint and measures each seed's task metric afresh.
+                 registry: Any = None,
+                 overrides: dict[str, str] | None = None) -> dict[str, Any]:
+  """Restores a checkpoint and measures each seed's task metric afresh
+  (under `overrides`, FIELD -> text, of the run's config).
 
   Returns:
-    {'preset', 'metric', 'checkpoint', 'episodes', 'deterministic',
-     'seeds': [{'seed', 'value', 'logged', 'logged_at', 'per_point'}]}.
+    {'preset', 'metric', 'checkpoint', 'episodes', 'deterministic', 'key',
+     'overrides', 'seeds': [{'seed', 'value', 'logged', 'logged_at',
+     'per_point'}]}.
 
   Raises:
     UsageError: not a run folder, no such checkpoint, or a preset without
       an evaluation.
   """
-  loaded = load_run_experiment(run_dir, registry)
+  loaded = load_run_experiment(run_dir, registry, overrides=overrides)
   record, _, exp = loaded
   name = record['preset']
   # Checked before the checkpoints are read.
@@ -182,16 +209,17 @@ def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
                  'per_point': [float(v) for v in per_point]})
   return {'preset': name, 'metric': exp.task_metric, 'checkpoint': step,
           'episodes': episodes, 'deterministic': deterministic, 'key': key,
-          'seeds': rows}
+          'overrides': dict(overrides or {}), 'seeds': rows}
 
 
 def _table(result: dict[str, Any]) -> str:
   metric = result['metric']
   points = len(result['seeds'][0]['per_point'])
   policy = 'deterministic' if result['deterministic'] else 'stochastic'
+  changed = ''.join(f', {k}={v}' for k, v in result['overrides'].items())
   lines = [f"{result['preset']}, checkpoint {result['checkpoint']}: "
            f"{points} test points x {result['episodes']} episodes, "
-           f'{policy} policy',
+           f'{policy} policy{changed}',
            f'| seed | {metric} afresh | logged at {result["checkpoint"]} |',
            '|---|---|---|']
   for row in result['seeds']:
@@ -214,8 +242,9 @@ def main(argv: Sequence[str], registry: Any = None) -> int:
     if run_dir.absolute() in out.parents:
       raise UsageError('--json must be outside the run folder (evaluate '
                        'writes nothing into it)')
+  overrides = parse_settings(args.set)
   result = evaluate_run(run_dir, args.checkpoint, args.episodes,
-                        args.deterministic, args.key, registry)
+                        args.deterministic, args.key, registry, overrides)
   print(_table(result))
   if args.json is not None:
     out.parent.mkdir(parents=True, exist_ok=True)

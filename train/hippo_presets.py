@@ -16,13 +16,15 @@ import os
 from typing import ClassVar
 
 import envs
-from mjx_scales import hippo, networks, task_training
+from mjx_scales import agent, hippo, networks, task_training
 from train import on_policy, skill_plots
 from train.experiment import Experiment
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
 # or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`).
 METHODS = ('hippo', 'flat')
+# The env's dynamics multipliers (envs/locomotion.py), passed on when not 1.
+DYNAMICS = ('mass_scale', 'damping_scale', 'inertia_scale', 'friction_scale')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +54,13 @@ class HiPPOTask(on_policy.OnPolicyFields):
   init_std: float = 1.0
   # Gather's weight on the pretraining CoM-speed reward (0: sparse).
   com_reward: float = 0.0
+  # Multipliers on the robot's masses, joint damping, inertias and
+  # frictions (envs/locomotion.py): Table 2.1 evaluates a run with each
+  # raised (`python -m train transfer_table`); 1 trains on the thesis's.
+  mass_scale: float = 1.0
+  damping_scale: float = 1.0
+  inertia_scale: float = 1.0
+  friction_scale: float = 1.0
   # A.2, for HiPPO and flat PPO alike: one learning rate for policies and
   # baselines, clip 0.1, 10 full-batch updates per iteration, discount
   # 0.999; gae_lambda is rllab's default (A.2 is silent).
@@ -94,6 +103,9 @@ class HiPPOTask(on_policy.OnPolicyFields):
       raise ValueError(f'unknown integration {self.integration!r}')
     if self.com_reward < 0:
       raise ValueError(f'com_reward must be >= 0, got {self.com_reward}')
+    for name in DYNAMICS:
+      if not getattr(self, name) > 0:
+        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
     if not self.init_std > 0.0:
       raise ValueError(f'init_std must be > 0, got {self.init_std}')
 
@@ -149,6 +161,8 @@ def presets(derive) -> dict[str, type]:
 def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
   config.validate()
   overrides = {'com_reward': config.com_reward} if config.com_reward else {}
+  overrides.update({name: getattr(config, name) for name in DYNAMICS
+                    if getattr(config, name) != 1.0})
   if config.sim_dt:
     overrides['sim_dt'] = config.sim_dt
   env = envs.make(config.task, **overrides)
@@ -171,6 +185,8 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
                            config.value_hidden, config.integration,
                            config.init_std, config.activation)
     init, step = hippo.make_hippo_trainer(env, nets, hippo_config, training)
+    policies = {d: hippo.hippo_policy(nets, hippo_config, env.agent_obs_size,
+                                      deterministic=d) for d in (False, True)}
   else:
     nets = networks.ActorCritic(
         networks.gaussian_policy(env.observation_size, env.action_size,
@@ -180,11 +196,14 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
                            config.activation))
     init, step = task_training.make_task_trainer(
         env, nets, on_policy.make_optimizer(config, nets), training)
+    policies = {d: agent.make_policy(nets, deterministic=d)
+                for d in (False, True)}
   return Experiment(
       name=name or config.__class__.__name__, config=config, init=init,
       step=step, num_iterations=config.iterations,
       env_steps_per_iteration=config.num_envs * horizon,
       task_metric='return',
+      evaluate=task_training.make_return_evaluator(env, policies, horizon),
       plot=lambda out, history, arrays: skill_plots.plot_curves(
           os.path.join(out, 'return.png'), history,
           ('return', 'episode_steps')))
