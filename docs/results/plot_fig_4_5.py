@@ -1,16 +1,17 @@
-"""Draws docs/figures/fig_4_3a_4_5_four_rooms_cpu_session29.png from CSVs here.
+"""Draws docs/figures/fig_4_3a_4_5_four_rooms_cpu_session30.png from CSVs here.
 
 Four rooms, coverage against outer iteration (one HER epoch):
 - left, Fig. 4.3a with the planner's exact demonstrations, mean +- std over
-  seeds 0 (session 25) and 1 (session 29) of DDPG+HER, BC+HER and goalGAIL;
+  seeds 0 (session 25), 1 (session 29) and 2 (session 30) of DDPG+HER,
+  BC+HER and goalGAIL;
 - right, Fig. 4.5 with a sub-optimal expert (seed 0, session 29): Gaussian
   action noise sigma 1 and a uniform random action with probability 0.5
   (the thesis gives no values; this expert reaches 47% of goals, in 241
   steps on average against the planner's 89), beside seed 0's exact-expert
-  curves (dotted); dashed, where it ran, a milder expert (sigma 0.5,
-  eps 0.3: 97% of goals in 160 steps).
+  curves (dotted); dashed, a milder expert (sigma 0.5, eps 0.3: 97% of
+  goals in 160 steps; goalGAIL's from session 30).
 Run from the repository root:
-  python docs/results/plot_fig_4_5.py docs/figures/fig_4_3a_4_5_four_rooms_cpu_session29.png
+  python docs/results/plot_fig_4_5.py docs/figures/fig_4_3a_4_5_four_rooms_cpu_session30.png
 """
 import sys
 
@@ -21,8 +22,9 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 from plot_fig_3_7_oracle import load, seeds_label  # pylint: disable=wrong-import-position
 
 EXACT = ('fig_4_3a_four_rooms_cpu_session25.csv',
-         'fig_4_3a_4_5_four_rooms_cpu_session29.csv')
-NOISY = 'fig_4_3a_4_5_four_rooms_cpu_session29.csv'
+         'fig_4_3a_4_5_four_rooms_cpu_session29.csv',
+         'fig_4_3a_4_5_four_rooms_cpu_session30.csv')
+NOISY = EXACT[1:]
 CURVES = (
     ('her_four_rooms', 'DDPG+HER', 'C0'),
     ('bc_her_four_rooms', 'BC+HER', 'C1'),
