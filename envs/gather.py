@@ -22,26 +22,26 @@ that fails (the Ant's torso leaving its height range) ends the episode with
 `death_reward` (-10, rllab's) in place of the step's reward.
 
 Sensors. For apples and bombs alike, `n_bins` (10) bins split a span of
-`sensor_span` (2 pi) around the robot's heading (the Swimmer's root
-hinge, the Ant torso's yaw). Each object left within `sensor_range` (6) of the CoM falls in the
-bin of its bearing relative to the heading, wrapped into [-pi, pi); a bin
-reads the largest 1 - distance / range over its objects (the original
-sorts the objects so that the closest one is written last), 0 if none.
-The observation is the robot's egocentric one (qpos[2:] + qvel, the first
-`agent_obs_size` entries, what a pretrained skill reads), then the 10 apple
-readings, then the 10 bomb readings.
+`sensor_span` (2 pi) around the robot's heading (the Swimmer's root hinge,
+the Ant torso's yaw). Each object left within `sensor_range` (6) of the CoM
+falls in the bin of its bearing relative to the heading, wrapped into [-pi,
+pi); a bin reads the largest 1 - distance / range over its objects (the
+original sorts the objects so that the closest one is written last), 0 if
+none. The observation is the robot's egocentric one (qpos[2:] + qvel, the
+first `agent_obs_size` entries, what a pretrained skill reads), then the 10
+apple readings, then the 10 bomb readings.
 
 Walls. Four planes at x, y = +-(R + 1) bound the arena; the Swimmer's links
 collide with them (and with nothing else), as do the Ant's torso, knee and
-foot spheres (its maze walls' contacts, envs/ant.py). The walls are frictionless (condim 1,
-priority 1 so that it overrides the links' condim 3): MuJoCo C and MJX
-orient a capsule-on-plane contact's friction pyramid differently when the
-capsule points into the plane (envs/ant.py), which a swimmer hitting a wall
-head-on does; the contact normal, all that condim 1 uses, agrees. rllab's
-walls were condim-3 boxes; in the viscous fluid the wall friction matters
-little. Cost: every step runs the 8 contacts per link (2 per link and wall)
-through the constraint solver, about 2-3x the wall-less robot's step time
-on CPU.
+foot spheres (its maze walls' contacts, envs/ant.py). The walls are
+frictionless (condim 1, priority 1 so that it overrides the links' condim
+3): MuJoCo C and MJX orient a capsule-on-plane contact's friction pyramid
+differently when the capsule points into the plane (envs/ant.py), which a
+swimmer hitting a wall head-on does; the contact normal, all that condim 1
+uses, agrees. rllab's walls were condim-3 boxes; in the viscous fluid the
+wall friction matters little. Cost: every step runs the 8 contacts per link
+(2 per link and wall) through the constraint solver, about 2-3x the
+wall-less robot's step time on CPU.
 
 Objects are not part of the `Task` (the task carries only the start qpos
 and qvel, and the goal space is empty): `reset` draws them from its key and
