@@ -16,6 +16,7 @@ import os
 from typing import ClassVar
 
 import envs
+from envs import locomotion
 from mjx_scales import agent, hippo, networks, task_training
 from train import on_policy, skill_plots
 from train.experiment import Experiment
@@ -23,8 +24,8 @@ from train.experiment import Experiment
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
 # or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`).
 METHODS = ('hippo', 'flat')
-# The env's dynamics multipliers (envs/locomotion.py), passed on when not 1.
-DYNAMICS = ('mass_scale', 'damping_scale', 'inertia_scale', 'friction_scale')
+# The env's dynamics multipliers, passed on when not 1.
+DYNAMICS = tuple(f.name for f in dataclasses.fields(locomotion.DynamicsFields))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,9 +55,10 @@ class HiPPOTask(on_policy.OnPolicyFields):
   init_std: float = 1.0
   # Gather's weight on the pretraining CoM-speed reward (0: sparse).
   com_reward: float = 0.0
-  # Multipliers on the robot's masses, joint damping, inertias and
-  # frictions (envs/locomotion.py): Table 2.1 evaluates a run with each
-  # raised (`python -m train transfer_table`); 1 trains on the thesis's.
+  # envs/locomotion.DynamicsFields, listed here so that --help shows them
+  # with the task: multipliers on the robot's masses, joint damping,
+  # inertias and frictions. Table 2.1 evaluates a run with each raised
+  # (`python -m train.transfer_table`); 1 trains on the thesis's robot.
   mass_scale: float = 1.0
   damping_scale: float = 1.0
   inertia_scale: float = 1.0
