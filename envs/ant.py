@@ -143,6 +143,13 @@ def ant_mjcf(name: str, sim_dt: float, gear: float, arena: str = '',
 </mujoco>"""
 
 
+
+def torso_out_of_range(data: mjx.Data,
+                       z_range: tuple[float, float]) -> jax.Array:
+  """[] bool: the torso's height (qpos[2]) is outside z_range, a fall."""
+  low, high = z_range
+  return (data.qpos[2] < low) | (data.qpos[2] > high)
+
 class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
   """Goal-conditioned Ant; goal = CoM xy."""
 
@@ -202,9 +209,7 @@ class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
                           -1)
 
   def _failure(self, data: mjx.Data) -> jax.Array:
-    z = data.qpos[2]
-    low, high = self.config.z_range
-    return (z < low) | (z > high)
+    return torso_out_of_range(data, self.config.z_range)
 
   # -- tasks -------------------------------------------------------------
 

@@ -85,6 +85,4 @@ class EgoAnt(locomotion.CoMSpeedTask):
     return qpos, jp.zeros(self.mj_model.nv)
 
   def _failure(self, data: mjx.Data) -> jax.Array:
-    z = data.qpos[2]
-    low, high = self.config.z_range
-    return (z < low) | (z > high)
+    return ant.torso_out_of_range(data, self.config.z_range)
