@@ -78,6 +78,12 @@ class MjxTaskEnv(brax_base.Env):
     self.mjx_model = mjx.put_model(self.mj_model)
     self._init_qpos = jp.asarray(self.mj_model.qpos0)
     self._post_init()
+    # Traced once per env and input shape, not once per call site: a
+    # program resets and steps its env in several places (training
+    # rollouts, evaluation, Brownian expansion), and tracing MJX takes
+    # seconds each time. XLA inlines the calls, so the program is unchanged.
+    self._jit_reset = jax.jit(self._reset)
+    self._jit_step = jax.jit(self._step)
 
   # -- model ---------------------------------------------------------------
 
@@ -95,6 +101,13 @@ class MjxTaskEnv(brax_base.Env):
 
   def reset(self, rng: jax.Array, task: Task | None = None) -> State:
     """Starts an episode on `task` (drawn from the env's distribution if None)."""
+    return self._jit_reset(rng, task)
+
+  def step(self, state: State, action: jax.Array) -> State:
+    """Applies `action` in [-1, 1]^action_size for one control step."""
+    return self._jit_step(state, action)
+
+  def _reset(self, rng: jax.Array, task: Task | None) -> State:
     rng, task_key = jax.random.split(rng)
     if task is None:
       task = self.sample_task(task_key)
@@ -111,8 +124,7 @@ class MjxTaskEnv(brax_base.Env):
     zero = jp.zeros((), jp.float32)
     return State(data, obs, zero, zero, metrics, info)
 
-  def step(self, state: State, action: jax.Array) -> State:
-    """Applies `action` in [-1, 1]^action_size for one control step."""
+  def _step(self, state: State, action: jax.Array) -> State:
     data = state.pipeline_state
     data = data.replace(ctrl=self._ctrl_from_action(action, data))
 
