@@ -213,6 +213,38 @@ def point_env():
   return envs.make('point_2d')
 
 
+def test_a_program_traces_the_env_once_for_all_its_call_sites():
+  # Tracing MJX takes seconds; an outer iteration resets and steps its env
+  # in several places (training, evaluation, Brownian expansion).
+  traced = {'reset': 0, 'step': 0}
+
+  class Counting(type(envs.make('point_2d'))):
+    def _reset(self, rng, task):
+      traced['reset'] += 1
+      return super()._reset(rng, task)
+
+    def _step(self, state, action):
+      traced['step'] += 1
+      return super()._step(state, action)
+
+  env = Counting()
+
+  def program(keys):
+    states = jax.vmap(env.reset)(keys)
+    for _ in range(3):  # three call sites, as unrolled code has
+      states = jax.vmap(env.step)(states, jp.ones((keys.shape[0], 2)))
+    again = jax.vmap(env.reset)(keys)
+    return states.data.qpos - again.data.qpos
+
+  keys = jax.random.split(jax.random.PRNGKey(0), 3)
+  moved = jax.jit(program)(keys)
+  assert traced == {'reset': 1, 'step': 1}
+  assert float(jp.abs(moved).min()) > 0  # the steps did move the mass
+  # One traced step serves another batch size: vmap batches its jaxpr.
+  jax.vmap(env.step)(jax.vmap(env.reset)(keys[:2]), jp.zeros((2, 2)))
+  assert traced == {'reset': 1, 'step': 1}
+
+
 # A policy that never moves.
 _STILL = rollout.stateless(lambda p, obs, k: (jp.zeros((obs.shape[0], 2)), {}))
 
