@@ -1,7 +1,8 @@
 """Seconds per compiled outer iteration of a preset, against raw MJX stepping.
 
-For each preset: compile time of init and of the first outer iteration,
-steady seconds per outer iteration (median of --repeats), the env steps it
+For each preset: compile time of init and of the first outer iteration
+(with the part of it spent tracing and lowering, which the compilation
+cache does not skip), steady seconds per outer iteration (median of --repeats), the env steps it
 simulates per second, and raw vmapped `mjx.step` of the same model at the
 same batch (episodes per policy iteration) and horizon, measured in the same
 process. The programs are the launcher's (`train.runner.programs`); `--seeds
@@ -51,11 +52,18 @@ def bench_preset(name: str, config, seeds: int, repeats: int):
                               base_seed=config.seed)
   keys = runner.seed_keys(options)
   init_fn, step_fn = runner.programs(exp, seeds)
-  init, step = jax.jit(init_fn), jax.jit(step_fn)
+  # Tracing (Python) is timed apart from XLA's compile: the compilation
+  # cache skips the compile on a second launch, not the trace.
   start = time.perf_counter()
+  lowered = jax.jit(init_fn).trace(keys).lower()
+  init_trace_s = time.perf_counter() - start
+  init = lowered.compile()
   state = jax.block_until_ready(init(keys))
   init_s = time.perf_counter() - start
   start = time.perf_counter()
+  lowered = jax.jit(step_fn).trace(state).lower()
+  step_trace_s = time.perf_counter() - start
+  step = lowered.compile()
   state, metrics = jax.block_until_ready(step(state))
   first_s = time.perf_counter() - start
   times = []
@@ -71,7 +79,8 @@ def bench_preset(name: str, config, seeds: int, repeats: int):
   steps = exp.env_steps_per_iteration * seeds
   return {'preset': name, 'device': jax.devices()[0].device_kind,
           'seeds': seeds, 'num_envs': config.num_envs, 'horizon': horizon,
-          'init_compile_s': init_s, 'first_iteration_s': first_s,
+          'init_trace_s': init_trace_s, 'init_compile_s': init_s,
+          'step_trace_s': step_trace_s, 'first_iteration_s': first_s,
           'iteration_s': iter_s, 'env_steps_per_iteration': steps,
           'env_steps_per_s': steps / iter_s, 'raw_mjx_steps_per_s': raw,
           'fraction_of_raw': steps / iter_s / raw,
@@ -103,7 +112,7 @@ def main(argv=None) -> int:
     row = bench_preset(name, configured[name], args.seeds, args.repeats)
     rows.append(row)
     print(json.dumps(row), flush=True)
-  cols = ['preset', 'seeds', 'num_envs', 'init_compile_s',
+  cols = ['preset', 'seeds', 'num_envs', 'init_compile_s', 'step_trace_s',
           'first_iteration_s', 'iteration_s', 'env_steps_per_s',
           'raw_mjx_steps_per_s', 'fraction_of_raw']
   throughput.report(rows, cols, f'device: {rows[0]["device"]}', args.json)

@@ -59,6 +59,8 @@ def test_outer_iteration_reports_a_start_presets_own_metric(tmp_path):
   assert 0.0 <= row['task_metric_after'] <= 1.0
   assert row['env_steps_per_iteration'] == 12 * 60 * 2 * tiny.SEEDS
   assert row['iteration_s'] > 0 and row['raw_mjx_steps_per_s'] > 0
+  assert 0 < row['step_trace_s'] < row['first_iteration_s']
+  assert 0 < row['init_trace_s'] < row['init_compile_s']
 
 
 @pytest.mark.parametrize('argv', [['no_such_preset'],
