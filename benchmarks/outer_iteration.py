@@ -2,10 +2,10 @@
 
 For each preset: compile time of init and of the first outer iteration
 (with the part of it spent tracing and lowering, which the compilation
-cache does not skip), steady seconds per outer iteration (median of --repeats), the env steps it
-simulates per second, and raw vmapped `mjx.step` of the same model at the
-same batch (episodes per policy iteration) and horizon, measured in the same
-process. The programs are the launcher's (`train.runner.programs`); `--seeds
+cache does not skip), steady seconds per outer iteration (median of
+--repeats), the env steps it simulates per second, and raw vmapped
+`mjx.step` of the same model at the same batch (episodes per policy
+iteration) and horizon, measured in the same process. The programs are the launcher's (`train.runner.programs`); `--seeds
 N` times the vmapped N-seed sweep program instead of one seed's.
 
 Usage:

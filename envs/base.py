@@ -81,7 +81,7 @@ class MjxTaskEnv(brax_base.Env):
     # Traced once per env and input shape, not once per call site: a
     # program resets and steps its env in several places (training
     # rollouts, evaluation, Brownian expansion), and tracing MJX takes
-    # seconds each time. XLA inlines the calls, so the program is unchanged.
+    # seconds each time. XLA inlines the calls (the steady rate is as before).
     self._jit_reset = jax.jit(self._reset)
     self._jit_step = jax.jit(self._step)
 

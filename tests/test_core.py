@@ -213,12 +213,12 @@ def point_env():
   return envs.make('point_2d')
 
 
-def test_a_program_traces_the_env_once_for_all_its_call_sites():
+def test_a_program_traces_the_env_once_for_all_its_call_sites(point_env):
   # Tracing MJX takes seconds; an outer iteration resets and steps its env
   # in several places (training, evaluation, Brownian expansion).
   traced = {'reset': 0, 'step': 0}
 
-  class Counting(type(envs.make('point_2d'))):
+  class Counting(type(point_env)):
     def _reset(self, rng, task):
       traced['reset'] += 1
       return super()._reset(rng, task)
