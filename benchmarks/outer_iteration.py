@@ -5,8 +5,9 @@ For each preset: compile time of init and of the first outer iteration
 cache does not skip), steady seconds per outer iteration (median of
 --repeats), the env steps it simulates per second, and raw vmapped
 `mjx.step` of the same model at the same batch (episodes per policy
-iteration) and horizon, measured in the same process. The programs are the launcher's (`train.runner.programs`); `--seeds
-N` times the vmapped N-seed sweep program instead of one seed's.
+iteration) and horizon, measured in the same process. The programs are
+the launcher's (`train.runner.programs`); `--seeds N` times the vmapped
+N-seed sweep program instead of one seed's.
 
 Usage:
   python benchmarks/outer_iteration.py goalgan_point2d goalgan_ant_maze \
