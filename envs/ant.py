@@ -143,12 +143,12 @@ def ant_mjcf(name: str, sim_dt: float, gear: float, arena: str = '',
 </mujoco>"""
 
 
-
 def torso_out_of_range(data: mjx.Data,
                        z_range: tuple[float, float]) -> jax.Array:
   """[] bool: the torso's height (qpos[2]) is outside z_range, a fall."""
   low, high = z_range
   return (data.qpos[2] < low) | (data.qpos[2] > high)
+
 
 class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
   """Goal-conditioned Ant; goal = CoM xy."""
