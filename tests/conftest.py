@@ -73,7 +73,9 @@ def x64():
 
 # Modules whose tests compile the same tests/tiny.py outer iteration: one
 # xdist worker runs them one after another, so all but the first find it in
-# the session's compilation cache (side by side, each compiled it).
+# the session's compilation cache (side by side, each compiled it). Their
+# file order matters: lowering can depend on what the process traced
+# before, and with test_evaluate first, test_benchmarks missed the cache.
 _TINY_PROGRAM_MODULES = ('test_evaluate', 'test_reverse_curriculum',
                          'test_benchmarks')
 
