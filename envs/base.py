@@ -82,6 +82,7 @@ class MjxTaskEnv(brax_base.Env):
     # program resets and steps its env in several places (training
     # rollouts, evaluation, Brownian expansion), and tracing MJX takes
     # seconds each time. XLA inlines the calls (the steady rate is as before).
+    # Subclasses extend `_reset` and `_step`, so all of a step is inside.
     self._jit_reset = jax.jit(self._reset)
     self._jit_step = jax.jit(self._step)
 

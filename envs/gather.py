@@ -179,9 +179,9 @@ class GatherTask(locomotion.CoMSpeedTask):
 
   # -- the env contract -------------------------------------------------------
 
-  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+  def _reset(self, rng: jax.Array, task: base.Task | None) -> base.State:
     rng, objects_key = jax.random.split(rng)
-    state = super().reset(rng, task)
+    state = super()._reset(rng, task)
     info = dict(state.info, objects=self.sample_objects(objects_key),
                 object_alive=jp.ones((self.num_objects,), bool))
     zero = jp.zeros((), jp.float32)
@@ -197,9 +197,9 @@ class GatherTask(locomotion.CoMSpeedTask):
                 object_alive=jp.asarray(alive, bool))
     return state.replace(obs=self._get_obs(state.data, info), info=info)
 
-  def step(self, state: base.State, action: jax.Array) -> base.State:
+  def _step(self, state: base.State, action: jax.Array) -> base.State:
     # Physics, the CoM metrics and the proxy reward (CoM speed - control).
-    state = super().step(state, action)
+    state = super()._step(state, action)
     proxy = state.reward
     com = self.com(state.data)
     objects, alive = state.info['objects'], state.info['object_alive']

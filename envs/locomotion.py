@@ -82,15 +82,15 @@ class CoMSpeedTask(base.MjxTaskEnv):
   def _arena_mjcf(self, arena: str = '') -> str:
     raise NotImplementedError
 
-  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
-    state = super().reset(rng, task)
+  def _reset(self, rng: jax.Array, task: base.Task | None) -> base.State:
+    state = super()._reset(rng, task)
     com = self.com(state.data)
     return state.replace(metrics=dict(state.metrics, com_x=com[0],
                                       com_y=com[1], com_speed=jp.zeros(())))
 
-  def step(self, state: base.State, action: jax.Array) -> base.State:
+  def _step(self, state: base.State, action: jax.Array) -> base.State:
     before = self.com(state.data)
-    state = super().step(state, action)
+    state = super()._step(state, action)
     com = self.com(state.data)
     speed = jp.linalg.norm(com - before) / self.config.ctrl_dt
     action = jp.clip(action, -1.0, 1.0)

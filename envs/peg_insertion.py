@@ -195,9 +195,9 @@ class PegInsertion(base.MjxTaskEnv):
     box_base = task.goal - jp.asarray([0.0, 0.0, BOX_TOP])
     return data.replace(mocap_pos=box_base[None].astype(data.mocap_pos.dtype))
 
-  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+  def _reset(self, rng: jax.Array, task: base.Task | None) -> base.State:
     rng, noise_key = jax.random.split(rng)
-    state = super().reset(rng, task)
+    state = super()._reset(rng, task)
     goal = state.info['task'].goal
     noise = self.config.perception_std * jax.random.normal(noise_key, (2,))
     estimate = goal.at[:2].add(noise)
@@ -210,8 +210,8 @@ class PegInsertion(base.MjxTaskEnv):
     # most servo_gain * max_step.
     return self._position_targets(action, data, self.config.max_step)
 
-  def step(self, state: base.State, action: jax.Array) -> base.State:
-    state = super().step(state, action)
+  def _step(self, state: base.State, action: jax.Array) -> base.State:
+    state = super()._step(state, action)
     return state.replace(done=jp.zeros_like(state.done))
 
   def achieved_goal(self, data: mjx.Data) -> jax.Array:

@@ -216,9 +216,9 @@ class SwimmerMaze(swimmer.Swimmer):
                                     info['task'].goal)
     return jp.concatenate([agent, readings.astype(agent.dtype)])
 
-  def step(self, state: base.State, action: jax.Array) -> base.State:
+  def _step(self, state: base.State, action: jax.Array) -> base.State:
     # The Swimmer's step rewards CoM speed; the maze rewards success only.
-    state = super().step(state, action)
+    state = super()._step(state, action)
     return state.replace(reward=state.info['success'])
 
   def sample_task(self, key: jax.Array) -> base.Task:
