@@ -1,10 +1,10 @@
-"""Draws docs/figures/arm_key_rho0_set_session24.png: the key task's stored
+"""Draws docs/figures/arm_key_rho0_set.png: the key task's stored
 rho_0 proxy set before and after session 24's cell seeding, side view of the
 heel, coloured by whether the key is in the lock. Run from the repository
 root:
   git show 3adc9b1:envs/data/arm_key_starts.npz > /tmp/old_key.npz
   python docs/results/plot_arm_key_rho0_set.py /tmp/old_key.npz \
-      envs/data/arm_key_starts.npz docs/figures/arm_key_rho0_set_session24.png
+      envs/data/arm_key_starts.npz docs/figures/arm_key_rho0_set.png
 """
 import sys
 

@@ -1,11 +1,11 @@
-"""Draws docs/figures/fig_3_7_rejection_oracle_cpu_session24.png from the CSVs here.
+"""Draws docs/figures/fig_3_7_rejection_oracle_cpu.png from the CSVs here.
 
 Fig. 3.7 with the rejection oracle: coverage against outer iteration at
 N = 4, 5, 6, mean +- std over seeds. The oracle's seeds come from several
 sessions' CSVs (N = 4: seeds 0-1 from session 17, 2-4 from session 24,
 whose seeds 2-3 replace session 19's shorter runs of them; N = 5, 6: seeds
 0-1 from session 17, 2-4 from session 23). Run from the repository root:
-  python docs/results/plot_fig_3_7_oracle.py docs/figures/fig_3_7_rejection_oracle_cpu_session24.png
+  python docs/results/plot_fig_3_7_oracle.py docs/figures/fig_3_7_rejection_oracle_cpu.png
 """
 import collections
 import csv
@@ -17,14 +17,14 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np
 
 RESULTS = 'docs/results/'
-ORACLE_S17 = 'fig_3_7_rejection_oracle_cpu_session17.csv'
+ORACLE_S17 = 'fig_3_7_rejection_oracle_seeds_0_1_cpu.csv'
 ORACLE_N4 = ('Rejection oracle (CPU, s17, s24)', 'C3',
-             (ORACLE_S17, 'fig_3_7_rejection_oracle_n4_seeds_2_4_cpu_session24.csv'))
+             (ORACLE_S17, 'fig_3_7_rejection_oracle_n4_seeds_2_4_cpu.csv'))
 ORACLE_N56 = ('Rejection oracle (CPU, s17, s23)', 'C3',
-              (ORACLE_S17, 'fig_3_7_rejection_oracle_n56_cpu_session23.csv'))
-BASELINES_CPU_S15 = 'fig_3_7_baselines_cpu_session15.csv'
-GOAL_GAN_H200 = 'goalgan_point456d_h200_session12.csv'
-UNIFORM_H200 = 'uniform_point456d_h200_session11.csv'
+              (ORACLE_S17, 'fig_3_7_rejection_oracle_n56_cpu.csv'))
+BASELINES_CPU_S15 = 'fig_3_7_baselines_point4d_3seeds_cpu.csv'
+GOAL_GAN_H200 = 'goalgan_point456d_generator_target_h200.csv'
+UNIFORM_H200 = 'uniform_point456d_h200.csv'
 # (label, colour, csv, run, seeds kept (None: all)) per dimension.
 CURVES = {
     4: [(*ORACLE_N4, 'rejection_n4', None),

@@ -1,4 +1,4 @@
-"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu_session25.png from a CSV here.
+"""Draws docs/figures/fig_3_9a_gmaze_methods_cpu.png from a CSV here.
 
 Fig. 3.9a: success from rho_0 against outer iteration in the point-mass G
 maze, every start method of Sec. 3.7, mean +- std over seeds. The CSV holds
@@ -9,7 +9,7 @@ self-play's seeds 1-4 from theirs (session 23), Uniform's seeds 1-2 (rerun to
 30) and the oracle's seed 1 from theirs (session 24), the oracle's seed 2
 from its own (to 10 in session 24, resumed to 30 in session 25), the others from docs/lab_notes.md's tables (sessions 9, 11 and 16;
 self-play from its own CSV). Run from the repository root:
-  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu_session25.png
+  python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu.png
 """
 import sys
 

@@ -1,4 +1,4 @@
-"""Draws docs/figures/fig_4_3a_four_rooms_cpu_session25.png from a CSV here.
+"""Draws docs/figures/fig_4_3a_four_rooms_seed0_cpu.png from a CSV here.
 
 Fig. 4.3a / 4.4 in the four rooms: coverage (256 fixed uniform feasible
 goals) against outer iteration (one HER epoch) for DDPG+HER, BC+HER with
@@ -8,7 +8,7 @@ session 25's runs). Seed 0, every iteration, from session 25's run folders
 (CPU, one core each). The bars are the original code's HER (0.44-0.62) and
 goalGAIL (0.83-0.86) at iteration 10 (environments.md). Run from the
 repository root:
-  python docs/results/plot_fig_4_3a.py docs/figures/fig_4_3a_four_rooms_cpu_session25.png
+  python docs/results/plot_fig_4_3a.py docs/figures/fig_4_3a_four_rooms_seed0_cpu.png
 """
 import sys
 
@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 
 from plot_fig_3_7_oracle import load, seeds_label  # pylint: disable=wrong-import-position
 
-DATA = 'fig_4_3a_four_rooms_cpu_session25.csv'
+DATA = 'fig_4_3a_four_rooms_seed0_cpu.csv'
 CURVES = (
     ('her_four_rooms', 'DDPG+HER', 'C0'),
     ('bc_her_four_rooms', 'BC+HER, expert relabelling', 'C1'),

@@ -1,4 +1,4 @@
-"""Draws docs/figures/fig_4_3a_4_5_four_rooms_cpu_session30.png from CSVs here.
+"""Draws docs/figures/fig_4_3a_4_5_four_rooms_cpu.png from CSVs here.
 
 Four rooms, coverage against outer iteration (one HER epoch):
 - left, Fig. 4.3a with the planner's exact demonstrations, mean +- std over
@@ -11,7 +11,7 @@ Four rooms, coverage against outer iteration (one HER epoch):
   curves (dotted); dashed, a milder expert (sigma 0.5, eps 0.3: 97% of
   goals in 160 steps; goalGAIL's from session 30).
 Run from the repository root:
-  python docs/results/plot_fig_4_5.py docs/figures/fig_4_3a_4_5_four_rooms_cpu_session30.png
+  python docs/results/plot_fig_4_5.py docs/figures/fig_4_3a_4_5_four_rooms_cpu.png
 """
 import sys
 
@@ -21,9 +21,9 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 
 from plot_fig_3_7_oracle import load, seeds_label  # pylint: disable=wrong-import-position
 
-EXACT = ('fig_4_3a_four_rooms_cpu_session25.csv',
-         'fig_4_3a_4_5_four_rooms_cpu_session29.csv',
-         'fig_4_3a_4_5_four_rooms_cpu_session30.csv')
+EXACT = ('fig_4_3a_four_rooms_seed0_cpu.csv',
+         'fig_4_3a_4_5_four_rooms_seeds_0_1_cpu.csv',
+         'fig_4_3a_4_5_four_rooms_seeds_1_2_cpu.csv')
 NOISY = EXACT[1:]
 CURVES = (
     ('her_four_rooms', 'DDPG+HER', 'C0'),
