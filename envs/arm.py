@@ -3,7 +3,7 @@
 Thesis 3.7 and A.4; rllab-curriculum's `arm3d_disc` and `arm3d_key` envs.
 Coordinates are in the arm's shoulder frame, the world frame here: the
 shoulder pan axis is the world z axis through the origin, x points forward,
-y left, z up. Targets (environments.md, "4. Reverse Curriculum"):
+y left, z up. Targets (docs/reference-facts.md, reverse curriculum):
 
   Ring on Peg: the ring's centre at the peg bottom (0, 0.3, -0.4).
   Key insertion: heel (0, 0.3, -0.7), top (0, 0.3, -0.4), side

@@ -2,7 +2,7 @@
 
 Model: envs/ant.py's Ant (its legs, contacts and Euler integration) with the
 motors of rllab's "low-gear" Ant that HiPPO's Ant Gather used
-(environments.md: gear 30 on a [-1, 1] control, timestep 0.01). rllab
+(docs/reference-facts.md: gear 30 on a [-1, 1] control, timestep 0.01). rllab
 steps the model once per control step (frame skip 1), so `ctrl_dt` is the
 0.01 s physics step; the original integrated with RK4, we keep the Ant's
 semi-implicit Euler (envs/ant.py says why).

@@ -1,7 +1,8 @@
 """A shortest-path planner for the maze point tasks: goalGAIL's demonstrator.
 
 The thesis's four-rooms demonstrations come from "a planner expert"
-(environments.md: 20 of them). This one plans on the maze's grid: a table of
+(20 of them, docs/reference-facts.md). This one plans on the maze's grid: a
+table of
 the next cell on a shortest 4-neighbour path between any two free cells
 (built once with numpy), then, on the device, a step towards that cell's
 centre, or straight to the goal from its own cell or a neighbouring one. Two

@@ -75,8 +75,8 @@ register('snake', functools.partial(swimmer.Swimmer, num_links=5))
 register('low_gear_ant', ego_ant.EgoAnt)
 # Gather (ch. 2.5, A.1; 2.7, A.2): R 6 and 5k low-level steps for the
 # Swimmer; HiPPO's Snake Gather keeps R 6 with 8k steps (A.2,
-# environments.md), SNN4HRL's grows to R 10 with the horizon in proportion
-# (A.1).
+# docs/reference-facts.md), SNN4HRL's grows to R 10 with the horizon in
+# proportion (A.1).
 register('swimmer_gather', gather.Gather)
 register('snake_gather', functools.partial(gather.Gather, num_links=5,
                                            episode_length=8000))

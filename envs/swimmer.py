@@ -1,13 +1,13 @@
 """Swimmer and Snake in a viscous plane: SNN4HRL's skill-pretraining robots (ch. 2.4-2.5, A.1).
 
-Model (written here, after environments.md's rllab robots): a chain of
+Model (written here, after docs/reference-facts.md's rllab robots): a chain of
 `num_links` capsules (length 1, radius 0.1) on a planar root (slide x, slide
 y, hinge z); `num_links - 1` hinges of +-100 deg, each with a +-50 N m motor.
 3 links is the Swimmer, 5 the Snake (A.2). Fluid: viscosity 0.1 and density
 4000 through MuJoCo's inertia-box drag (supported by MJX), Euler, no
 contacts, timestep 1 ms and 50 sub-steps per 0.05 s control step.
 
-Pretraining task (environments.md, `swimmer_env.py`): reward the speed of
+Pretraining task (docs/reference-facts.md, SNN4HRL): reward the speed of
 the centre of mass in any direction, minus 0.5e-2 |a|^2 on the [-1, 1]
 action; no termination, 500 steps (envs/locomotion.py, shared with the
 Ant). The observation is egocentric, qpos[2:] + qvel (the CoM xy is left

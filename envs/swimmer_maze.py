@@ -5,8 +5,8 @@ layout's 'r' cell, and must bring its centre of mass (CoM, `Swimmer.com`)
 into the 'g' cell (envs/maze.py's grids and coordinates). Maze 0 is the
 U-maze (rllab id 0, `u_maze`: the goal 2 s north of the start, the corridor
 east), Maze 1 its north-south reflection (id 8), Mazes 2 and 3 the
-east-west mirror image (id 9) and its reflection (id 10); environments.md
-infers the ids 8-10.
+east-west mirror image (id 9) and its reflection (id 10); the ids 8-10
+are inferred (docs/reference-facts.md).
 
 Scaling. The Snake's Maze 0 ran with `maze_size_scaling` s = 7 (A.1 and
 the run script). The Swimmer's scaling is not in the facts we have; rllab's

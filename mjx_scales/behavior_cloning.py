@@ -30,7 +30,7 @@ class BCConfig:
   # HER's epoch (50 cycles x 200 batches) in gradient steps, so a BC
   # iteration takes as many actor steps as BC+HER's.
   updates_per_iteration: int = 10_000
-  batch_size: int = 96  # goalGAIL's expert batch (environments.md).
+  batch_size: int = 96  # goalGAIL's expert batch (docs/reference-facts.md).
   learning_rate: float = 1e-3
   expert_relabel: bool = True
   eval_every: int = 1

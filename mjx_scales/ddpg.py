@@ -24,7 +24,7 @@ from mjx_scales.ppo import PolicyOptimizer
 
 @dataclasses.dataclass(frozen=True)
 class DDPGConfig:
-  # goalGAIL's DDPG+HER (environments.md): lr 1e-4, 2 x 256 nets.
+  # goalGAIL's DDPG+HER (docs/reference-facts.md): lr 1e-4, 2 x 256 nets.
   actor_learning_rate: float = 1e-4
   critic_learning_rate: float = 1e-4
   gamma: float = 0.99

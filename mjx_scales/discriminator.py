@@ -22,8 +22,8 @@ from mjx_scales import networks, replay
 
 @dataclasses.dataclass(frozen=True)
 class DiscriminatorConfig:
-  # goalGAIL (environments.md): 2 x 256 tanh over (s, s', g), penalty 10,
-  # input noise 0.15, Adam.
+  # goalGAIL (docs/reference-facts.md): 2 x 256 tanh over (s, s', g),
+  # penalty 10, input noise 0.15, Adam.
   hidden: tuple[int, ...] = (256, 256)
   activation: str = 'tanh'
   learning_rate: float = 1e-4

@@ -35,8 +35,9 @@ from mjx_scales.ppo import PolicyOptimizer
 class HERTrainingConfig:
   num_envs: int = 2  # episodes per cycle (baselines: rollout_batch_size 2).
   horizon: int = 300
-  cycles: int = 50  # n_cycles (environments.md).
-  updates_per_cycle: int = 200  # n_batches in the maze (environments.md).
+  cycles: int = 50  # n_cycles (docs/reference-facts.md).
+  # n_batches in the maze (docs/reference-facts.md).
+  updates_per_cycle: int = 200
   batch_size: int = 256
   # 1e6 transitions (baselines' buffer_size) at T = 300.
   replay_episodes: int = 3333
@@ -53,7 +54,7 @@ class HERTrainingConfig:
   # every epoch (the thesis anneals it so the agent can outgrow the expert).
   bc_weight: float = 0.0
   bc_anneal: float = 1.0
-  expert_batch: int = 96  # goalGAIL's expert batch (environments.md).
+  expert_batch: int = 96  # goalGAIL's expert batch (docs/reference-facts.md).
   # Expert relabelling: every expert transition's goal becomes a later state
   # of its own demonstration (Algorithm 7's g_j <- s_{t+k'}).
   expert_relabel: bool = True
@@ -63,7 +64,7 @@ class HERTrainingConfig:
   # expert batches of expert_batch.
   gail_weight: float = 0.0
   gail_anneal: float = 1.0
-  discriminator_updates: int = 100  # goalGAIL's maze (environments.md).
+  discriminator_updates: int = 100  # goalGAIL's maze (docs/reference-facts.md).
 
 
 class OffPolicyLearner(NamedTuple):

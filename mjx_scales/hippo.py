@@ -27,7 +27,7 @@ from mjx_scales import rollout, skills, task_training
 
 @dataclasses.dataclass(frozen=True)
 class HiPPOConfig:
-  """Appendix A.2 and environments.md's HiPPO settings."""
+  """Appendix A.2 and docs/reference-facts.md's HiPPO settings."""
 
   num_skills: int = 6
   p_min: int = 5
@@ -83,7 +83,7 @@ def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
               manager_hidden=(32, 32), value_hidden=(64, 64),
               integration: str = 'bilinear',
               init_std: float = 1.0, act: str = 'tanh') -> HiPPONets:
-  """environments.md: manager (32, 32) categorical, bilinear SNN skills
+  """docs/reference-facts.md: manager (32, 32) categorical, bilinear SNN skills
   (64, 64)."""
   k = config.num_skills
   manager = networks.ActorCritic(

@@ -22,7 +22,7 @@ from mjx_scales.ppo import PolicyOptimizer
 
 @dataclasses.dataclass(frozen=True)
 class SkillTrainingConfig:
-  num_skills: int = 6  # environments.md: latent_dim 6.
+  num_skills: int = 6  # docs/reference-facts.md: latent_dim 6.
   num_envs: int = 100  # 50k steps per iteration at horizon 500.
   horizon: int = 500
   gamma: float = 0.99

@@ -15,7 +15,7 @@ xla_workarounds.avoid_cpu_deadlock()
 xla_workarounds.compile_fast_on_cpu()
 
 
-def _session_cache_dir() -> str:
+def _run_cache_dir() -> str:
   # pytest-xdist's workers share one run id, so they share one cache.
   run_id = os.environ.get('PYTEST_XDIST_TESTRUNUID')
   if run_id is None:
@@ -25,14 +25,14 @@ def _session_cache_dir() -> str:
   return path
 
 
-# One fresh persistent compilation cache for the session, set before any
+# One fresh persistent compilation cache for the test run, set before any
 # test module imports: the user's cache stays out of it, and a program that
 # several tests compile (tests/tiny.py) compiles once.
-os.environ[runner.JAX_CACHE_ENV] = _session_cache_dir()
+os.environ[runner.JAX_CACHE_ENV] = _run_cache_dir()
 
 
-@pytest.fixture(scope='session', autouse=True)
-def _compilation_cache():
+def pytest_sessionstart():
+  # Once per process (each xdist worker too), before any test runs.
   runner.enable_compilation_cache()
 
 
@@ -73,7 +73,7 @@ def x64():
 
 # Modules whose tests compile the same tests/tiny.py outer iteration: one
 # xdist worker runs them one after another, so all but the first find it in
-# the session's compilation cache (side by side, each compiled it). Their
+# the test run's compilation cache (side by side, each compiled it). Their
 # file order matters: lowering can depend on what the process traced
 # before, and with test_evaluate first, test_benchmarks missed the cache.
 _TINY_PROGRAM_MODULES = ('test_evaluate', 'test_reverse_curriculum',

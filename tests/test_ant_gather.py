@@ -79,9 +79,10 @@ def _results() -> dict:
               apples=apples)
 
 
-def test_registered_settings_follow_a2_and_environments_md():
+def test_registered_settings_follow_a2_and_reference_facts():
   cfg = envs.get_config(NAME)
-  # environments.md: gear 30, timestep 0.01 (frame skip 1); A.2: 5000 steps.
+  # docs/reference-facts.md: gear 30, timestep 0.01 (frame skip 1);
+  # A.2: 5000 steps.
   assert (cfg.gear, cfg.sim_dt, cfg.ctrl_dt, cfg.episode_length) == (
       30.0, 0.01, 0.01, 5000)
   assert (cfg.activity_range, cfg.n_bins, cfg.death_reward) == (6.0, 10, -10.0)

@@ -49,7 +49,7 @@ def test_outer_iteration_reports_a_start_presets_own_metric(tmp_path):
   # Start presets log success from rho_0, not coverage; the script once
   # read 'coverage' after timing everything and lost a GPU call's row.
   from benchmarks import outer_iteration
-  # The sweep that tests/test_evaluate.py launches, from the session's cache.
+  # The sweep that tests/test_evaluate.py launches, from the test run's cache.
   out = tmp_path / 'rows.json'
   assert outer_iteration.main([
       'brownian_gmaze', '--repeats', '1', '--seeds', str(tiny.SEEDS),

@@ -148,7 +148,7 @@ _PROGRAMS = _Programs()
 
 @pytest.fixture(scope='module', autouse=True)
 def _compile_all(request):
-  items = [i for i in request.session.items if i.module is request.module]
+  items = [i for i in request.node.listchain()[0].items if i.module is request.module]
   names = sorted({i.callspec.params['name'] for i in items
                   if 'c_agreement' in i.name and hasattr(i, 'callspec')})
   _PROGRAMS.start(names)

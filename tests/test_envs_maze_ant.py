@@ -186,7 +186,7 @@ _PROGRAMS = _Programs()
 
 @pytest.fixture(scope='module', autouse=True)
 def _compile_all(request, module_fast_compile):
-  items = [i for i in request.session.items if i.module is request.module]
+  items = [i for i in request.node.listchain()[0].items if i.module is request.module]
   def names(prefix=''):
     return sorted({i.callspec.params['name'] for i in items
                    if hasattr(i, 'callspec') and 'name' in i.callspec.params

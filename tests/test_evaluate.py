@@ -54,7 +54,7 @@ def test_each_seed_is_measured_with_its_own_restored_state(sweep_run):
                                              iterations=1)
   exp = presets.build_experiment(config)
   measure = jax.jit(exp.evaluate, static_argnums=(2, 3))
-  # The launcher's sweep init (a hit in the session's compilation cache).
+  # The launcher's sweep init (a hit in the test run's compilation cache).
   init, _ = runner.programs(exp, tiny.SEEDS)
   seeds = [row['seed'] for row in result['seeds']]
   states = jax.jit(init)(jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds]))

@@ -556,7 +556,7 @@ def test_goalgail_trains_its_discriminator_inside_the_epoch():
   assert presets.PRESETS['gail_four_rooms']().future_p == 0.0
 
 
-def test_her_presets_keep_goalgails_settings_from_environments_md():
+def test_her_presets_keep_goalgails_settings_from_reference_facts():
   from mjx_scales import discriminator
   from train import presets
   her = presets.PRESETS['her_four_rooms']()

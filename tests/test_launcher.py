@@ -20,7 +20,7 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(REPO), str(REPO / 'tests')]
-# The session's compilation cache (tests/conftest.py) reaches the
+# The test run's compilation cache (tests/conftest.py) reaches the
 # subprocesses through the environment, so that they compile less.
 
 # pylint: disable=g-import-not-at-top,wrong-import-position

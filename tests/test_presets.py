@@ -21,7 +21,8 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   assert config.policy_iterations == 5  # 5 policy iterations per outer one
   assert config.num_envs == 100  # "each of which consists of 100 episodes"
   assert config.hidden == (32, 32) and config.activation == 'tanh'
-  assert config.init_std == 1.0  # rllab's GaussianMLPPolicy (environments.md)
+  # rllab's GaussianMLPPolicy (docs/reference-facts.md)
+  assert config.init_std == 1.0
   assert config.gan_iterations == 200
   # Eq. 3.5: c = 0; N = 4 departs on measurement (docs/lab_notes.md): the
   # original code's c = 1.
@@ -70,11 +71,11 @@ def test_ant_tasks_match_chapter_3_5():
 
 def test_multipath_gives_each_goal_up_to_four_attempts():
   # A.3: "the success rate of most goals is computed as an average of at
-  # most four attempts"; measured better (docs/lab_notes.md, session 5).
+  # most four attempts"; measured better (docs/experiment_log.md, 2026-12-14).
   for method in ('goalgan', 'uniform', 'sagg_riac'):
     config = presets.PRESETS[f'{method}_multipath']()
     assert config.episodes_per_env == 4 and config.num_envs == 100
-    assert not config.learn_std  # environments.md: fixed std
+    assert not config.learn_std  # docs/reference-facts.md: fixed std
 
 
 def test_every_preset_validates_and_cites_the_thesis():

@@ -1,7 +1,7 @@
 """The smallest configs that still run a whole outer iteration.
 
 Tests that compile the same program share one config from here, so that
-all but the first find it in the session's compilation cache
+all but the first find it in the test run's compilation cache
 (tests/conftest.py) instead of compiling it again.
 """
 

@@ -44,7 +44,7 @@ class PegInsertionTask:
   # episodes). Here 16 robots, each with its own hole, play one episode
   # each per iteration, and 30 iterations are 480 episodes. At two a
   # iteration with 2000 SAC steps each (`--num_envs 2 --iterations 60`),
-  # the critic diverged on so little data (session 27: Q 250 against the
+  # the critic diverged on so little data (2026-12-18: Q 250 against the
   # bound 1 / (1 - gamma) = 100 at iteration 32).
   iterations: int = 30
   num_envs: int = 16
@@ -67,7 +67,7 @@ class PegInsertionTask:
   # Clip SAC's critic targets at 1 / (1 - gamma), the largest return the
   # 0/1 reward allows. Unclipped, seed 1's Q passed that bound at
   # iteration 18 and success fell from 1.0 to 0; clipped, seeds 0 and 1
-  # held 1.0 from iteration 6 to 30 (session 28, CPU).
+  # held 1.0 from iteration 6 to 30 (CPU, 2026-12-20).
   clip_targets: bool = True
   # S_u(g): where contacts with the box near the hole may happen.
   region_radius: float = 0.03

@@ -4,7 +4,7 @@ HER is the baseline every goalGAIL curve of Fig. 4.3 is measured against,
 and the learner goalGAIL adds its demonstrations to: behavioural cloning
 (Eq. 4.1), expert relabelling and a goal-conditioned discriminator
 (Algorithm 7). The values are
-goalGAIL's DDPG+HER settings (environments.md, "DDPG+HER settings"); where
+goalGAIL's DDPG+HER settings (docs/reference-facts.md, goalGAIL); where
 that is silent the comment says whose default is used.
 """
 
@@ -48,7 +48,8 @@ class HERGoalReach:
   iterations: int = 100
   # One iteration is one HER epoch: `cycles` x (play num_envs episodes, take
   # updates_per_cycle gradient steps, move the targets).
-  num_envs: int = 2  # baselines' rollout_batch_size (environments.md silent).
+  # baselines' rollout_batch_size (docs/reference-facts.md is silent).
+  num_envs: int = 2
   horizon: int = 0  # 0: the task's own episode length (four rooms: 300).
   cycles: int = 50
   updates_per_cycle: int = 200  # the maze's n_batches.
@@ -57,10 +58,10 @@ class HERGoalReach:
   future_p: float = 0.8  # 'future' with replay_k 4.
   hidden: tuple[int, ...] = (256, 256)
   activation: str = 'relu'
-  # environments.md gives lr 1e-4 and gamma 1 - 1/300 (0 here picks
+  # docs/reference-facts.md gives lr 1e-4 and gamma 1 - 1/300 (0 here picks
   # 1 - 1/horizon). Our episodes end at the goal, so a return is gamma^k
   # and at 1 - 1/300 a step of delay moves it by 0.3%: measured in the four
-  # rooms at iteration 10 (seed 0, CPU, docs/lab_notes.md, session 25),
+  # rooms at iteration 10 (seed 0, CPU, 2026-12-18, docs/experiment_log.md),
   # HER / BC+HER / goalGAIL read 0.06 / 0.42 / 0.27 with those values and
   # 0.38 / 0.65 / 0.65 with gamma 0.98 and baselines' lr 1e-3.
   learning_rate: float = 1e-3
@@ -71,7 +72,8 @@ class HERGoalReach:
   # are at most 1.
   action_l2: float = 1.0 / 300.0
   action_noise: float = 0.15
-  random_eps: float = 0.3  # baselines' default (environments.md silent).
+  # baselines' default (docs/reference-facts.md is silent).
+  random_eps: float = 0.3
   eval_every: int = 1
   num_eval_goals: int = 256
   normalize_obs: bool = True
@@ -85,13 +87,14 @@ class HERGoalReach:
   # its weight without giving a schedule: x bc_anneal per iteration.
   bc_weight: float = 0.0
   bc_anneal: float = 1.0
-  expert_batch: int = 96  # environments.md.
+  expert_batch: int = 96  # docs/reference-facts.md.
   expert_relabel: bool = True
   # Nair et al.'s Q-filter on the BC term (ch. 4.4's alternative to
   # annealing): clone only expert actions the critic rates above the actor's.
   q_filter: bool = False
   # goalGAIL (Algorithm 7): reward (1 - w) r + w log D, w = gail_weight
-  # (environments.md: log D with weight 0.1), x gail_anneal per iteration.
+  # (docs/reference-facts.md: log D with weight 0.1), x gail_anneal per
+  # iteration.
   gail_weight: float = 0.0
   gail_anneal: float = 1.0
   discriminator_updates: int = 100  # the maze's discriminator batches.
@@ -166,7 +169,7 @@ def presets(derive) -> dict[str, type]:
           HERGoalReach, 'her_four_rooms', {}, 'ch. 4.5 Fig. 4.3a (HER)',
           'DDPG+HER, four rooms (the goalGAIL baseline)'),
       # Fig. 4.4's BC + HER with expert relabelling: 20 planner
-      # demonstrations (environments.md).
+      # demonstrations (docs/reference-facts.md).
       'bc_her_four_rooms': derive(
           HERGoalReach, 'bc_her_four_rooms',
           dict(num_demos=20, bc_weight=1.0, bc_anneal=0.95),

@@ -4,7 +4,7 @@ The skills come from a pretraining run folder (`--skill_run DIR`, a
 `snn_*` or, for the Multi-policy baseline, a `single_policy_*` sweep of K
 seeds). The manager, a categorical MLP, picks a skill every `switch_time`
 low-level steps and is trained with TRPO on the sparse task (Fig. 2.7).
-Values are appendix A.1's table, or environments.md where it is silent.
+Values are appendix A.1's table, or docs/reference-facts.md where it is silent.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ class HierarchicalTask(on_policy.OnPolicyFields):
   # The task's physics step; 0: the one the skills were trained at.
   sim_dt: float = 0.0
   seed: int = 0
-  iterations: int = 2000  # environments.md (Gather).
+  iterations: int = 2000  # docs/reference-facts.md (Gather).
   # A.1, Gather: batch 100k low-level steps, episodes of 5k, T = 10.
   num_envs: int = 20
   horizon: int = 0  # manager steps; 0: the task's episode over switch_time.
@@ -79,7 +79,7 @@ def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
   (`train.presets._derived_preset`)."""
   # A.1's table: Gather batch 100k, paths of 5k, T = 10; mazes batch 1M,
-  # paths of 10k, T = 500. The Snake (A.1, environments.md): Gather of
+  # paths of 10k, T = 500. The Snake (A.1, docs/reference-facts.md): Gather of
   # size 10 with paths in proportion; Maze 0 at s = 7, T = 500.
   tasks = {
       'swimmer_gather': (dict(), 'ch. 2.5 Fig. 2.7d, A.1',

@@ -4,8 +4,8 @@ Snake and Ant Gather from scratch (Figs. 2.9-2.11): HiPPO with a random time-com
 p ~ U{5..15}, with a fixed p = 10 (Fig. 2.9), without the skill-conditioned
 baseline (Fig. 2.10), and flat PPO. Appendix A.2 gives every value for
 both PPO and HiPPO: learning rate 3e-3, clip 0.1, 10 updates per
-iteration, discount 0.999, batch 100,000 steps; environments.md the
-networks and the period bounds. SNN4HRL's flat baseline, TRPO on Gather
+iteration, discount 0.999, batch 100,000 steps; docs/reference-facts.md
+the networks and the period bounds. SNN4HRL's flat baseline, TRPO on Gather
 with the pretraining CoM reward added (Fig. 2.7), is here too.
 """
 
@@ -39,7 +39,7 @@ class HiPPOTask(on_policy.OnPolicyFields):
   task: str = 'snake_gather'
   method: str = 'hippo'
   seed: int = 0
-  iterations: int = 2000  # environments.md, the README's command.
+  iterations: int = 2000  # the original's command (docs/reference-facts.md).
   # Batch 100k low-level steps (A.2): 12 episodes of Snake Gather's 8000.
   num_envs: int = 12
   horizon: int = 0  # 0: the task's own episode length.
@@ -140,7 +140,8 @@ def presets(derive) -> dict[str, type]:
           'HiPPO without the skill-conditioned baseline, Ant Gather'),
       'ppo_ant_gather': (dict(task='ant_gather', num_envs=20, method='flat'),
                          'ch. 2.7 Fig. 2.11, A.2', 'flat PPO, Ant Gather'),
-      # Swimmer Gather: 5000 steps (environments.md), 20 episodes = 100k.
+      # Swimmer Gather: 5000 steps (docs/reference-facts.md), 20 episodes =
+      # 100k.
       'hippo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20),
                                'ch. 2.7, A.2',
                                'HiPPO, p ~ U{5..15}, Swimmer Gather'),

@@ -26,7 +26,7 @@ tasks to 1e-7 (tests/test_envs_arm.py). The stored sets were made with it.
 
 Seeds. With seeds uniform over the pool the key never leaves the lock (97%
 of the first stored set was in it): the few states that get out seed almost
-no rollouts. The stored key set (session 24) seeds uniformly over the heel's
+no rollouts. The stored key set (2026-12-18) seeds uniformly over the heel's
 occupied 2 cm cubes instead, and has 11% in the lock (A.16b's thesis set:
 22%); it regenerates, bit for bit on one machine, in about 3 minutes on a
 core:

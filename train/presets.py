@@ -142,7 +142,8 @@ class PointMassTRPO(GoalReach):
 
 
 # Goal GAN experiments of ch. 3.5: one config per task (values from A.3, or
-# environments.md where the thesis is silent), crossed with every method.
+# docs/reference-facts.md where the thesis is silent), crossed with every
+# method.
 _GOAL_TASKS = {
     # Fig. 3.7: N-dim point mass; A.3: horizon 400, 100 episodes per policy
     # iteration, policy 32x32 tanh, discount 0.998, GAE lambda 0.995.
@@ -154,34 +155,35 @@ _GOAL_TASKS = {
     # N = 4 keeps A.3's unit goal noise too: on the current code 5 seeds read
     # 0.986 +- 0.015 at 200 against 0.961 +- 0.042 over 10 seeds with 0.1,
     # and under 0.1 the GAN fit all ablation matched Goal GAN, unlike
-    # Fig. 3.7 (CPU, session 15). Its GAN methods train G towards c = 1 (the
-    # original code's generator loss, environments.md) instead of Eq. 3.5's
-    # c = 0: with noise 0.1, 5 seeds read 0.953 +- 0.030 at 200 with it and
-    # 0.898 +- 0.113 without (H200, session 12); c = 0 with unit noise is not
-    # measured.
+    # Fig. 3.7 (CPU, 2026-12-16). Its GAN methods train G towards c = 1
+    # (the original code's generator loss, docs/reference-facts.md) instead
+    # of Eq. 3.5's c = 0: with noise 0.1, 5 seeds read 0.953 +- 0.030 at 200
+    # with it and 0.898 +- 0.113 without (H200, 2026-12-16); c = 0 with unit
+    # noise is not measured.
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           episodes_per_env=4,
                           **({'gan': dict(gan_generator_target=1.0)}
                              if n == 4 else {}),
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3, 4)},
-    # N = 5 and 6 depart from A.3's unit goal noise (docs/lab_notes.md): on
+    # N = 5 and 6 depart from A.3's unit goal noise (docs/experiment_log.md): on
     # older code it threw most generated goals off the N - 2 +-0.3 slabs
     # (N = 6: 99.5 %, 0.53 coverage at 200), and 0.1 left 19 % of them GOID,
     # the thesis's ~20 %; 5 seeds at 200 read N = 5 0.971, N = 6 0.893
-    # (H200, session 12). Unit noise on the current code, 3 seeds at 200:
-    # N = 5 0.803, N = 6 0.681 (CPU, sessions 16 and 21).
+    # (H200, 2026-12-16). Unit noise on the current code, 3 seeds at 200:
+    # N = 5 0.803, N = 6 0.681 (CPU, 2026-12-16 and 2026-12-18).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           goal_noise=0.1, episodes_per_env=4,
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (5, 6)},
-    # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (environments.md:
-    # horizon 500, batch 20k, fixed std). 4 queued episodes per env give
+    # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (horizon 500, batch
+    # 20k, fixed std: docs/reference-facts.md). 4 queued episodes per env give
     # A.3's "at most four attempts" per goal; measured on CPU, seeds 0 and 1:
     # coverage 0.977 +- 0.020 at 100 against 0.887 +- 0.061 with one.
     'multipath': dict(task='point_multi_path_maze', iterations=100,
                       num_envs=100, learn_std=False, episodes_per_env=4,
                       ref='ch. 3.5 Figs. 3.5, 3.6, A.13'),
     # Figs. 3.2a, A.11, A.12: Free Ant; 3.2b, 3.3, 3.4: Ant U-maze
-    # (environments.md: horizon 500, batch 100k = 200 episodes, policy 64x64).
+    # (docs/reference-facts.md: horizon 500, batch 100k = 200 episodes,
+    # policy 64x64).
     'free_ant': dict(task='ant_free', iterations=300, num_envs=200,
                      hidden=(64, 64), goal_noise=0.3,
                      ref='ch. 3.5 Figs. 3.2a, A.11, A.12'),
@@ -205,7 +207,8 @@ _GOAL_METHODS = {
     'self_play': dict(curriculum='self_play',
                       what='Asymmetric Self-play (Alice proposes, Bob learns)'),
 }
-# rllab's GaussianMLPPolicy starts at std 1 (environments.md, Goal GAN loop);
+# rllab's GaussianMLPPolicy starts at std 1 (docs/reference-facts.md, Goal
+# GAN);
 # measured on point_4d, seed 0: coverage 0.91 at iteration 40 against 0.57
 # with the base config's 0.5.
 _THESIS_GOAL_DEFAULTS = dict(algo='trpo', gamma=0.998, gae_lambda=0.995,

@@ -2,8 +2,9 @@
 
 One config per row of Fig. 2.5: an SNN with bilinear or concatenated latent,
 with or without the mutual-information bonus, and the independently trained
-single policies of the Multi-policy baseline. Values are environments.md's
-(rllab's released swimmer and snake scripts) where the thesis is silent.
+single policies of the Multi-policy baseline. Where the thesis is silent,
+values are those of rllab's released swimmer and snake scripts
+(docs/reference-facts.md).
 """
 
 from __future__ import annotations

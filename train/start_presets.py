@@ -43,7 +43,7 @@ class StartReach(presets_lib.PolicyTraining):
   num_envs: int = 300
   policy_iterations: int = 5  # A.4: 5 TRPO iterations per outer iteration.
   # A.4: (64, 64) Gaussian MLP policy, (32, 32) MLP baseline; the original
-  # code keeps the std fixed at 1 (environments.md).
+  # code keeps the std fixed at 1 (docs/reference-facts.md).
   hidden: tuple[int, ...] = (64, 64)
   value_hidden: tuple[int, ...] = (32, 32)
   init_std: float = 1.0
@@ -99,7 +99,8 @@ class StartReach(presets_lib.PolicyTraining):
           f'num_old_starts = {starts} so that every start gets an episode')
 
 
-# One entry per task of Sec. 3.7 (A.4 values; environments.md where silent).
+# One entry per task of Sec. 3.7 (A.4 values; docs/reference-facts.md where
+# the thesis is silent).
 _START_TASKS = {
     # Fig. 3.9a: point mass in the G maze, goal (4, 4), eps 0.3, T = 500.
     'gmaze': dict(task='point_g_maze', iterations=200,
@@ -138,8 +139,8 @@ def presets(derive) -> dict[str, type]:
       # Ours (rllab has none): keep the policy's means inside the clipped
       # action box, where the fixed std-1 noise still explores. Without it
       # G-maze seed 1 stopped at 0.75 with means of 3-7 where it failed;
-      # with it seeds 0-2 read 1.0 by iteration 25-30 (docs/lab_notes.md,
-      # session 9).
+      # with it seeds 0-2 read 1.0 by iteration 25-30 (CPU, 2026-12-15,
+      # docs/experiment_log.md).
       spec.setdefault('mean_bound_coef', 1.0)
       ref, what = spec.pop('ref'), spec.pop('what')
       name = f'{method_name}_{task_name}'

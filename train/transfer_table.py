@@ -4,7 +4,7 @@ For each HiPPO or flat run folder (Snake or Ant Gather): the mean return of
 its latest checkpoint over `--episodes` (25, the thesis's) fresh episodes,
 in the training env ("initial") and with one dynamics multiplier at a time
 raised to `--scale` (1.5, the original's perturbed variants in
-environments.md): mass, joint damping, inertia, friction. The policy is
+docs/reference-facts.md): mass, joint damping, inertia, friction. The policy is
 never updated; each cell is `python -m train evaluate RUN --set FIELD=S`.
 Printed as markdown, one row per run and seed, each perturbed cell with
 its change from the initial return, as the thesis prints them.

@@ -9,12 +9,12 @@ Each only touches CPU compiles (GPU programs are unchanged):
   intra-op pool, and each waits for batch tasks queued behind the other on
   that same pool, with every core idle. The concurrency-optimised scheduler
   orders the program so that such independent calls overlap; with it off
-  the hang did not recur (docs/lab_notes.md, session 18).
+  the hang did not recur (docs/experiment_log.md, 2026-12-17).
 - `compile_fast_on_cpu` (the tests, which compile far more than they run):
   XLA's CPU fusion emitters spend most of an MJX program's compile time
   when XLA's slow passes are off; without them those programs compiled
   2-4x faster, but optimised programs ran up to 24 % slower
-  (docs/lab_notes.md, session 20), so the launcher keeps them.
+  (docs/experiment_log.md, 2026-12-17), so the launcher keeps them.
 """
 
 from __future__ import annotations

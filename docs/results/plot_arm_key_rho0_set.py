@@ -1,5 +1,5 @@
 """Draws docs/figures/arm_key_rho0_set.png: the key task's stored
-rho_0 proxy set before and after session 24's cell seeding, side view of the
+rho_0 proxy set before and after cell seeding (2026-12-18), side view of the
 heel, coloured by whether the key is in the lock. Run from the repository
 root:
   git show 3adc9b1:envs/data/arm_key_starts.npz > /tmp/old_key.npz
@@ -24,8 +24,8 @@ def main(old, new, out):
   heel = env.key_targets[0]
   fig, axes = plt.subplots(1, 2, figsize=(9, 4.2), sharex=True, sharey=True)
   for ax, path, title in zip(
-      axes, (old, new), ('seeds uniform over the pool (until session 24)',
-                         'seeds uniform over heel cells (session 24)')):
+      axes, (old, new), ('seeds uniform over the pool (first set)',
+                         'seeds uniform over heel cells (stored set)')):
     qpos = jp.asarray(np.load(path)['qpos'][:SHOWN])
     xz = np.asarray(env.start_plot_xy(qpos))
     inside = np.asarray(env.engaged(qpos))

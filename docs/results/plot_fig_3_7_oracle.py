@@ -2,9 +2,11 @@
 
 Fig. 3.7 with the rejection oracle: coverage against outer iteration at
 N = 4, 5, 6, mean +- std over seeds. The oracle's seeds come from several
-sessions' CSVs (N = 4: seeds 0-1 from session 17, 2-4 from session 24,
-whose seeds 2-3 replace session 19's shorter runs of them; N = 5, 6: seeds
-0-1 from session 17, 2-4 from session 23). Run from the repository root:
+CSVs (N = 4: seeds 0-1 from fig_3_7_rejection_oracle_seeds_0_1_cpu.csv,
+2-4 from fig_3_7_rejection_oracle_n4_seeds_2_4_cpu.csv, whose seeds 2-3
+replace the shorter runs of fig_3_7_rejection_oracle_n4_seeds_2_3_cpu.csv;
+N = 5, 6: seeds 0-1 from the first, 2-4 from
+fig_3_7_rejection_oracle_n56_cpu.csv). Run from the repository root:
   python docs/results/plot_fig_3_7_oracle.py docs/figures/fig_3_7_rejection_oracle_cpu.png
 """
 import collections
@@ -63,7 +65,7 @@ def load(paths, run, seeds=None, metric='coverage'):
 
 def seeds_label(its, counts):
   """'3 seeds', or '3 seeds to 20, 1 after' where later seeds stopped early."""
-  # Iteration 0 is left out: only some sessions' CSVs hold it.
+  # Iteration 0 is left out: only some of the CSVs hold it.
   most, least = int(counts.max()), int(counts[its > 0].min())
   text = f'{most} seed{"s" * (most > 1)}'
   if least < most:

@@ -2,13 +2,12 @@
 
 Fig. 3.9a: success from rho_0 against outer iteration in the point-mass G
 maze, every start method of Sec. 3.7, mean +- std over seeds. The CSV holds
-the values at every 5th iteration: the oracle's seed 0 from its run folder
-(session 21), Brownian-from-all's seeds 1-2 from theirs (session 22),
-Brownian-on-good-starts', Uniform's and Brownian-from-all's seeds 3-4 and
-self-play's seeds 1-4 from theirs (session 23), Uniform's seeds 1-2 (rerun to
-30) and the oracle's seed 1 from theirs (session 24), the oracle's seed 2
-from its own (to 10 in session 24, resumed to 30 in session 25), the others from docs/lab_notes.md's tables (sessions 9, 11 and 16;
-self-play from its own CSV). Run from the repository root:
+the values at every 5th iteration, gathered from the per-method CSVs here
+(fig_3_9a_{oracle,uniform,brownian,brownian_all,self_play}_gmaze_*_cpu.csv,
+fig_3_9a_baselines_seeds_1_2_cpu.csv) and, for the first seeds of
+Brownian, Uniform and Brownian-from-all, from the tables of
+docs/experiment_log.md (2026-12-15 and 2026-12-16). Run from the
+repository root:
   python docs/results/plot_fig_3_9a.py docs/figures/fig_3_9a_gmaze_methods_cpu.png
 """
 import sys

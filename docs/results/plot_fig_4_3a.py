@@ -3,10 +3,11 @@
 Fig. 4.3a / 4.4 in the four rooms: coverage (256 fixed uniform feasible
 goals) against outer iteration (one HER epoch) for DDPG+HER, BC+HER with
 expert relabelling and goalGAIL. Solid: the presets (gamma 0.98, lr 1e-3);
-dashed: environments.md's gamma 1 - 1/300 and lr 1e-4 (the presets before
-session 25's runs). Seed 0, every iteration, from session 25's run folders
-(CPU, one core each). The bars are the original code's HER (0.44-0.62) and
-goalGAIL (0.83-0.86) at iteration 10 (environments.md). Run from the
+dashed: the original code's gamma 1 - 1/300 and lr 1e-4
+(docs/reference-facts.md; the presets before these
+runs). Seed 0, every iteration, from run folders of 2026-12-18 (CPU, one
+core each). The bars are the original code's HER (0.44-0.62) and
+goalGAIL (0.83-0.86) at iteration 10 (docs/reference-facts.md). Run from the
 repository root:
   python docs/results/plot_fig_4_3a.py docs/figures/fig_4_3a_four_rooms_seed0_cpu.png
 """

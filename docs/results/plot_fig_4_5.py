@@ -2,14 +2,14 @@
 
 Four rooms, coverage against outer iteration (one HER epoch):
 - left, Fig. 4.3a with the planner's exact demonstrations, mean +- std over
-  seeds 0 (session 25), 1 (session 29) and 2 (session 30) of DDPG+HER,
+  seeds 0 (fig_4_3a_four_rooms_seed0_cpu.csv), 1 and 2 of DDPG+HER,
   BC+HER and goalGAIL;
-- right, Fig. 4.5 with a sub-optimal expert (seed 0, session 29): Gaussian
+- right, Fig. 4.5 with a sub-optimal expert (seed 0): Gaussian
   action noise sigma 1 and a uniform random action with probability 0.5
   (the thesis gives no values; this expert reaches 47% of goals, in 241
   steps on average against the planner's 89), beside seed 0's exact-expert
   curves (dotted); dashed, a milder expert (sigma 0.5, eps 0.3: 97% of
-  goals in 160 steps; goalGAIL's from session 30).
+  goals in 160 steps; goalGAIL's from fig_4_3a_4_5_four_rooms_seeds_1_2_cpu.csv).
 Run from the repository root:
   python docs/results/plot_fig_4_5.py docs/figures/fig_4_3a_4_5_four_rooms_cpu.png
 """

@@ -19,8 +19,8 @@ of High Reward goals" to replay samples; a buffer of every attempted goal
 would be mostly unreachable ones. So by default only goals the policy already
 reaches at least sometimes, R_g >= r_min (GOID or mastered), are inserted
 (`replay_filter='not_low'`); the original code does the same ("Not the low
-reward ones!!", environments.md Sec. 3). 'goid' and 'all' are the other
-readings.
+reward ones!!", docs/reference-facts.md, Goal GAN). 'goid' and 'all' are
+the other readings.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
     noise_dim, generator_hidden, discriminator_hidden, learning_rate,
       batch_size: GAN settings (lsgan.GanConfig).
     generator_target: c of Eq. 3.5, the score G is trained towards (thesis
-      0; the original code's generator loss used 1, environments.md).
+      0; the original code's generator loss used 1, docs/reference-facts.md).
 
   Returns:
     A Curriculum proposing [num_new + num_replay, d] goals. Its update takes

@@ -11,7 +11,7 @@ them. Sizes follow thesis A.3 ("Goal GAN design and training"): generator
 two hidden layers of 128 ReLU, discriminator two of 256 ReLU, 4-D standard
 normal noise; one GAN iteration is one discriminator step then one generator
 step. RMSProp lr 1e-3 and minibatch 64 are the original code's settings
-(environments.md Sec. 3; the thesis is silent).
+(docs/reference-facts.md, Goal GAN; the thesis is silent).
 
 Both networks work in normalised goal space [-1, 1]^d (centre / half-extent
 of the goal bounds): the generator's tanh output is scaled to the bounds and
