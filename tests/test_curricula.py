@@ -452,20 +452,3 @@ def test_self_play_rewards():
                          50)
   np.testing.assert_array_equal(t, [4, 50, 50])
 
-
-def test_self_play_curriculum_jit_vmap():
-  cur = curricula.make_self_play(LOW, HIGH, num_goals=16, capacity=8)
-  state = jax.vmap(cur.init, in_axes=(0, None))(_keys(0), jnp.zeros((3, 2)))
-  propose = jax.jit(jax.vmap(cur.propose))
-  goals, _ = propose(state, _keys(1))
-  assert goals.shape == (2, 16, 2) and _in_bounds(goals)
-  alice = jax.random.uniform(jax.random.PRNGKey(2), (2, 12, 2), minval=-7,
-                             maxval=7)
-  update = jax.jit(jax.vmap(cur.update))
-  state, m = update(state, _keys(2), goals, jnp.zeros((2, 16)),
-                    alice_goals=alice)
-  np.testing.assert_array_equal(m['buffer_size'], [8, 8])
-  goals, _ = propose(state, _keys(3))
-  for s in range(2):
-    newest = np.clip(np.asarray(alice[s, 4:]), -5, 5)  # FIFO kept the last 8
-    assert _rows_in(goals[s], newest)

@@ -15,7 +15,6 @@ from mjx_scales.curricula.sagg_riac import make_sagg_riac
 from mjx_scales.curricula.self_play import alice_reward
 from mjx_scales.curricula.self_play import bob_reward
 from mjx_scales.curricula.self_play import bob_time
-from mjx_scales.curricula.self_play import make_self_play
 from mjx_scales.curricula.simple import box_sampler
 from mjx_scales.curricula.simple import make_rejection_oracle
 from mjx_scales.curricula.simple import make_uniform
@@ -36,7 +35,6 @@ __all__ = [
     'alice_reward',
     'bob_reward',
     'bob_time',
-    'make_self_play',
     'box_sampler',
     'make_rejection_oracle',
     'make_uniform',
