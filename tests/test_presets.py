@@ -24,7 +24,7 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   # rllab's GaussianMLPPolicy (docs/reference-facts.md)
   assert config.init_std == 1.0
   assert config.gan_iterations == 200
-  # Eq. 3.5: c = 0; N = 4 departs on measurement (docs/lab_notes.md): the
+  # Eq. 3.5: c = 0; N = 4 departs on measurement (docs/experiment_log.md): the
   # original code's c = 1.
   assert config.gan_generator_target == (1.0 if n == 4 else 0.0)
   assert (config.num_goals, config.num_new_goals) == (300, 200)  # 2/3, 1/3
@@ -32,7 +32,7 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   assert config.iterations == 200  # Fig. 3.7: after 200 outer iterations
   assert config.curriculum == 'goal_gan' and config.label_source == 'training'
   # A.3's "at most four attempts" per goal; N = 5 and 6 also depart from
-  # A.3's unit goal noise on measurement (docs/lab_notes.md): 0.1.
+  # A.3's unit goal noise on measurement (docs/experiment_log.md): 0.1.
   assert config.episodes_per_env == 4
   assert config.goal_noise == (0.1 if n >= 5 else 1.0)
 

@@ -51,7 +51,7 @@ class StartReach(presets_lib.PolicyTraining):
   # Raw observations, as rllab's TRPO saw them. Starts near s_g give
   # episodes of a few steps, so the first far starts' long episodes swing
   # running obs statistics, and the policy with them, outside the trust
-  # region. Measured on the G maze (docs/lab_notes.md): with normalization,
+  # region. Measured on the G maze (docs/experiment_log.md): with normalization,
   # train success fell from 0.98 to 0.31 in one outer iteration; without,
   # the same run reached success 1.0 from rho_0.
   normalize_obs: bool = False
