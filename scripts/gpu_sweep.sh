@@ -38,8 +38,9 @@ for spec in "$@"; do
     rm -rf "$dir"
     cmd=(python -m train "${args[@]}" --run-dir "$dir")
   fi
+  [[ " $spec " == *" --log-every "* ]] || cmd+=(--log-every 5)
   echo "== ${cmd[*]}" >> "$dir.log"
-  timeout -s TERM -k 60 "$budget" "${cmd[@]}" --log-every 5 >> "$dir.log" 2>&1 &
+  timeout -s TERM -k 60 "$budget" "${cmd[@]}" >> "$dir.log" 2>&1 &
   pids+=($!)
 done
 # 124: stopped at the deadline, resumable; anything else is a failure.
