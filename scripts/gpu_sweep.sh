@@ -25,7 +25,7 @@ for spec in "$@"; do
   if [ -n "${SEEDS:-}" ] && [[ " $spec " != *" --seeds "* ]]; then
     args+=(--seeds "$SEEDS")
   fi
-  name=$(printf '%s' "${args[*]}" | tr -c 'A-Za-z0-9_.-' '_')
+  name=$(printf '%s' "${args[*]}" | sed 's/ --/_/g' | tr -c 'A-Za-z0-9_.-' '_')
   dir=$out/$name
   if [ -d "$dir/checkpoints" ] && [ -n "$(ls -A "$dir/checkpoints")" ]; then
     # Only launcher flags may change on a resume; --iterations extends.
