@@ -19,29 +19,29 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np
 
 RESULTS = 'docs/results/'
-ORACLE_S17 = 'fig_3_7_rejection_oracle_seeds_0_1_cpu.csv'
-ORACLE_N4 = ('Rejection oracle (CPU, s17, s24)', 'C3',
-             (ORACLE_S17, 'fig_3_7_rejection_oracle_n4_seeds_2_4_cpu.csv'))
-ORACLE_N56 = ('Rejection oracle (CPU, s17, s23)', 'C3',
-              (ORACLE_S17, 'fig_3_7_rejection_oracle_n56_cpu.csv'))
-BASELINES_CPU_S15 = 'fig_3_7_baselines_point4d_3seeds_cpu.csv'
+ORACLE_SEEDS_0_1 = 'fig_3_7_rejection_oracle_seeds_0_1_cpu.csv'
+ORACLE_N4 = ('Rejection oracle (CPU)', 'C3',
+             (ORACLE_SEEDS_0_1, 'fig_3_7_rejection_oracle_n4_seeds_2_4_cpu.csv'))
+ORACLE_N56 = ('Rejection oracle (CPU)', 'C3',
+              (ORACLE_SEEDS_0_1, 'fig_3_7_rejection_oracle_n56_cpu.csv'))
+BASELINES_CPU = 'fig_3_7_baselines_point4d_3seeds_cpu.csv'
 GOAL_GAN_H200 = 'goalgan_point456d_generator_target_h200.csv'
 UNIFORM_H200 = 'uniform_point456d_h200.csv'
 # (label, colour, csv, run, seeds kept (None: all)) per dimension.
 CURVES = {
     4: [(*ORACLE_N4, 'rejection_n4', None),
-        ('Goal GAN, unit noise (CPU, s15)', 'C0', BASELINES_CPU_S15, 'goalgan_noise1', 3),
-        ('GAN fit all, unit noise (CPU, s15)', 'C2', BASELINES_CPU_S15, 'gan_fit_all_noise1', None),
-        ('Uniform, L2 reward (CPU, s15)', 'C1', BASELINES_CPU_S15, 'uniform_l2', None),
-        ('Uniform (H200, s11)', 'C7', UNIFORM_H200, 'h200_N4', None)],
+        ('Goal GAN, unit noise (CPU)', 'C0', BASELINES_CPU, 'goalgan_noise1', 3),
+        ('GAN fit all, unit noise (CPU)', 'C2', BASELINES_CPU, 'gan_fit_all_noise1', None),
+        ('Uniform, L2 reward (CPU)', 'C1', BASELINES_CPU, 'uniform_l2', None),
+        ('Uniform (H200)', 'C7', UNIFORM_H200, 'h200_N4', None)],
     5: [(*ORACLE_N56, 'rejection_n5', None),
-        ('Goal GAN, noise 0.1 (H200, s12)', 'C0', GOAL_GAN_H200, 'n5_c0', None),
-        ('GAN fit all, noise 0.1 (CPU, s15)', 'C2', BASELINES_CPU_S15, 'gan_fit_all_n5_noise0.1', None),
-        ('Uniform (H200, s11)', 'C7', UNIFORM_H200, 'h200_N5', None)],
+        ('Goal GAN, noise 0.1 (H200)', 'C0', GOAL_GAN_H200, 'n5_c0', None),
+        ('GAN fit all, noise 0.1 (CPU)', 'C2', BASELINES_CPU, 'gan_fit_all_n5_noise0.1', None),
+        ('Uniform (H200)', 'C7', UNIFORM_H200, 'h200_N5', None)],
     6: [(*ORACLE_N56, 'rejection_n6', None),
-        ('Goal GAN, noise 0.1 (H200, s12)', 'C0', GOAL_GAN_H200, 'n6_c0', None),
-        ('GAN fit all, noise 0.1 (CPU, s15)', 'C2', BASELINES_CPU_S15, 'gan_fit_all_n6_noise0.1', None),
-        ('Uniform (H200, s11)', 'C7', UNIFORM_H200, 'h200_N6', None)],
+        ('Goal GAN, noise 0.1 (H200)', 'C0', GOAL_GAN_H200, 'n6_c0', None),
+        ('GAN fit all, noise 0.1 (CPU)', 'C2', BASELINES_CPU, 'gan_fit_all_n6_noise0.1', None),
+        ('Uniform (H200)', 'C7', UNIFORM_H200, 'h200_N6', None)],
 }
 
 
