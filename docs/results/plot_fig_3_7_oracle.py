@@ -1,11 +1,13 @@
-"""Draws docs/figures/fig_3_7_rejection_oracle_cpu_session24.png from the CSVs here.
+"""Draws docs/figures/fig_3_7_rejection_oracle_cpu.png from the CSVs here.
 
 Fig. 3.7 with the rejection oracle: coverage against outer iteration at
 N = 4, 5, 6, mean +- std over seeds. The oracle's seeds come from several
-sessions' CSVs (N = 4: seeds 0-1 from session 17, 2-4 from session 24,
-whose seeds 2-3 replace session 19's shorter runs of them; N = 5, 6: seeds
-0-1 from session 17, 2-4 from session 23). Run from the repository root:
-  python docs/results/plot_fig_3_7_oracle.py docs/figures/fig_3_7_rejection_oracle_cpu_session24.png
+CSVs (N = 4: seeds 0-1 from fig_3_7_rejection_oracle_seeds_0_1_cpu.csv,
+2-4 from fig_3_7_rejection_oracle_n4_seeds_2_4_cpu.csv, whose seeds 2-3
+replace the shorter runs of fig_3_7_rejection_oracle_n4_seeds_2_3_cpu.csv;
+N = 5, 6: seeds 0-1 from the first, 2-4 from
+fig_3_7_rejection_oracle_n56_cpu.csv). Run from the repository root:
+  python docs/results/plot_fig_3_7_oracle.py docs/figures/fig_3_7_rejection_oracle_cpu.png
 """
 import collections
 import csv
@@ -17,29 +19,29 @@ import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
 import numpy as np
 
 RESULTS = 'docs/results/'
-ORACLE_S17 = 'fig_3_7_rejection_oracle_cpu_session17.csv'
-ORACLE_N4 = ('Rejection oracle (CPU, s17, s24)', 'C3',
-             (ORACLE_S17, 'fig_3_7_rejection_oracle_n4_seeds_2_4_cpu_session24.csv'))
-ORACLE_N56 = ('Rejection oracle (CPU, s17, s23)', 'C3',
-              (ORACLE_S17, 'fig_3_7_rejection_oracle_n56_cpu_session23.csv'))
-BASELINES_CPU_S15 = 'fig_3_7_baselines_cpu_session15.csv'
-GOAL_GAN_H200 = 'goalgan_point456d_h200_session12.csv'
-UNIFORM_H200 = 'uniform_point456d_h200_session11.csv'
+ORACLE_SEEDS_0_1 = 'fig_3_7_rejection_oracle_seeds_0_1_cpu.csv'
+ORACLE_N4 = ('Rejection oracle (CPU)', 'C3',
+             (ORACLE_SEEDS_0_1, 'fig_3_7_rejection_oracle_n4_seeds_2_4_cpu.csv'))
+ORACLE_N56 = ('Rejection oracle (CPU)', 'C3',
+              (ORACLE_SEEDS_0_1, 'fig_3_7_rejection_oracle_n56_cpu.csv'))
+BASELINES_CPU = 'fig_3_7_baselines_point4d_3seeds_cpu.csv'
+GOAL_GAN_H200 = 'goalgan_point456d_generator_target_h200.csv'
+UNIFORM_H200 = 'uniform_point456d_h200.csv'
 # (label, colour, csv, run, seeds kept (None: all)) per dimension.
 CURVES = {
     4: [(*ORACLE_N4, 'rejection_n4', None),
-        ('Goal GAN, unit noise (CPU, s15)', 'C0', BASELINES_CPU_S15, 'goalgan_noise1', 3),
-        ('GAN fit all, unit noise (CPU, s15)', 'C2', BASELINES_CPU_S15, 'gan_fit_all_noise1', None),
-        ('Uniform, L2 reward (CPU, s15)', 'C1', BASELINES_CPU_S15, 'uniform_l2', None),
-        ('Uniform (H200, s11)', 'C7', UNIFORM_H200, 'h200_N4', None)],
+        ('Goal GAN, unit noise (CPU)', 'C0', BASELINES_CPU, 'goalgan_noise1', 3),
+        ('GAN fit all, unit noise (CPU)', 'C2', BASELINES_CPU, 'gan_fit_all_noise1', None),
+        ('Uniform, L2 reward (CPU)', 'C1', BASELINES_CPU, 'uniform_l2', None),
+        ('Uniform (H200)', 'C7', UNIFORM_H200, 'h200_N4', None)],
     5: [(*ORACLE_N56, 'rejection_n5', None),
-        ('Goal GAN, noise 0.1 (H200, s12)', 'C0', GOAL_GAN_H200, 'n5_c0', None),
-        ('GAN fit all, noise 0.1 (CPU, s15)', 'C2', BASELINES_CPU_S15, 'gan_fit_all_n5_noise0.1', None),
-        ('Uniform (H200, s11)', 'C7', UNIFORM_H200, 'h200_N5', None)],
+        ('Goal GAN, noise 0.1 (H200)', 'C0', GOAL_GAN_H200, 'n5_c0', None),
+        ('GAN fit all, noise 0.1 (CPU)', 'C2', BASELINES_CPU, 'gan_fit_all_n5_noise0.1', None),
+        ('Uniform (H200)', 'C7', UNIFORM_H200, 'h200_N5', None)],
     6: [(*ORACLE_N56, 'rejection_n6', None),
-        ('Goal GAN, noise 0.1 (H200, s12)', 'C0', GOAL_GAN_H200, 'n6_c0', None),
-        ('GAN fit all, noise 0.1 (CPU, s15)', 'C2', BASELINES_CPU_S15, 'gan_fit_all_n6_noise0.1', None),
-        ('Uniform (H200, s11)', 'C7', UNIFORM_H200, 'h200_N6', None)],
+        ('Goal GAN, noise 0.1 (H200)', 'C0', GOAL_GAN_H200, 'n6_c0', None),
+        ('GAN fit all, noise 0.1 (CPU)', 'C2', BASELINES_CPU, 'gan_fit_all_n6_noise0.1', None),
+        ('Uniform (H200)', 'C7', UNIFORM_H200, 'h200_N6', None)],
 }
 
 
@@ -63,7 +65,7 @@ def load(paths, run, seeds=None, metric='coverage'):
 
 def seeds_label(its, counts):
   """'3 seeds', or '3 seeds to 20, 1 after' where later seeds stopped early."""
-  # Iteration 0 is left out: only some sessions' CSVs hold it.
+  # Iteration 0 is left out: only some of the CSVs hold it.
   most, least = int(counts.max()), int(counts[its > 0].min())
   text = f'{most} seed{"s" * (most > 1)}'
   if least < most:
