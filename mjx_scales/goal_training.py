@@ -88,6 +88,37 @@ def success_rate(hits: jax.Array, tries: jax.Array) -> jax.Array:
   return hits / jp.maximum(tries, 1.0)
 
 
+def progress_returns(hits: jax.Array, tries: jax.Array):
+  """Success before and after the policy updates, per goal (A.3).
+
+  Learning progress needs each goal's success "before the policy update and
+  after the policy update". A goal's "before" is the first policy iteration
+  that tried it and its "after" the later ones, so a goal first tried late
+  is not counted as 0 before. A goal without both gets the same value twice:
+  its progress is 0, not its success.
+
+  Args:
+    hits, tries: [P, G] successes and finished episodes per policy iteration.
+
+  Returns:
+    (returns_before, returns_after), each [G].
+  """
+  tried = tries > 0
+  first = jp.argmax(tried, 0)  # 0 for a goal never tried; masked below.
+  order = jp.arange(tries.shape[0])[:, None]
+  before_mask = (order == first) & tried
+  after_mask = order > first
+  count = lambda x, mask: jp.sum(x * mask, 0)
+  before_tries, after_tries = count(tries, before_mask), count(tries,
+                                                               after_mask)
+  before = success_rate(count(hits, before_mask), before_tries)
+  after = success_rate(count(hits, after_mask), after_tries)
+  measured = (before_tries > 0) & (after_tries > 0)
+  overall = success_rate(jp.sum(hits, 0), jp.sum(tries, 0))
+  after = jp.where(measured, after, overall)
+  return jp.where(measured, before, after), after
+
+
 def steps_per_iteration(config: GoalTrainingConfig, curriculum: Curriculum,
                         env, space: task_spaces.TaskSpace | None = None) -> int:
   """Env steps one outer iteration simulates for training and labelling.
@@ -247,10 +278,7 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                                     config.label_episodes, policy)
     extra = {}
     if 'returns_before' in config.update_inputs:
-      # Learning progress (A.3): success on each goal in the first policy
-      # iteration against the rest of this outer iteration.
-      extra['returns_before'] = success_rate(hits[0], tries[0])
-      returns = success_rate(jp.sum(hits[1:], 0), jp.sum(tries[1:], 0))
+      extra['returns_before'], returns = progress_returns(hits, tries)
     if 'achieved' in config.update_inputs:
       tried = tries > 0
       latest = jp.argmax(tried * jp.arange(1, tried.shape[0] + 1)[:, None], 0)
