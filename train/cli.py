@@ -34,6 +34,8 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
        python -m train evaluate RUN_DIR [--checkpoint N] [--episodes K]
                                          [--deterministic] [--set FIELD=VALUE ...]
                                          (train/evaluate.py)
+       python -m train campaign STORE --budget T   (train/campaign.py)
+       python -m train report STORE
 
 Runs a preset (train/presets.py) into a run folder: config.json,
 metrics.jsonl, tb/, checkpoints/, plots/.
@@ -63,6 +65,9 @@ options:
   --log-every N           without a TTY, print progress every N iterations
                           (default: iterations / 50)
   --keep-checkpoints N    keep the N latest checkpoints (default 3)
+  --time-budget T         stop, checkpointed, before an iteration that would
+                          end more than T after the launch (seconds, or with
+                          a unit: 90s, 20m, 2h); --resume continues it
   -h, --help              this help
 
 environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
@@ -73,6 +78,7 @@ environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
 _INT_FLAGS = ('seeds', 'iterations', 'checkpoint_every', 'plot_every',
               'log_every', 'keep_checkpoints')
 _PATH_FLAGS = ('run_dir', 'resume')
+_DURATION_FLAGS = ('time_budget',)
 # Config fields naming a task; their values must be in envs.ALL_ENVS.
 _TASK_FIELDS = ('task', 'env')
 # Config fields holding the run length: a new run's --iterations sets them
@@ -120,7 +126,8 @@ def _split(argv: Sequence[str]) -> _Command:
       else:
         i += 1
       key = name.replace('-', '_')
-      target = (cmd.launcher if key in _INT_FLAGS + _PATH_FLAGS
+      target = (cmd.launcher
+                if key in _INT_FLAGS + _PATH_FLAGS + _DURATION_FLAGS
                 else cmd.overrides)
       if key in target:
         raise UsageError(f'--{name} is given twice')
@@ -270,6 +277,9 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   if argv and argv[0] == 'evaluate':
     from train import evaluate  # pylint: disable=g-import-not-at-top
     return evaluate.main(list(argv[1:]), registry)
+  if argv and argv[0] in ('campaign', 'report'):
+    from train import campaign  # pylint: disable=g-import-not-at-top
+    return campaign.main(list(argv[1:]), argv[0])
   cmd = _split(argv)
   if cmd.help and not cmd.positional:
     print(USAGE, end='')
@@ -336,6 +346,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   plot_every = _int_flag(cmd, 'plot_every', 0)
   log_every = _int_flag(cmd, 'log_every', 1)
   keep = _int_flag(cmd, 'keep_checkpoints', 1)
+  time_budget = (configs.parse_duration(cmd.launcher['time_budget'])
+                 if 'time_budget' in cmd.launcher else None)
   if record is None:
     run_folder.check_new(pathlib.Path(run_dir))
 
@@ -367,7 +379,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   options = runner.RunOptions(
       iterations=iterations, seeds=seeds, base_seed=base_seed,
       checkpoint_every=checkpoint_every, plot_every=plot_every,
-      log_every=log_every, keep_checkpoints=keep)
+      log_every=log_every, keep_checkpoints=keep, time_budget_s=time_budget)
   runner.run(exp, run_dir, options, resume=record is not None, preset=name,
              argv=['python', '-m', 'train', *argv])
   return 0

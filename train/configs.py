@@ -339,3 +339,22 @@ def describe(cls: type) -> list[tuple[str, str, str]]:
       value = str(value).lower()
     rows.append((f'--{key}', type_name(tp), str(value)))
   return rows
+
+
+_DURATION_UNITS = {'s': 1.0, 'm': 60.0, 'h': 3600.0}
+
+
+def parse_duration(text: str, flag: str = '--time-budget') -> float:
+  """Seconds from '90', '90s', '20m' or '2h'; refuses what is not positive."""
+  text = text.strip().lower()
+  scale = _DURATION_UNITS.get(text[-1:], None)
+  number = text[:-1] if scale is not None else text
+  try:
+    value = float(number) * (scale or 1.0)
+  except ValueError:
+    raise UsageError(f'{flag} takes seconds or a duration such as 90s, 20m '
+                     f'or 2h, got {text!r}') from None
+  if not value > 0 or value == float('inf'):
+    raise UsageError(f'{flag} must be a positive, finite duration, got '
+                     f'{text!r}')
+  return value

@@ -62,6 +62,9 @@ class RunOptions:
     plot_every: plot every this many iterations; 0: only at the end.
     log_every: without a TTY, print a progress line this often.
     keep_checkpoints: how many of the latest checkpoints to keep.
+    time_budget_s: stop, checkpointed and resumable, before an iteration
+      that would end more than this many seconds after the launch (judged by
+      the mean iteration so far); None: no limit.
   """
 
   iterations: int
@@ -71,6 +74,7 @@ class RunOptions:
   plot_every: int = 10
   log_every: int = 10
   keep_checkpoints: int = 3
+  time_budget_s: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,7 +85,8 @@ class RunResult:
     run_dir: the run folder.
     start_iteration: the checkpointed iteration the launch began from.
     end_iteration: the last iteration it completed.
-    status: 'completed', 'interrupted' (Ctrl-C; checkpointed), 'stopped'
+    status: 'completed', 'interrupted' (Ctrl-C; checkpointed), 'paused'
+      (the time budget ran out; checkpointed), 'stopped'
       (`stop_after`: quit like a crash, without a final checkpoint) or
       'already complete' (a resume with nothing left to do).
     init_s: compile + run of init (a new run) or checkpoint restore (resume).
@@ -533,6 +538,11 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
       if stop_after is not None and it >= stop_after:
         status = 'stopped'
         break
+      if (options.time_budget_s is not None and it < total
+          and time.perf_counter() - begin.t_launch + mean_iter
+          > options.time_budget_s):
+        status = 'paused'
+        break
       if due(options.checkpoint_every, it) and it != total:
         log.sync()
         # Set first: a save cut short by Ctrl-C is never retried for the same
@@ -560,7 +570,7 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
           last_saved = done[0]
           ckpts.save(done[0], done[1])
         ckpts.wait()
-      if status in ('completed', 'interrupted'):
+      if status in ('completed', 'interrupted', 'paused'):
         _plot(exp, preset, run_dir, history, done[2], array_keys, seeds,
               warned)
     finally:

@@ -1,0 +1,350 @@
+"""The results store: runs that accumulate across machines.
+
+  STORE/plan.json                        which runs make up each thesis result
+  STORE/<experiment>/<preset>/           run folders, as --run-dir writes them
+  STORE/README.md                        the table `report` writes
+
+`python -m train campaign STORE --budget 2h` starts each planned run that has
+no folder yet and resumes each unfinished one, least advanced first, each
+with a share of what is left of the budget (`--time-budget`, so every run
+stops checkpointed). Run it again, on this machine or another with the store
+checked out, and the runs go on where they stopped.
+
+`python -m train report STORE` writes STORE/README.md: per thesis result, the
+thesis's number beside ours (mean +- std over seeds at the last iteration
+reached), the iteration reached out of the thesis's, seeds, devices, env
+steps, wall time and the preset's departures from the thesis.
+
+A stored run keeps one checkpoint (`--keep-checkpoints 1`) and no
+TensorBoard events are needed to rebuild anything, so a run folder stays at
+its metrics, plots and one state: tens of kB to a few MB for these networks.
+
+Plan entries (plan.json, a list under "runs"):
+  experiment   the thesis result, e.g. "fig_3_2b_ant_u_maze" (a folder name)
+  figure       what the thesis calls it, e.g. "Fig. 3.2b"
+  preset       a preset name (`python -m train list`)
+  seeds        seeds, run as one vmapped program
+  iterations   outer iterations to reach (the thesis's)
+  args         further launcher arguments, e.g. ["--physics", "c"]
+  thesis       the thesis's number for the task metric (a float or a text)
+  departures   how the preset departs from the thesis ("" if it does not)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any, Sequence
+
+from train import configs
+from train.errors import UsageError
+
+PLAN = 'plan.json'
+REPORT = 'README.md'
+# A launch needs at least this long to compile and run an iteration.
+MIN_SHARE_S = 120.0
+
+USAGE = """\
+usage: python -m train campaign STORE --budget T [--only TEXT] [--dry-run]
+       python -m train report STORE
+
+campaign: start or resume every unfinished run of STORE/plan.json, least
+advanced first, until the budget T (seconds, or 90s, 20m, 2h) is spent.
+report: write STORE/README.md from the store.
+"""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannedRun:
+  experiment: str
+  figure: str
+  preset: str
+  seeds: int
+  iterations: int
+  args: tuple[str, ...] = ()
+  thesis: Any = None
+  departures: str = ''
+
+  def folder(self, store: pathlib.Path) -> pathlib.Path:
+    return store / self.experiment / self.preset
+
+
+def read_plan(store: pathlib.Path) -> list[PlannedRun]:
+  """STORE/plan.json's runs; one-line errors for a bad file."""
+  path = store / PLAN
+  try:
+    data = json.loads(path.read_text())
+  except FileNotFoundError:
+    raise UsageError(f'{store} is not a results store: no {PLAN}') from None
+  except (OSError, ValueError) as e:
+    raise UsageError(f'cannot read {path}: {e}') from None
+  runs = data.get('runs') if isinstance(data, dict) else None
+  if not isinstance(runs, list):
+    raise UsageError(f'{path} must hold {{"runs": [...]}}')
+  fields = {f.name for f in dataclasses.fields(PlannedRun)}
+  out = []
+  for i, entry in enumerate(runs):
+    if not isinstance(entry, dict) or set(entry) - fields:
+      raise UsageError(f'{path}: run {i} must be an object with fields '
+                       f'{sorted(fields)}')
+    try:
+      run = PlannedRun(**dict(entry, args=tuple(entry.get('args', ()))))
+    except TypeError as e:
+      raise UsageError(f'{path}: run {i}: {e}') from None
+    if not (isinstance(run.seeds, int) and run.seeds >= 1
+            and isinstance(run.iterations, int) and run.iterations >= 1):
+      raise UsageError(f'{path}: run {i}: seeds and iterations must be '
+                       'positive integers')
+    out.append(run)
+  names = [(r.experiment, r.preset) for r in out]
+  if len(set(names)) != len(names):
+    raise UsageError(f'{path}: two runs share an experiment and preset')
+  return out
+
+
+def _read_jsonl(path: pathlib.Path) -> list[dict[str, Any]]:
+  if not path.exists():
+    return []
+  records = []
+  for line in path.read_text().splitlines():
+    try:
+      records.append(json.loads(line))
+    except ValueError:
+      break  # a torn last line: the resume truncates it
+  return records
+
+
+def checkpointed_iteration(folder: pathlib.Path) -> int | None:
+  """The latest complete checkpoint's iteration, None if there is none.
+
+  Reads the folder names Orbax writes (one integer-named folder per step;
+  unfinished saves carry a tmp suffix), so no JAX is needed.
+  """
+  steps = [int(p.name) for p in (folder / 'checkpoints').glob('*')
+           if p.is_dir() and p.name.isdigit()]
+  return max(steps) if steps else None
+
+
+@dataclasses.dataclass
+class RunStatus:
+  run: PlannedRun
+  folder: pathlib.Path
+  iteration: int  # the checkpointed iteration (0: not started)
+  records: list[dict[str, Any]]
+  config: dict[str, Any] | None
+
+  @property
+  def done(self) -> bool:
+    return self.iteration >= self.run.iterations
+
+  @property
+  def fraction(self) -> float:
+    return self.iteration / self.run.iterations
+
+
+def status(store: pathlib.Path, run: PlannedRun) -> RunStatus:
+  folder = run.folder(store)
+  config = None
+  if (folder / 'config.json').exists():
+    try:
+      config = json.loads((folder / 'config.json').read_text())
+    except ValueError:
+      config = None
+  iteration = checkpointed_iteration(folder) or 0
+  records = [r for r in _read_jsonl(folder / 'metrics.jsonl')
+             if r.get('iteration', 0) <= iteration]
+  return RunStatus(run, folder, iteration, records, config)
+
+
+LAUNCHER = (sys.executable, '-m', 'train')
+
+
+def launch_command(state: RunStatus, budget_s: float,
+                   launcher: Sequence[str] = LAUNCHER) -> list[str]:
+  """The `python -m train` command that starts or resumes one run."""
+  run = state.run
+  common = ['--iterations', str(run.iterations), '--keep-checkpoints', '1',
+            '--time-budget', f'{budget_s:.0f}']
+  if state.iteration > 0:
+    return [*launcher, '--resume', str(state.folder), *common]
+  return [*launcher, run.preset, '--run-dir', str(state.folder), '--seeds',
+          str(run.seeds), *common, *run.args]
+
+
+def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
+             dry_run: bool = False, launcher: Sequence[str] = LAUNCHER,
+             min_share_s: float = MIN_SHARE_S) -> int:
+  """Starts or resumes the store's unfinished runs until the budget ends.
+
+  Args:
+    store: the results store.
+    budget_s: seconds for the whole campaign; each run gets an equal share
+      of what is left when its turn comes.
+    only: run only plan entries whose experiment or preset contains this.
+    dry_run: print the commands without running them.
+    launcher: the command before the launcher's arguments.
+    min_share_s: a share below this starts nothing.
+
+  Returns:
+    The exit code: 0, or 1 if a launch failed.
+  """
+  deadline = time.monotonic() + budget_s
+  runs = [r for r in read_plan(store)
+          if only is None or only in r.experiment or only in r.preset]
+  todo = sorted((s for s in (status(store, r) for r in runs) if not s.done),
+                key=lambda s: s.fraction)
+  if not todo:
+    print(f'campaign: every planned run in {store} is complete')
+    return 0
+  failed = []
+  for k, state in enumerate(todo):
+    left = deadline - time.monotonic()
+    share = left / (len(todo) - k)
+    if share < min_share_s:
+      print(f'campaign: {left:.0f}s left, too little to start '
+            f'{state.folder}; stopping')
+      break
+    if state.iteration == 0 and state.folder.exists() and any(
+        state.folder.iterdir()):
+      # A launch killed before its first checkpoint past the initial state:
+      # nothing in it is worth resuming, so the run starts again.
+      print(f'campaign: {state.folder} has no checkpoint past iteration 0; '
+            'starting it again')
+      if not dry_run:
+        shutil.rmtree(state.folder)
+    command = launch_command(state, share, launcher)
+    print(f'campaign: {state.run.experiment}/{state.run.preset} at '
+          f'{state.iteration}/{state.run.iterations}, {share:.0f}s: '
+          + ' '.join(command[len(launcher):]), flush=True)
+    if dry_run:
+      continue
+    code = subprocess.call(command)
+    if code != 0:
+      failed.append(f'{state.folder} (exit {code})')
+      if code == 130:
+        break
+  report(store)
+  if failed:
+    print('campaign: failed: ' + ', '.join(failed), file=sys.stderr)
+    return 1
+  return 0
+
+
+def _mean_std(values: Sequence[float]) -> str:
+  finite = [v for v in values if isinstance(v, (int, float))
+            and math.isfinite(v)]
+  if not finite:
+    return 'n/a'
+  if len(finite) == 1:
+    return f'{finite[0]:.3f}'
+  return f'{statistics.fmean(finite):.3f} ± {statistics.stdev(finite):.3f}'
+
+
+def _devices(config: dict[str, Any] | None) -> str:
+  if not config:
+    return ''
+  names = []
+  for launch in config.get('launches', []):
+    device = launch.get('device') or {}
+    name = f"{device.get('count', 1)}x {device.get('name', '?')}"
+    if name not in names:
+      names.append(name)
+  return ', '.join(names)
+
+
+def _wall(records: list[dict[str, Any]]) -> str:
+  seconds = max((r.get('wall_s', 0.0) for r in records), default=0.0)
+  if seconds >= 3600:
+    return f'{seconds / 3600:.1f} h'
+  return f'{seconds / 60:.0f} min'
+
+
+def report_rows(store: pathlib.Path) -> list[dict[str, str]]:
+  rows = []
+  for run in read_plan(store):
+    state = status(store, run)
+    metric = (state.config or {}).get('task_metric')
+    last = [r for r in state.records if r.get('iteration') == state.iteration]
+    ours = _mean_std([r.get(metric) for r in last]) if metric else 'n/a'
+    env_steps = max((r.get('env_steps', 0) for r in last), default=0)
+    rows.append({
+        'figure': run.figure,
+        'run': f'[{run.preset}]({run.experiment}/{run.preset}/)',
+        'metric': metric or '',
+        'thesis': '' if run.thesis is None else str(run.thesis),
+        'ours': ours if state.iteration else 'not started',
+        'iteration': f'{state.iteration} / {run.iterations}',
+        'seeds': str(len(last) or run.seeds),
+        'env_steps': f'{env_steps / 1e6:.1f}M' if env_steps else '',
+        'device': _devices(state.config),
+        'wall': _wall(state.records) if state.records else '',
+        'departures': run.departures,
+    })
+  return rows
+
+
+def report(store: pathlib.Path) -> pathlib.Path:
+  """Writes STORE/README.md from plan.json and the run folders."""
+  rows = report_rows(store)
+  header = ('| result | run | metric | thesis | ours (mean ± std) | '
+            'iteration | seeds | env steps | device | wall time | '
+            'departures from the thesis |')
+  lines = [
+      '# Results store',
+      '',
+      'Written by `python -m train report results/` from `plan.json` and '
+      'the run folders beside it; do not edit by hand. "ours" is the task '
+      'metric at the last checkpointed iteration, over seeds. Continue every '
+      'unfinished run with `python -m train campaign results/ --budget 2h`.',
+      '',
+      header,
+      '|' + '---|' * header.count(' | ') + '---|',
+  ]
+  keys = ('figure', 'run', 'metric', 'thesis', 'ours', 'iteration', 'seeds',
+          'env_steps', 'device', 'wall', 'departures')
+  for row in rows:
+    lines.append('| ' + ' | '.join(row[k] for k in keys) + ' |')
+  path = store / REPORT
+  tmp = path.with_suffix('.tmp')
+  tmp.write_text('\n'.join(lines) + '\n')
+  os.replace(tmp, path)
+  return path
+
+
+def main(argv: Sequence[str], verb: str) -> int:
+  """`campaign` and `report` (train/cli.py hands over argv after the verb)."""
+  args = list(argv)
+  if not args or args[0] in ('-h', '--help'):
+    print(USAGE, end='')
+    return 0 if args else 2
+  store = pathlib.Path(args.pop(0))
+  if verb == 'report':
+    if args:
+      raise UsageError(f'report takes only STORE, got {args[0]!r}')
+    print(f'report: wrote {report(store)}')
+    return 0
+  budget, only, dry_run = None, None, False
+  while args:
+    flag = args.pop(0)
+    if flag == '--dry-run':
+      dry_run = True
+    elif flag in ('--budget', '--only') and args:
+      value = args.pop(0)
+      if flag == '--budget':
+        budget = configs.parse_duration(value, '--budget')
+      else:
+        only = value
+    else:
+      raise UsageError(f'campaign: unknown or incomplete option {flag!r}; '
+                       'see `python -m train campaign --help`')
+  if budget is None:
+    raise UsageError('campaign needs --budget T (e.g. 2h)')
+  return campaign(store, budget, only, dry_run)
