@@ -28,6 +28,8 @@ Plan entries (plan.json, a list under "runs"):
   args         further launcher arguments, e.g. ["--physics", "c"]
   thesis       the thesis's number for the task metric (a float or a text)
   departures   how the preset departs from the thesis ("" if it does not)
+  after        runs ("experiment/preset") that must be complete first, e.g.
+               the skill pretraining a manager loads (optional)
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ class PlannedRun:
   args: tuple[str, ...] = ()
   thesis: Any = None
   departures: str = ''
+  after: tuple[str, ...] = ()
 
   def folder(self, store: pathlib.Path) -> pathlib.Path:
     return store / self.experiment / self.preset
@@ -96,7 +99,8 @@ def read_plan(store: pathlib.Path) -> list[PlannedRun]:
       raise UsageError(f'{path}: run {i} must be an object with fields '
                        f'{sorted(fields)}')
     try:
-      run = PlannedRun(**dict(entry, args=tuple(entry.get('args', ()))))
+      run = PlannedRun(**dict(entry, args=tuple(entry.get('args', ())),
+                              after=tuple(entry.get('after', ()))))
     except TypeError as e:
       raise UsageError(f'{path}: run {i}: {e}') from None
     if not (isinstance(run.seeds, int) and run.seeds >= 1
@@ -104,9 +108,14 @@ def read_plan(store: pathlib.Path) -> list[PlannedRun]:
       raise UsageError(f'{path}: run {i}: seeds and iterations must be '
                        'positive integers')
     out.append(run)
-  names = [(r.experiment, r.preset) for r in out]
+  names = [f'{r.experiment}/{r.preset}' for r in out]
   if len(set(names)) != len(names):
     raise UsageError(f'{path}: two runs share an experiment and preset')
+  for run in out:
+    for name in run.after:
+      if name not in names:
+        raise UsageError(f'{path}: {run.experiment}/{run.preset} runs after '
+                         f'{name!r}, which the plan lacks')
   return out
 
 
@@ -167,6 +176,16 @@ def status(store: pathlib.Path, run: PlannedRun) -> RunStatus:
 LAUNCHER = (sys.executable, '-m', 'train')
 
 
+def launch_cost_s(folder: pathlib.Path) -> float:
+  """Seconds the run's last launch took to compile and run two iterations."""
+  timings = _read_jsonl(folder / 'timing.jsonl')
+  for timing in reversed(timings):
+    if timing.get('compile_s') is not None:
+      return (float(timing.get('init_s') or 0.0) + float(timing['compile_s'])
+              + float(timing.get('steady_iter_s') or timing['compile_s']))
+  return 0.0
+
+
 def launch_command(state: RunStatus, budget_s: float,
                    launcher: Sequence[str] = LAUNCHER) -> list[str]:
   """The `python -m train` command that starts or resumes one run."""
@@ -199,19 +218,31 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
   deadline = time.monotonic() + budget_s
   runs = [r for r in read_plan(store)
           if only is None or only in r.experiment or only in r.preset]
+  states = {f'{r.experiment}/{r.preset}': status(store, r)
+            for r in read_plan(store)}
   todo = sorted((s for s in (status(store, r) for r in runs) if not s.done),
                 key=lambda s: s.fraction)
+  waiting = [s for s in todo
+             if not all(states[name].done for name in s.run.after)]
+  for state in waiting:
+    print(f'campaign: {state.run.experiment}/{state.run.preset} waits for '
+          + ', '.join(state.run.after))
+  todo = [s for s in todo if s not in waiting]
   if not todo:
-    print(f'campaign: every planned run in {store} is complete')
+    print(f'campaign: every planned run in {store} is complete'
+          if not waiting else 'campaign: nothing can start yet')
     return 0
   failed = []
   for k, state in enumerate(todo):
     left = deadline - time.monotonic()
-    share = left / (len(todo) - k)
-    if share < min_share_s:
-      print(f'campaign: {left:.0f}s left, too little to start '
-            f'{state.folder}; stopping')
-      break
+    # A launch pays its compile before its first iteration: a share too
+    # small for that would be spent on nothing.
+    needed = max(min_share_s, launch_cost_s(state.folder))
+    share = max(left / (len(todo) - k), needed)
+    if left < needed:
+      print(f'campaign: {left:.0f}s left, less than the {needed:.0f}s '
+            f'{state.folder} needs to run an iteration; skipping it')
+      continue
     if state.iteration == 0 and state.folder.exists() and any(
         state.folder.iterdir()):
       # A launch killed before its first checkpoint past the initial state:
