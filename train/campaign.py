@@ -15,9 +15,10 @@ thesis's number beside ours (mean +- std over seeds at the last iteration
 reached), the iteration reached out of the thesis's, seeds, devices, env
 steps, wall time and the preset's departures from the thesis.
 
-A stored run keeps one checkpoint (`--keep-checkpoints 1`) and no
-TensorBoard events are needed to rebuild anything, so a run folder stays at
-its metrics, plots and one state: tens of kB to a few MB for these networks.
+A stored run keeps one checkpoint (`--keep-checkpoints 1`), and the store's
+.gitignore leaves TensorBoard events out of git (metrics.jsonl holds the
+same numbers), so a committed run folder is its config, metrics, plots and
+one state: tens of kB to a few MB for these networks and buffers.
 
 Plan entries (plan.json, a list under "runs"):
   experiment   the thesis result, e.g. "fig_3_2b_ant_u_maze" (a folder name)
@@ -308,7 +309,8 @@ def report_rows(store: pathlib.Path) -> list[dict[str, str]]:
     env_steps = max((r.get('env_steps', 0) for r in last), default=0)
     rows.append({
         'figure': run.figure,
-        'run': f'[{run.preset}]({run.experiment}/{run.preset}/)',
+        'run': (f'[{run.preset}]({run.experiment}/{run.preset}/)'
+                if state.folder.is_dir() else run.preset),
         'metric': metric or '',
         'thesis': '' if run.thesis is None else str(run.thesis),
         'ours': ours if state.iteration else 'not started',
