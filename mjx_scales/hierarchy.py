@@ -15,7 +15,7 @@ from typing import Any, Callable
 import jax
 import jax.numpy as jp
 
-from mjx_scales import agent, networks, skills
+from mjx_scales import agent, networks, rollout, skills
 
 # skill(agent_obs [O_a], latent [] int32, key) -> action [A].
 Skill = Callable[[jax.Array, jax.Array, jax.Array], jax.Array]
@@ -105,3 +105,35 @@ class SkillEnv:
         jax.random.split(run_key, self.switch_time))
     info = dict(final.info, rng=rng)
     return final.replace(reward=total, done=ended, info=info)
+
+
+def flat_manager_policy(manager: rollout.Policy, skill: Skill,
+                        switch_time: int,
+                        agent_obs_size: int) -> rollout.Policy:
+  """A manager over skills as one policy of the low-level env.
+
+  What `SkillEnv` plays, one low-level step at a time (so that each can be
+  watched): every `switch_time` steps the manager (a stateless policy whose
+  params are this policy's) picks z from the task's observation, and the
+  skill acts with it. extras: 'latent' [B] and 'decision' [B] (1 where the
+  manager chose).
+  """
+
+  def init_carry(key, batch):
+    del key
+    zeros = jp.zeros((batch,), jp.int32)
+    return zeros, zeros  # (latent, steps left): 0 left, decide at once
+
+  def step(params, carry, obs, key):
+    latent, left = carry
+    manager_key, skill_key = jax.random.split(key)
+    decide = left <= 0
+    chosen, _, _ = manager.step(params, (), obs, manager_key)
+    latent = jp.where(decide, jp.asarray(chosen, jp.int32), latent)
+    action = jax.vmap(skill)(obs[:, :agent_obs_size], latent,
+                             jax.random.split(skill_key, obs.shape[0]))
+    left = jp.where(decide, switch_time, left) - 1
+    return action, (latent, left), {'latent': latent,
+                                    'decision': decide.astype(obs.dtype)}
+
+  return rollout.Policy(init_carry, step)

@@ -3,11 +3,17 @@
 import os
 import tempfile
 
-import jax
-import pytest
+from train import gl_backend
 
-from train import runner
-from train import xla_workarounds
+# MuJoCo picks its OpenGL once, at import: headless EGL (else OSMesa) for
+# tests/test_video.py, whichever test module imports MuJoCo first.
+gl_backend.choose()
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+from train import runner  # noqa: E402
+from train import xla_workarounds  # noqa: E402
 
 # The programs under test run with the launcher's XLA flags, and compile
 # faster without XLA's CPU fusion emitters.

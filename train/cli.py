@@ -21,6 +21,7 @@ import traceback
 from typing import Any, Sequence
 
 from train import configs
+from train import gl_backend
 from train import run_folder
 from train import xla_workarounds
 from train.errors import ExperimentError, UsageError
@@ -34,6 +35,11 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
        python -m train evaluate RUN_DIR [--checkpoint N] [--episodes K]
                                          [--deterministic] [--set FIELD=VALUE ...]
                                          (train/evaluate.py)
+       python -m train video RUN_DIR --out FILE.mp4 [--checkpoint N]
+                                      [--episodes K] [--task-from eval|goals|starts]
+                                      [--seed-index S]   (train/video.py)
+       python -m train pictures RUN_DIR --out DIR [--checkpoint N]
+                                         (train/pictures.py)
 
 Runs a preset (train/presets.py) into a run folder: config.json,
 metrics.jsonl, tb/, checkpoints/, plots/.
@@ -63,6 +69,8 @@ options:
   --log-every N           without a TTY, print progress every N iterations
                           (default: iterations / 50)
   --keep-checkpoints N    keep the N latest checkpoints (default 3)
+  --video-every N         write a rollout video into plots/ every N
+                          iterations (default 0: never; train/video.py)
   -h, --help              this help
 
 environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
@@ -71,7 +79,7 @@ environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
 
 # Launcher flags; every other --key is a config field.
 _INT_FLAGS = ('seeds', 'iterations', 'checkpoint_every', 'plot_every',
-              'log_every', 'keep_checkpoints')
+              'log_every', 'keep_checkpoints', 'video_every')
 _PATH_FLAGS = ('run_dir', 'resume')
 # Config fields naming a task; their values must be in envs.ALL_ENVS.
 _TASK_FIELDS = ('task', 'env')
@@ -270,6 +278,9 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   if argv and argv[0] == 'evaluate':
     from train import evaluate  # pylint: disable=g-import-not-at-top
     return evaluate.main(list(argv[1:]), registry)
+  if argv and argv[0] in ('video', 'pictures'):
+    from train import video, pictures  # pylint: disable=g-import-not-at-top
+    return {'video': video, 'pictures': pictures}[argv[0]].main(argv[1:])
   cmd = _split(argv)
   if cmd.help and not cmd.positional:
     print(USAGE, end='')
@@ -367,7 +378,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   options = runner.RunOptions(
       iterations=iterations, seeds=seeds, base_seed=base_seed,
       checkpoint_every=checkpoint_every, plot_every=plot_every,
-      log_every=log_every, keep_checkpoints=keep)
+      log_every=log_every, keep_checkpoints=keep,
+      video_every=_int_flag(cmd, 'video_every', 0) or 0)
   runner.run(exp, run_dir, options, resume=record is not None, preset=name,
              argv=['python', '-m', 'train', *argv])
   return 0
@@ -388,6 +400,7 @@ def main(argv: Sequence[str] | None = None, registry: Any = None) -> int:
   """
   argv = sys.argv[1:] if argv is None else list(argv)
   xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
+  gl_backend.choose()  # before MuJoCo is imported
   debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
   if not debug:
     _quiet_failed_restore_leftovers()

@@ -6,6 +6,7 @@ import dataclasses
 from typing import Any, Callable, Mapping
 
 import jax
+import jax.numpy as jnp
 
 # A train state is any pytree of arrays (params, optimiser state, normaliser,
 # curriculum buffers, RNG key, iteration counter). It must be everything a
@@ -38,6 +39,8 @@ class Experiment:
       the task metric's per-point values measured afresh on its test points,
       `episodes` episodes each (`python -m train evaluate`); episodes and
       deterministic are static under jit. The task metric is their mean.
+    acting: optional `Acting`: how the trained policy plays its task
+      (`python -m train video`, `--video-every`, `python -m train pictures`).
   """
 
   name: str
@@ -49,3 +52,39 @@ class Experiment:
   task_metric: str = 'coverage'
   plot: Callable[..., None] | None = None
   evaluate: Callable[..., jax.Array] | None = None
+  acting: Acting | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Acting:
+  """The trained policy in its env, for watching it act.
+
+  Attributes:
+    env: the `envs.MjxTaskEnv` whose every step is a control step of the
+      robot (a manager over skills is given as a flat policy on the task env,
+      so that every low-level step can be drawn).
+    policy: deterministic -> the `rollout.Policy` acting on `env`.
+    params: (train state of one seed, num) -> the policy's params for a
+      batch of num episodes.
+    test_tasks: (key, num) -> `envs.Task` batch: the preset's test points
+      (goals of the coverage metric, starts from rho_0, or the env's own
+      tasks), cycled if num exceeds them.
+    horizon: steps of an episode.
+  """
+
+  env: Any
+  policy: Callable[[bool], Any]
+  params: Callable[[TrainState, int], Any]
+  test_tasks: Callable[[jax.Array, int], Any]
+  horizon: int
+
+
+def cycled(points: jax.Array, num: int) -> jax.Array:
+  """[num, d]: points [K, d] repeated in order until there are num."""
+  return points[jnp.arange(num) % points.shape[0]]
+
+
+def own_tasks(env) -> Callable[[jax.Array, int], Any]:
+  """(key, num) -> num tasks from the env's own distribution."""
+  return lambda key, num: jax.vmap(env.sample_task)(jax.random.split(key,
+                                                                     num))

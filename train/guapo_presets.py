@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 import envs  # noqa: E402
 from mjx_scales import guapo, networks, sac  # noqa: E402
 from train import learning_curve  # noqa: E402
-from train.experiment import Experiment  # noqa: E402
+from train.experiment import Acting, Experiment, cycled  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -223,4 +223,12 @@ def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
       task_metric='success',
       plot=lambda out, history, arrays: plot_fig_4_9(
           os.path.join(out, 'fig_4_9.png'), history),
-      evaluate=evaluate_state)
+      evaluate=evaluate_state, acting=Acting(
+          env=env,
+          policy=lambda d: guapo.make_policy(task, nets, training, d)[0],
+          # Every goal unlocalized, as the greedy trials of a fresh hole.
+          params=lambda state, num: (state.params, guapo.Belief(
+              jp.zeros((num,), bool), jp.zeros((num, 3)))),
+          test_tasks=lambda key, num: env.make_tasks(key, cycled(
+              jp.asarray(env.eval_goals(), jp.float32), num)),
+          horizon=horizon))

@@ -21,7 +21,7 @@ from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
 from mjx_scales import sac
 from train import goal_plots
-from train.experiment import Experiment
+from train.experiment import Acting, Experiment, cycled
 
 
 # 'bc': pure behavioural cloning on the demonstrations, no RL and no env
@@ -299,6 +299,7 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
   env = envs.make(config.task, reward=config.reward)
   horizon = config.horizon or env.config.episode_length
   obs_size, action_size = env.observation_size, env.action_size
+  acting = None
   if config.learner == 'bc':
     training = bc_config(config, horizon)
     init, step, evaluate = behavior_cloning.make_bc_trainer(
@@ -313,6 +314,12 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
         env, learner, training, make_demo_maker(config, env),
         discriminator_config(config))
     steps = her_training.steps_per_iteration(training)
+    goals = her_training.test_goals(env, config.num_eval_goals)
+    acting = Acting(
+        env=env, policy=lambda d: learner.greedy if d else learner.explore,
+        params=lambda state, num: state.params,
+        test_tasks=lambda key, num: env.make_tasks(key, cycled(goals, num)),
+        horizon=horizon)
 
   def evaluate_state(state, key, episodes, deterministic):
     del deterministic  # the DDPG actor is deterministic
@@ -324,4 +331,4 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
       env_steps_per_iteration=steps, task_metric='coverage',
       plot=goal_plots.goal_plotter(env, her_training.test_goals(
           env, config.num_eval_goals)),
-      evaluate=evaluate_state)
+      evaluate=evaluate_state, acting=acting)

@@ -17,10 +17,10 @@ from typing import ClassVar
 import jax
 
 import envs
-from mjx_scales import distributions, hierarchy, networks, task_training
+from mjx_scales import agent, distributions, hierarchy, networks, task_training
 from train import on_policy, skill_plots, skill_presets
 from train.errors import UsageError
-from train.experiment import Experiment
+from train.experiment import Acting, Experiment, own_tasks
 
 SKILL_KINDS = ('snn', 'multi_policy')
 
@@ -173,4 +173,11 @@ def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:
       env_steps_per_iteration=config.num_envs * horizon * config.switch_time,
       task_metric='return',
       plot=lambda out, history, arrays: skill_plots.plot_curves(
-          os.path.join(out, 'return.png'), history, ('return', 'episode_steps')))
+          os.path.join(out, 'return.png'), history, ('return', 'episode_steps')),
+      acting=Acting(
+          env=task_env, policy=lambda d: hierarchy.flat_manager_policy(
+              agent.make_policy(nets, d), skill, config.switch_time,
+              env.agent_obs_size),
+          params=lambda state, num: state.params,
+          test_tasks=own_tasks(task_env),
+          horizon=horizon * config.switch_time))

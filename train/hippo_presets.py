@@ -19,7 +19,7 @@ import envs
 from envs import locomotion
 from mjx_scales import agent, hippo, networks, task_training
 from train import on_policy, skill_plots
-from train.experiment import Experiment
+from train.experiment import Acting, Experiment, own_tasks
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
 # or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`).
@@ -206,6 +206,9 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
       env_steps_per_iteration=config.num_envs * horizon,
       task_metric='return',
       evaluate=task_training.make_return_evaluator(env, policies, horizon),
+      acting=Acting(env=env, policy=policies.__getitem__,
+                    params=lambda state, num: state.params,
+                    test_tasks=own_tasks(env), horizon=horizon),
       plot=lambda out, history, arrays: skill_plots.plot_curves(
           os.path.join(out, 'return.png'), history,
           ('return', 'episode_steps')))

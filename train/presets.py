@@ -11,10 +11,10 @@ from typing import ClassVar
 import numpy as np
 
 import envs
-from mjx_scales import goal_training, networks, task_spaces
+from mjx_scales import agent, goal_training, networks, task_spaces
 from mjx_scales import curricula
 from train import goal_plots, on_policy
-from train.experiment import Experiment
+from train.experiment import Acting, Experiment, cycled
 
 # 'uniform_feasible' samples the feasible goals directly (a sanity baseline,
 # not in the thesis); the rest are ch. 3.5 / A.3's methods.
@@ -380,7 +380,18 @@ def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
           training, curriculum, env),
       task_metric='coverage',
       plot=goal_plots.goal_plotter(env),
-      evaluate=goal_training.evaluate_state(evaluate))
+      evaluate=goal_training.evaluate_state(evaluate),
+      acting=flat_acting(env, nets, task_spaces.goal_space(env), horizon))
+
+
+def flat_acting(env, nets, space, horizon: int) -> Acting:
+  """The Acting of a flat policy trained on a task space's points."""
+  eval_points = space.eval_points
+  return Acting(
+      env=env, policy=lambda d: agent.make_policy(nets, d),
+      params=lambda state, num: state.params,
+      test_tasks=lambda key, num: space.to_tasks(
+          key, cycled(eval_points, num)), horizon=horizon)
 
 
 _register_start_presets()

@@ -62,6 +62,8 @@ class RunOptions:
     plot_every: plot every this many iterations; 0: only at the end.
     log_every: without a TTY, print a progress line this often.
     keep_checkpoints: how many of the latest checkpoints to keep.
+    video_every: write a rollout video into plots/ every this many
+      iterations (train/video.py); 0: never.
   """
 
   iterations: int
@@ -71,6 +73,7 @@ class RunOptions:
   plot_every: int = 10
   log_every: int = 10
   keep_checkpoints: int = 3
+  video_every: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -320,6 +323,21 @@ def _plot(exp: Experiment, preset: str, run_dir: pathlib.Path,
       warn(f'the plot of preset {preset!r} failed: {e!r}')
 
 
+def _video(exp: Experiment, run_dir: pathlib.Path, iteration: int,
+           state: Any, num_seeds: int, warned: set[str]) -> None:
+  """A rollout video into plots/ (`--video-every`), on the host between
+  iterations; a failure is reported once, never fatal to the run."""
+  try:
+    from train import video  # pylint: disable=import-outside-toplevel
+    video.training_video(exp, run_dir / run_folder.PLOTS, iteration, state,
+                         num_seeds)
+  except Exception as e:  # pylint: disable=broad-except
+    text = f'the video failed: {e!r}'
+    if text not in warned:
+      warned.add(text)
+      _warn(text + ' (reported once)')
+
+
 def _warn(text: str) -> None:
   sys.stderr.write(f'warning: {text}\n')
   sys.stderr.flush()
@@ -543,6 +561,8 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
       if due(options.plot_every, it) and it != total:
         _plot(exp, preset, run_dir, history, new_metrics, array_keys, seeds,
               warned)
+      if due(options.video_every, it):
+        _video(exp, run_dir, it, new_state, len(seeds), warned)
   except KeyboardInterrupt:
     status = 'interrupted'
     progress.message(f'[{preset}] interrupted after iteration {done[0]}; '

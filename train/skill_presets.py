@@ -12,9 +12,9 @@ import dataclasses
 from typing import ClassVar
 
 import envs
-from mjx_scales import networks, skill_training
+from mjx_scales import networks, skill_training, skills
 from train import on_policy, skill_plots
-from train.experiment import Experiment
+from train.experiment import Acting, Experiment, own_tasks
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,4 +142,9 @@ def build_experiment(config: SNNPretrain, name: str = '') -> Experiment:
       step=step, num_iterations=config.iterations,
       env_steps_per_iteration=config.num_envs * horizon,
       task_metric='mutual_information',
-      plot=skill_plots.skill_plotter(config.num_skills))
+      plot=skill_plots.skill_plotter(config.num_skills),
+      # Episode b plays skill b mod K: every skill in turn.
+      acting=Acting(env=env, policy=lambda d: skills.latent_policy(
+          nets, config.num_skills, d, assign='cycle'),
+                    params=lambda state, num: state.params,
+                    test_tasks=own_tasks(env), horizon=horizon))

@@ -228,4 +228,5 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
           training, curriculum, env, space),
       task_metric=space.metric,
       plot=start_plots.start_plotter(env, space),
-      evaluate=goal_training.evaluate_state(evaluate))
+      evaluate=goal_training.evaluate_state(evaluate),
+      acting=presets_lib.flat_acting(env, nets, space, horizon))

@@ -1,0 +1,261 @@
+"""`python -m train pictures RUN_DIR`: the thesis's hierarchy pictures from a run's checkpoint.
+
+What is drawn depends on the run's preset:
+  skill pretraining (snn_*, single_policy_*): Fig. 2.5's visitation, the
+    CoM paths of `--episodes` episodes per skill coloured by the skill
+    (skills.png), and Fig. 2.6's exploration of a random manager over these
+    skills (exploration.png, train/skill_exploration.py; `--exploration-steps
+    0` skips it);
+  HiPPO (hippo_*) and managers over skills (hier_*): the skill-switch
+    timeline, which latent is active at each step of each episode, ticks
+    where the manager chose (switches.png), and each episode's CoM path
+    coloured by the active skill (skill_path_K.png);
+  goalGAIL (HER presets with a discriminator): Fig. 4.6's map of the
+    state-only discriminator D(s, g) over the maze for one goal
+    (discriminator.png).
+Files go into --out (default RUN_DIR/plots), named after the checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+from typing import Any, Sequence
+
+from train import gl_backend
+
+gl_backend.choose()  # before MuJoCo is imported
+
+import jax  # noqa: E402
+import jax.numpy as jp  # noqa: E402
+import matplotlib  # noqa: E402
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from train import learning_curve, run_folder, skill_plots, video  # noqa: E402
+from train.errors import UsageError  # noqa: E402
+
+
+def _parser() -> argparse.ArgumentParser:
+  parser = argparse.ArgumentParser(
+      prog='python -m train pictures',
+      description='The thesis\'s hierarchy pictures (Figs. 2.5, 2.6, '
+      'HiPPO\'s skill switches, Fig. 4.6) from a run\'s checkpoint.')
+  parser.add_argument('run_dir', help='a run folder')
+  parser.add_argument('--out', default=None,
+                      help='the folder to write into (default RUN_DIR/plots)')
+  parser.add_argument('--checkpoint', type=int, default=None,
+                      help='the iteration to restore (default: the latest)')
+  parser.add_argument('--seed-index', type=int, default=0,
+                      help='which seed of a sweep (0: the first)')
+  parser.add_argument('--episodes', type=int, default=4,
+                      help='episodes (per skill, for the visitation)')
+  parser.add_argument('--horizon', type=int, default=0,
+                      help='steps per episode (default: the preset\'s)')
+  parser.add_argument('--exploration-steps', type=int, default=100_000,
+                      help="Fig. 2.6's rollout length (0: skip it)")
+  parser.add_argument('--switch-time', type=int, default=500,
+                      help="Fig. 2.6's random manager's commitment")
+  parser.add_argument('--goal', default='',
+                      help='Fig. 4.6\'s goal "x,y" (default: the first test '
+                      'goal)')
+  parser.add_argument('--key', type=int, default=0,
+                      help='PRNG seed of the episodes')
+  return parser
+
+
+def skill_visitation(path, acting, state, num_skills: int, episodes: int,
+                     key, horizon: int | None, title: str) -> None:
+  """Fig. 2.5: `episodes` episodes per skill (episode b plays skill
+  b mod K), CoM paths coloured by skill."""
+  played = video.play(acting, state, key, episodes * num_skills,
+                      horizon=horizon)
+  paths = _com_paths(played)
+  skill_plots.plot_visitation(path, paths, played['latent'][0], num_skills,
+                              title)
+
+
+def _com_paths(played: dict) -> np.ndarray:
+  """[T, B, 2] CoM after each step, held at its last valid value once an
+  episode has ended (the engine zeroes masked steps)."""
+  xy = np.stack([played['com_x'], played['com_y']], -1)
+  valid = played['valid'] > 0
+  last = np.maximum.accumulate(np.where(valid, np.arange(len(valid))[:, None],
+                                        0), axis=0)
+  return np.take_along_axis(xy, last[..., None], 0)
+
+
+def plot_switch_timeline(path, latent, decision, valid, num_skills: int,
+                         dt: float, title: str) -> None:
+  """One row per episode: the active latent [T, B] at each step (colour),
+  blank after the episode ended, a tick where the manager chose."""
+  latent, decision = np.asarray(latent), np.asarray(decision)
+  valid = np.asarray(valid) > 0
+  steps, batch = latent.shape
+  colors = plt.get_cmap('tab10')
+  image = np.ones((batch, steps, 4))
+  for z in range(num_skills):
+    image[(latent.T == z) & valid.T] = colors(z % 10)
+  fig, ax = plt.subplots(figsize=(8, 0.5 + 0.45 * batch))
+  extent = (0, steps * dt, batch - 0.5, -0.5)
+  ax.imshow(image, aspect='auto', interpolation='nearest', extent=extent)
+  rows, times = np.nonzero((decision.T > 0) & valid.T)
+  ax.scatter(times * dt, rows - 0.42, marker='|', s=12, color='k', lw=0.6)
+  for z in range(num_skills):
+    ax.plot([], [], color=colors(z % 10), lw=6, label=f'z = {z}')
+  ax.set_yticks(range(batch))
+  ax.set_yticklabels([f'episode {b + 1}' for b in range(batch)], fontsize=7)
+  ax.set_xlabel('time (s)')
+  ax.set_title(title, fontsize=9)
+  ax.legend(loc='upper left', bbox_to_anchor=(1.0, 1.0), fontsize=7)
+  fig.tight_layout()
+  learning_curve.save_figure(fig, path)
+  plt.close(fig)
+
+
+def plot_discriminator_map(path, env, xs, ys, log_d, goal, start,
+                           title: str) -> None:
+  """Fig. 4.6: D(s, g) = exp(log D) over the grid [len(ys), len(xs)], the
+  goal a white dot, the start a white cross, the maze's walls."""
+  from train import goal_plots  # pylint: disable=import-outside-toplevel
+  fig, ax = plt.subplots(figsize=(5, 4.4))
+  mesh = ax.pcolormesh(xs, ys, np.exp(np.asarray(log_d)), shading='auto',
+                       cmap='viridis', vmin=0.0, vmax=1.0)
+  fig.colorbar(mesh, ax=ax, label='D(s, g)')
+  goal_plots._draw_walls(ax, env)  # pylint: disable=protected-access
+  ax.plot(goal[0], goal[1], 'o', color='white', ms=8, mec='k')
+  ax.plot(start[0], start[1], 'x', color='white', ms=8, mew=2)
+  ax.set_aspect('equal')
+  ax.set_xlim(xs[0], xs[-1])
+  ax.set_ylim(ys[0], ys[-1])
+  ax.set_title(title, fontsize=9)
+  learning_curve.save_figure(fig, path)
+  plt.close(fig)
+
+
+def discriminator_map(env, config, state, goal, resolution: int = 60):
+  """(xs, ys, log D [ny, nx]) of goalGAIL's discriminator at rest states
+  s = s' on a grid over the goal space (the point's position), for `goal`.
+
+  The features are what training feeds D: the learner's normalised
+  observations (s, s') with s' = s, or (s, a) with a = 0 for the action
+  variant.
+  """
+  from mjx_scales import discriminator as discriminator_lib  # pylint: disable=import-outside-toplevel
+  from mjx_scales import normalizer  # pylint: disable=import-outside-toplevel
+  from train import her_presets  # pylint: disable=import-outside-toplevel
+  disc_config = her_presets.discriminator_config(config)
+  _, _, log_d = discriminator_lib.make_discriminator(
+      discriminator_lib.feature_size(env.observation_size, env.action_size,
+                                     disc_config.use_next_state),
+      disc_config)
+  low, high = env.goal_bounds()
+  xs = np.linspace(low[0], high[0], resolution)
+  ys = np.linspace(low[1], high[1], resolution)
+  grid = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+
+  @jax.jit
+  def run(state, points):
+    qpos = jp.broadcast_to(jp.asarray(env.mj_model.qpos0, jp.float32),
+                           (points.shape[0], env.mj_model.nq))
+    qpos = qpos.at[:, :2].set(points)
+    tasks = env.make_start_tasks(qpos, goal=jp.broadcast_to(
+        goal, (points.shape[0], env.goal_size)))
+    keys = jax.random.split(jax.random.PRNGKey(0), points.shape[0])
+    obs = jax.vmap(env.reset)(keys, tasks).obs
+    obs = normalizer.normalize(state.params.obs_stats, obs)
+    second = (obs if disc_config.use_next_state
+              else jp.zeros((obs.shape[0], env.action_size)))
+    return log_d(state.discriminator.params, jp.concatenate([obs, second],
+                                                           -1))
+
+  values = jax.device_get(run(state, jp.asarray(grid, jp.float32)))
+  return xs, ys, np.asarray(values).reshape(resolution, resolution)
+
+
+def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
+         registry: Any = None) -> list[pathlib.Path]:
+  """Draws the pictures that apply to the run; returns their paths."""
+  from train import her_presets, hier_presets, hippo_presets, skill_presets  # pylint: disable=import-outside-toplevel
+  record, exp, step, state = video.load_acting(
+      run_dir, args.checkpoint, args.seed_index, 'draw pictures of',
+      registry)
+  config, acting = exp.config, exp.acting
+  preset = record['preset']
+  key = jax.random.PRNGKey(args.key)
+  horizon = args.horizon or None
+  out.mkdir(parents=True, exist_ok=True)
+  written = []
+  if isinstance(config, skill_presets.SNNPretrain):
+    path = out / f'skills_{step:05d}.png'
+    skill_visitation(path, acting, state, config.num_skills, args.episodes,
+                     key, horizon, f'{preset}: {args.episodes} episodes per '
+                     f'skill, checkpoint {step}')
+    written.append(path)
+    if args.exploration_steps and config.num_skills > 1:
+      from train import skill_exploration  # pylint: disable=import-outside-toplevel
+      path = out / f'exploration_{step:05d}.png'
+      skill_exploration.main([
+          '--skill-run', str(run_dir), '--out', str(path),
+          '--steps', str(args.exploration_steps),
+          '--switch-time', str(min(args.switch_time,
+                                   args.exploration_steps)),
+          '--rollouts', '1', '--seed', str(args.key)])
+      written.append(path)
+  elif (isinstance(config, hier_presets.HierarchicalTask)
+        or (isinstance(config, hippo_presets.HiPPOTask)
+            and config.method == 'hippo')):
+    played = video.play(acting, state, key, args.episodes, horizon=horizon)
+    num_skills = int(np.max(played['latent'])) + 1
+    num_skills = getattr(config, 'num_skills', num_skills)
+    path = out / f'switches_{step:05d}.png'
+    plot_switch_timeline(path, played['latent'], played['decision'],
+                         played['valid'], num_skills, acting.env.dt,
+                         f'{preset}: active skill per step, checkpoint '
+                         f'{step} (ticks: manager decisions)')
+    written.append(path)
+    if 'com_x' in played:
+      paths = _com_paths(played)
+      for b in range(args.episodes):
+        steps = int(np.sum(played['valid'][:, b] > 0))
+        path = out / f'skill_path_{step:05d}_{b + 1}.png'
+        skill_plots.plot_skill_path(
+            path, paths[:steps, b], played['latent'][:steps, b], num_skills,
+            f'{preset}: episode {b + 1}, CoM coloured by the active skill')
+        written.append(path)
+  elif (isinstance(config, her_presets.HERGoalReach)
+        and her_presets.discriminator_config(config) is not None):
+    env = acting.env
+    if not hasattr(env, 'maze'):
+      raise UsageError('the discriminator map is drawn over a point maze; '
+                       f'{config.task} is not one')
+    if args.goal:
+      goal = np.array([float(v) for v in args.goal.split(',')], np.float32)
+    else:
+      goal = np.asarray(acting.test_tasks(key, 1).goal[0])
+    xs, ys, log_d = discriminator_map(env, config, state, jp.asarray(goal))
+    start = np.asarray(env.mj_model.qpos0[:2])
+    path = out / f'discriminator_{step:05d}.png'
+    plot_discriminator_map(path, env, xs, ys, log_d, goal, start,
+                           f'{preset}: D(s, g), checkpoint {step}')
+    written.append(path)
+  else:
+    raise UsageError(f'preset {preset!r} has no hierarchy pictures (they '
+                     'are drawn for snn_*, hippo_*, hier_* and goalGAIL '
+                     'runs)')
+  return written
+
+
+def main(argv: Sequence[str], registry: Any = None) -> int:
+  args = _parser().parse_args(list(argv))
+  if args.episodes < 1:
+    raise UsageError(f'--episodes must be at least 1, got {args.episodes}')
+  run_dir = pathlib.Path(args.run_dir)
+  out = pathlib.Path(args.out) if args.out else run_dir / run_folder.PLOTS
+  for path in draw(run_dir, out, args, registry):
+    print(f'wrote {path}')
+  sys.stdout.flush()
+  return 0
