@@ -152,3 +152,35 @@ def test_video_command_rejects_bad_requests(tiny_run, tmp_path):
   code, _, err = _launch('video', str(tiny_run), '--out',
                          str(tmp_path / 'x.mp4'), '--width', '100')
   assert code == 2 and 'multiples of 16' in err
+
+
+def test_flat_manager_policy_commits_to_each_choice_for_switch_time_steps():
+  import jax
+  import jax.numpy as jnp
+  from mjx_scales import hierarchy, rollout
+  # The manager picks z = the observation's first entry; the skill acts
+  # with 10 z + its first input.
+  manager = rollout.stateless(lambda params, obs, key: (
+      obs[:, 0].astype(jnp.int32), {}))
+  skill = lambda obs, z, key: jnp.array([10.0 * z + obs[0]])
+  policy = hierarchy.flat_manager_policy(manager, skill, switch_time=3,
+                                         agent_obs_size=1)
+  carry = policy.init_carry(jax.random.PRNGKey(0), 2)
+  latents, decisions, actions = [], [], []
+  for t in range(7):
+    obs = jnp.array([[t % 5, 0.5], [4 - t % 5, 0.25]], jnp.float32)
+    action, carry, extras = policy.step(None, carry, obs,
+                                        jax.random.PRNGKey(t))
+    latents.append(np.asarray(extras['latent']))
+    decisions.append(np.asarray(extras['decision']))
+    actions.append(np.asarray(action[:, 0]))
+  # SkillEnv's schedule: a choice at steps 0, 3, 6, held in between.
+  np.testing.assert_array_equal(np.asarray(decisions)[:, 0],
+                                [1, 0, 0, 1, 0, 0, 1])
+  np.testing.assert_array_equal(np.asarray(latents)[:, 0],
+                                [0, 0, 0, 3, 3, 3, 1])
+  np.testing.assert_array_equal(np.asarray(latents)[:, 1],
+                                [4, 4, 4, 1, 1, 1, 3])
+  # The skill reads only the agent's part of the observation.
+  want = 10.0 * np.asarray(latents)[:, 0] + np.arange(7) % 5
+  np.testing.assert_allclose(np.asarray(actions)[:, 0], want)

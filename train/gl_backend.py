@@ -13,15 +13,19 @@ import ctypes.util
 import os
 import sys
 
-_LIBRARIES = {'egl': 'EGL', 'osmesa': 'OSMesa'}
+# A backend's libraries: libEGL (glvnd's dispatcher) works only with a
+# vendor behind it, Mesa's or NVIDIA's.
+_LIBRARIES = {'egl': (('EGL',), ('EGL_mesa', 'EGL_nvidia')),
+              'osmesa': (('OSMesa',), ('OSMesa',))}
 
 
 def choose() -> str | None:
   """Sets MUJOCO_GL, unless set already or MuJoCo is imported; returns it."""
   if 'MUJOCO_GL' in os.environ or 'mujoco' in sys.modules:
     return os.environ.get('MUJOCO_GL')
-  for backend, library in _LIBRARIES.items():
-    if ctypes.util.find_library(library):
+  for backend, (needed, vendors) in _LIBRARIES.items():
+    if (all(map(ctypes.util.find_library, needed))
+        and any(map(ctypes.util.find_library, vendors))):
       os.environ['MUJOCO_GL'] = backend
       return backend
   # Neither is installed: EGL is what `unavailable` then reports missing.
