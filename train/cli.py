@@ -38,7 +38,7 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
        python -m train video RUN_DIR --out FILE.mp4 [--checkpoint N]
                                       [--episodes K] [--task-from eval|goals|starts]
                                       [--seed-index S]   (train/video.py)
-       python -m train pictures RUN_DIR --out DIR [--checkpoint N]
+       python -m train pictures RUN_DIR [--out DIR] [--checkpoint N]
                                          (train/pictures.py)
 
 Runs a preset (train/presets.py) into a run folder: config.json,
@@ -280,7 +280,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     return evaluate.main(list(argv[1:]), registry)
   if argv and argv[0] in ('video', 'pictures'):
     from train import video, pictures  # pylint: disable=g-import-not-at-top
-    return {'video': video, 'pictures': pictures}[argv[0]].main(argv[1:])
+    return {'video': video, 'pictures': pictures}[argv[0]].main(argv[1:],
+                                                                registry)
   cmd = _split(argv)
   if cmd.help and not cmd.positional:
     print(USAGE, end='')

@@ -103,7 +103,7 @@ def plot_switch_timeline(path, latent, decision, valid, num_skills: int,
   extent = (0, steps * dt, batch - 0.5, -0.5)
   ax.imshow(image, aspect='auto', interpolation='nearest', extent=extent)
   rows, times = np.nonzero((decision.T > 0) & valid.T)
-  ax.scatter(times * dt, rows - 0.42, marker='|', s=12, color='k', lw=0.6)
+  ax.vlines(times * dt, rows - 0.45, rows + 0.45, colors='k', lw=0.6)
   for z in range(num_skills):
     ax.plot([], [], color=colors(z % 10), lw=6, label=f'z = {z}')
   ax.set_yticks(range(batch))

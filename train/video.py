@@ -520,7 +520,7 @@ def main(argv: Sequence[str], registry: Any = None) -> int:
     raise UsageError(f'cannot render: {reason}')
   _, exp, step, state = load_acting(pathlib.Path(args.run_dir),
                                     args.checkpoint, args.seed_index,
-                                    'video')
+                                    'video', registry)
   summary = render_video(
       exp.acting, state, out, jax.random.PRNGKey(args.key), args.episodes,
       args.task_from, args.deterministic, args.width, args.height,
