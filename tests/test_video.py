@@ -184,3 +184,15 @@ def test_flat_manager_policy_commits_to_each_choice_for_switch_time_steps():
   # The skill reads only the agent's part of the observation.
   want = 10.0 * np.asarray(latents)[:, 0] + np.arange(7) % 5
   np.testing.assert_allclose(np.asarray(actions)[:, 0], want)
+
+
+def test_com_paths_hold_the_last_position_once_an_episode_ends():
+  from train import pictures
+  # Episode 0 ends after 2 steps (the engine then zeroes its metrics),
+  # episode 1 runs all 3.
+  played = {'com_x': np.array([[1.0, 5.0], [2.0, 6.0], [0.0, 7.0]]),
+            'com_y': np.array([[-1.0, 0.5], [-2.0, 0.6], [0.0, 0.7]]),
+            'valid': np.array([[1.0, 1.0], [1.0, 1.0], [0.0, 1.0]])}
+  paths = pictures._com_paths(played)  # pylint: disable=protected-access
+  np.testing.assert_array_equal(paths[:, 0], [[1, -1], [2, -2], [2, -2]])
+  np.testing.assert_array_equal(paths[:, 1], [[5, .5], [6, .6], [7, .7]])

@@ -120,12 +120,14 @@ def plot_discriminator_map(path, env, xs, ys, log_d, goal, start,
                            title: str) -> None:
   """Fig. 4.6: D(s, g) = exp(log D) over the grid [len(ys), len(xs)], the
   goal a white dot, the start a white cross, the maze's walls."""
-  from train import goal_plots  # pylint: disable=import-outside-toplevel
   fig, ax = plt.subplots(figsize=(5, 4.4))
   mesh = ax.pcolormesh(xs, ys, np.exp(np.asarray(log_d)), shading='auto',
                        cmap='viridis', vmin=0.0, vmax=1.0)
   fig.colorbar(mesh, ax=ax, label='D(s, g)')
-  goal_plots._draw_walls(ax, env)  # pylint: disable=protected-access
+  # Over the map: no state lies inside a wall.
+  for (cx, cy, hx, hy) in env.maze.wall_boxes:
+    ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy,
+                               color='0.3', zorder=2))
   ax.plot(goal[0], goal[1], 'o', color='white', ms=8, mec='k')
   ax.plot(start[0], start[1], 'x', color='white', ms=8, mew=2)
   ax.set_aspect('equal')
@@ -237,7 +239,7 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
     else:
       goal = np.asarray(acting.test_tasks(key, 1).goal[0])
     xs, ys, log_d = discriminator_map(env, config, state, jp.asarray(goal))
-    start = np.asarray(env.mj_model.qpos0[:2])
+    start = np.asarray(env.achieved_goal_of_start())
     path = out / f'discriminator_{step:05d}.png'
     plot_discriminator_map(path, env, xs, ys, log_d, goal, start,
                            f'{preset}: D(s, g), checkpoint {step}')
