@@ -106,9 +106,24 @@ def play(acting, state, key: jax.Array, episodes: int, source: str = 'eval',
   the host: {'scene/...': [T, B, ...], 'reward', 'valid' [T, B], the
   env's metrics ('success' [T, B], 'achieved_goal' [T, B, G], ...), and
   the policy's 'latent', 'decision' [T, B] where it has them}."""
+  horizon = horizon or acting.horizon
+  cache_key = (id(acting), episodes, source, deterministic, horizon)
+  if cache_key not in _PROGRAMS:
+    _PROGRAMS[cache_key] = (acting, _play_program(acting, episodes, source,
+                                                  deterministic, horizon))
+  return jax.device_get(_PROGRAMS[cache_key][1](state, key))
+
+
+# One jitted rollout per Acting and request: `--video-every` plays the same
+# one every N iterations, traced once (the Acting is kept alive, so its id
+# is never reused).
+_PROGRAMS: dict[tuple, tuple[Any, Any]] = {}
+
+
+def _play_program(acting, episodes: int, source: str, deterministic: bool,
+                  horizon: int):
   env = _Recorded(acting.env)
   policy = acting.policy(deterministic)
-  horizon = horizon or acting.horizon
 
   @jax.jit
   def run(state, key):
@@ -122,7 +137,7 @@ def play(acting, state, key: jax.Array, episodes: int, source: str = 'eval',
                 if k in traj.extras})
     return out
 
-  return jax.device_get(run(state, key))
+  return run
 
 
 # -- drawing -----------------------------------------------------------------
