@@ -21,6 +21,7 @@ import traceback
 from typing import Any, Sequence
 
 from train import configs
+from train import gl_backend
 from train import run_folder
 from train import xla_workarounds
 from train.errors import ExperimentError, UsageError
@@ -36,6 +37,11 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
                                          (train/evaluate.py)
        python -m train campaign STORE --budget T   (train/campaign.py)
        python -m train report STORE
+       python -m train video RUN_DIR --out FILE.mp4 [--checkpoint N]
+                                      [--episodes K] [--task-from eval|goals|starts]
+                                      [--seed-index S]   (train/video.py)
+       python -m train pictures RUN_DIR [--out DIR] [--checkpoint N]
+                                         (train/pictures.py)
 
 Runs a preset (train/presets.py) into a run folder: config.json,
 metrics.jsonl, tb/, checkpoints/, plots/.
@@ -68,6 +74,8 @@ options:
   --time-budget T         stop, checkpointed, before an iteration that would
                           end more than T after the launch (seconds, or with
                           a unit: 90s, 20m, 2h); --resume continues it
+  --video-every N         write a rollout video into plots/ every N
+                          iterations (default 0: never; train/video.py)
   -h, --help              this help
 
 environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
@@ -76,7 +84,7 @@ environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
 
 # Launcher flags; every other --key is a config field.
 _INT_FLAGS = ('seeds', 'iterations', 'checkpoint_every', 'plot_every',
-              'log_every', 'keep_checkpoints')
+              'log_every', 'keep_checkpoints', 'video_every')
 _PATH_FLAGS = ('run_dir', 'resume')
 _DURATION_FLAGS = ('time_budget',)
 # Config fields naming a task; their values must be in envs.ALL_ENVS.
@@ -280,6 +288,10 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   if argv and argv[0] in ('campaign', 'report'):
     from train import campaign  # pylint: disable=g-import-not-at-top
     return campaign.main(list(argv[1:]), argv[0])
+  if argv and argv[0] in ('video', 'pictures'):
+    from train import video, pictures  # pylint: disable=g-import-not-at-top
+    return {'video': video, 'pictures': pictures}[argv[0]].main(argv[1:],
+                                                                registry)
   cmd = _split(argv)
   if cmd.help and not cmd.positional:
     print(USAGE, end='')
@@ -379,7 +391,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   options = runner.RunOptions(
       iterations=iterations, seeds=seeds, base_seed=base_seed,
       checkpoint_every=checkpoint_every, plot_every=plot_every,
-      log_every=log_every, keep_checkpoints=keep, time_budget_s=time_budget)
+      log_every=log_every, keep_checkpoints=keep, time_budget_s=time_budget,
+      video_every=_int_flag(cmd, 'video_every', 0) or 0)
   runner.run(exp, run_dir, options, resume=record is not None, preset=name,
              argv=['python', '-m', 'train', *argv])
   return 0
@@ -400,6 +413,7 @@ def main(argv: Sequence[str] | None = None, registry: Any = None) -> int:
   """
   argv = sys.argv[1:] if argv is None else list(argv)
   xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
+  gl_backend.choose()  # before MuJoCo is imported
   debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
   if not debug:
     _quiet_failed_restore_leftovers()
