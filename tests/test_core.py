@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import envs
+import tolerances
 from mjx_scales import (agent, distributions, gae, networks, normalizer, ppo,
                         rollout, trpo)
 
@@ -204,7 +205,17 @@ def test_ppo_loss_at_old_policy_is_minus_mean_advantage():
   batch = _toy_batch(nets, params, jax.random.PRNGKey(1))
   loss, metrics = ppo.surrogate_loss(nets, params.policy, params.obs_stats,
                                      batch, 0.2, 0.0)
-  np.testing.assert_allclose(loss, -jp.mean(batch.advantage), rtol=1e-5)
+  # The ratio exp(log pi - log pi_old) is 1 up to the rounding of the log
+  # probability, recomputed along the loss's path (scale: |log pi|, chain:
+  # the (16,) MLP); the mean of n ratio * advantage terms rounds at
+  # mean |advantage| over n additions.
+  n = batch.advantage.shape[0]
+  log_p_scale = float(jp.max(jp.abs(batch.log_prob)))
+  ratio_err = tolerances.atol(log_p_scale, tolerances.mlp_ops(3, (16,)))
+  adv_scale = float(jp.mean(jp.abs(batch.advantage)))
+  np.testing.assert_allclose(
+      loss, -jp.mean(batch.advantage),
+      atol=adv_scale * ratio_err + tolerances.atol(adv_scale, n))
   assert float(metrics['clip_fraction']) == 0.0
 
 

@@ -21,7 +21,6 @@ import numpy as np
 import pytest
 import scipy.optimize
 from mujoco import mjx
-from mujoco.mjx._src import collision_driver
 
 import envs
 from envs import arm
@@ -209,15 +208,45 @@ def test_arm_chain(name):
   assert m.body_mass.sum() > 8.0  # kg
 
 
+def _candidate_geom_pairs(m: mujoco.MjModel) -> list[tuple[int, int]]:
+  """The geom pairs MuJoCo's collision filter lets through (its
+  documentation, "Collision detection"): not in one welded body, not a
+  welded parent and child unless one is the world (filterparent), and
+  contype / conaffinity compatible; plus explicit <pair>s, minus <exclude>s.
+  """
+  weld, parent = m.body_weldid, m.body_parentid
+  filter_parent = not (m.opt.disableflags
+                       & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
+  excluded = {int(sig) for sig in m.exclude_signature}
+  pairs = set()
+  for g1 in range(m.ngeom):
+    for g2 in range(g1 + 1, m.ngeom):
+      b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+      w1, w2 = int(weld[b1]), int(weld[b2])
+      if w1 == w2:
+        continue
+      if filter_parent and w1 and w2 and (w1 == weld[parent[w2]]
+                                           or w2 == weld[parent[w1]]):
+        continue
+      if ((b1 << 16) + b2) in excluded or ((b2 << 16) + b1) in excluded:
+        continue
+      if (m.geom_contype[g1] & m.geom_conaffinity[g2]
+          or m.geom_contype[g2] & m.geom_conaffinity[g1]):
+        pairs.add((g1, g2))
+  pairs.update((int(min(a, b)), int(max(a, b)))
+               for a, b in zip(m.pair_geom1, m.pair_geom2))
+  return sorted(pairs)
+
+
 @pytest.mark.parametrize('name', NAMES)
 def test_only_the_tool_collides_with_the_task_object(name):
   """Every candidate contact pairs a tool geom with a static one, condim 1."""
   m = _env(name).mj_model
-  pairs = list(collision_driver.geom_pairs(m))
+  pairs = _candidate_geom_pairs(m)
   assert pairs
   tool_types = {int(mujoco.mjtGeom.mjGEOM_SPHERE),
                 int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
-  for g1, g2, _ in pairs:
+  for g1, g2 in pairs:
     b1, b2 = m.geom_bodyid[g1], m.geom_bodyid[g2]
     assert sorted((b1 == 0, b2 == 0)) == [False, True]  # one static geom
     moving = g2 if b1 == 0 else g1

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import envs
+import tolerances
 from mjx_scales import ddpg, networks, normalizer, replay
 
 
@@ -423,7 +424,16 @@ def test_behavioural_cloning_pulls_the_actor_onto_expert_actions():
   # Weight 0: the same step as without an expert batch.
   plain = opt.update(params, state, batch, jax.random.PRNGKey(0))
   zero = opt.update(params, state, batch, jax.random.PRNGKey(0), expert, 0.0)
-  jax.tree.map(np.testing.assert_allclose, plain[0].actor, zero[0].actor)
+  # Two programs (with and without the zero-weighted term): the weights
+  # round at their own scale, and the Adam step (at most the learning rate)
+  # carries the gradient's rounding over the actor's forward and backward
+  # passes, twice the forward chain of the (16,) MLP on obs + action.
+  grad_ops = 2 * tolerances.mlp_ops(3 + 2, (16,))
+  for p, z in zip(jax.tree.leaves(plain[0].actor),
+                  jax.tree.leaves(zero[0].actor)):
+    tol = (tolerances.atol(float(jnp.max(jnp.abs(p))), 1)
+           + tolerances.atol(config.actor_learning_rate, grad_ops))
+    np.testing.assert_allclose(p, z, atol=tol)
 
 
 def test_q_filter_clones_only_expert_actions_the_critic_prefers():

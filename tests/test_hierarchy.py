@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import envs
+import tolerances
 from mjx_scales import agent, hierarchy, networks, skills
 from train import cli, hier_presets, presets
 from train.errors import UsageError
@@ -30,13 +31,23 @@ def test_one_manager_step_is_switch_time_skill_steps():
   assert env.action_size == 2 and env.dt == pytest.approx(T * robot.dt)
   state = jax.jit(env.reset)(jax.random.PRNGKey(0))
   high = jax.jit(env.step)(state, jnp.array(1))
-  low, total = state, 0.0
+  low, total, body_scale, q_scale = state, 0.0, 0.0, 0.0
   step = jax.jit(robot.step)
   for _ in range(T):
     low = step(low, _scripted_skill(None, 1, None))
     total += float(low.reward)
-  np.testing.assert_allclose(high.data.qpos, low.data.qpos, atol=1e-5)
-  np.testing.assert_allclose(high.reward, total, rtol=1e-5)
+    body_scale = max(body_scale, float(jnp.max(jnp.abs(low.data.xpos))))
+    q_scale = max(q_scale, float(jnp.max(jnp.abs(low.data.qpos))))
+  # The two paths (one scan, T jitted steps) differ by rounding: qpos after
+  # T * n_substeps integrator steps at the scale of qpos; each reward is
+  # |CoM_t - CoM_(t-1)| / ctrl_dt, a difference of two CoMs that round at
+  # the body positions' scale, over ctrl_dt.
+  substeps = T * robot.config.n_substeps
+  np.testing.assert_allclose(high.data.qpos, low.data.qpos,
+                             atol=tolerances.atol(q_scale, substeps))
+  np.testing.assert_allclose(
+      high.reward, total,
+      atol=tolerances.atol(body_scale / robot.config.ctrl_dt, 2 * T))
   assert float(high.done) == 0.0
   # Another latent, another motion.
   other = jax.jit(env.step)(state, jnp.array(0))
@@ -54,7 +65,12 @@ def test_an_episode_that_ends_inside_a_manager_step_freezes():
   out = jax.jit(env.step)(state, jnp.array(0))
   first = jax.jit(goal_env.step)(state, _scripted_skill(None, 0, None))
   assert float(out.done) == 1.0 and float(out.reward) == 1.0
-  np.testing.assert_array_equal(out.data.qpos, first.data.qpos)
+  # One low-level step inside the scan against the same step alone: the
+  # same rounding chain of n_substeps integrator steps, fused differently.
+  np.testing.assert_allclose(
+      out.data.qpos, first.data.qpos,
+      atol=tolerances.atol(float(jnp.max(jnp.abs(first.data.qpos))),
+                           goal_env.config.n_substeps))
 
 
 def test_snn_and_multi_policy_skills_act_as_their_networks():
@@ -64,10 +80,14 @@ def test_snn_and_multi_policy_skills_act_as_their_networks():
                              networks.value_net(obs_size + k))
   params = agent.init_params(snn, obs_size + k, jax.random.PRNGKey(1))
   act = hierarchy.snn_skill(snn, params, k, deterministic=True)
+  # Means of order 1 after one MLP pass (default hidden 64, 64) on the
+  # bilinear input [o, z, o (x) z].
+  tol = tolerances.atol(
+      1.0, tolerances.mlp_ops(obs_size + k + obs_size * k, (64, 64)))
   for z in range(k):
     want = agent.dist_params(snn, params, skills.with_latent(
         obs, jnp.array(z), k))['mean']
-    np.testing.assert_allclose(act(obs, jnp.array(z), None), want)
+    np.testing.assert_allclose(act(obs, jnp.array(z), None), want, atol=tol)
   single = networks.ActorCritic(networks.snn_policy(obs_size, act_size, 1),
                                 networks.value_net(obs_size + 1))
   each = [agent.init_params(single, obs_size + 1, jax.random.PRNGKey(s))
@@ -78,7 +98,7 @@ def test_snn_and_multi_policy_skills_act_as_their_networks():
     want = agent.dist_params(single, each[z], skills.with_latent(
         obs, jnp.array(0), 1))['mean']
     np.testing.assert_allclose(act(obs, jnp.array(z), None), want,
-                               rtol=1e-6)
+                               atol=tol)
 
 
 def _launch(*argv):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import envs
+import tolerances
 from mjx_scales import agent, hippo, rollout
 from train import hippo_presets, presets
 
@@ -151,9 +152,17 @@ def test_gather_adds_the_proxy_reward_only_when_asked():
   robot = envs.make('swimmer', sim_dt=0.01)
   key, action = jax.random.PRNGKey(0), jnp.array([0.9, -0.5])
   step = lambda env: jax.jit(env.step)(jax.jit(env.reset)(key), action)
-  proxy = float(step(robot).reward)
+  moved = step(robot)
+  proxy = float(moved.reward)
   assert float(step(plain).reward) == 0.0  # no object within reach
-  np.testing.assert_allclose(float(step(shaped).reward), proxy, rtol=1e-5)
+  # Two models (the gather one has objects) step the same robot: the proxy
+  # |CoM_1 - CoM_0| / ctrl_dt rounds at the body positions' scale, over
+  # ctrl_dt, through one control step of n_substeps integrator steps.
+  body_scale = float(jnp.max(jnp.abs(moved.data.xpos)))
+  np.testing.assert_allclose(
+      float(step(shaped).reward), proxy,
+      atol=tolerances.atol(body_scale / robot.config.ctrl_dt,
+                           2 * robot.config.n_substeps))
 
 
 def test_hippo_and_flat_presets_train_a_step():
