@@ -143,6 +143,12 @@ class HERTrainState:
   discriminator: discriminator_lib.DiscriminatorState | None = None
 
 
+def gail_reward(reward: jax.Array, log_d: jax.Array,
+                gail_weight: jax.Array) -> jax.Array:
+  """Algorithm 7's shaped reward: (1 - delta) r + delta log D(s, s', g)."""
+  return (1.0 - gail_weight) * reward + gail_weight * log_d
+
+
 def steps_per_iteration(config: HERTrainingConfig) -> int:
   return config.cycles * config.num_envs * config.horizon
 
@@ -261,10 +267,9 @@ def make_her_trainer(env, learner: OffPolicyLearner,
     batch = sample(buffer, sample_key, config.batch_size)
     extra = {}
     if disc is not None:
-      # Algorithm 7: r = (1 - delta) r + delta log D(s, s', g).
-      shaped = log_d(disc.params, disc_features(params, batch))
-      batch = batch.replace(reward=(1.0 - gail_weight) * batch.reward
-                            + gail_weight * shaped)
+      batch = batch.replace(reward=gail_reward(
+          batch.reward, log_d(disc.params, disc_features(params, batch)),
+          gail_weight))
     if config.bc_weight > 0:
       extra['expert'] = expert_sample(demos, expert_key, config.expert_batch)
       extra['bc_weight'] = bc_weight

@@ -49,11 +49,10 @@ def _raw_latent(num_skills: int):
   return fix
 
 
-def make_skill_trainer(env, nets: networks.ActorCritic,
-                       optimizer: PolicyOptimizer,
-                       config: SkillTrainingConfig):
-  """Returns (init, step): init(key) -> TaskTrainState; step(state) ->
-  (state, metrics), one iteration of Algorithm 1."""
+def mi_bonus_transform(config: SkillTrainingConfig):
+  """The batch rewrite of Algorithm 1: (traj, final_obs) -> (traj with the
+  reward r + alpha_H log p(z | c) and z in its observations, final_obs with
+  z, metrics). Its reward is the one the policy step trains on."""
   k = config.num_skills
   log_k = math.log(k) if k > 1 else 1.0
 
@@ -80,11 +79,21 @@ def make_skill_trainer(env, nets: networks.ActorCritic,
         'com_paths': xy[::config.path_stride], 'latents': latent[0]}
     return shaped, skills.with_latent(final_obs, latent[-1], k), metrics
 
+  return transform
+
+
+def make_skill_trainer(env, nets: networks.ActorCritic,
+                       optimizer: PolicyOptimizer,
+                       config: SkillTrainingConfig):
+  """Returns (init, step): init(key) -> TaskTrainState; step(state) ->
+  (state, metrics), one iteration of Algorithm 1."""
+  k = config.num_skills
   training = task_training.TaskTrainingConfig(
       num_envs=config.num_envs, horizon=config.horizon, gamma=config.gamma,
       gae_lambda=config.gae_lambda,
       normalize_observations=config.normalize_observations)
   return task_training.make_task_trainer(
       env, nets, optimizer, training, policy=skills.latent_policy(nets, k),
-      transform=transform, input_size=env.observation_size + k,
+      transform=mi_bonus_transform(config),
+      input_size=env.observation_size + k,
       fix_stats=_raw_latent(k))

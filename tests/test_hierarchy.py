@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 
 import jax
@@ -123,7 +124,20 @@ def skill_run(tmp_path_factory, module_fast_compile):
   return run_dir
 
 
+def _folder_hashes(path):
+  return {str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+          for p in sorted(path.rglob('*')) if p.is_file()}
+
+
+def _skill_params(skill_run):
+  from train import evaluate  # pylint: disable=import-outside-toplevel
+  return evaluate.load_run_state(skill_run, 1, verb='load skills from')[
+      4].params
+
+
 def test_a_manager_trains_over_a_runs_frozen_skills(skill_run):
+  files_before = _folder_hashes(skill_run)
+  skills_before = _skill_params(skill_run)
   config = presets.PRESETS['hier_snn_swimmer_gather'](
       task='swimmer', skill_run=str(skill_run), num_envs=3, horizon=2,
       switch_time=3, hidden=(8,), value_hidden=(8,))
@@ -138,6 +152,16 @@ def test_a_manager_trains_over_a_runs_frozen_skills(skill_run):
   assert float(metrics['episode_steps']) == 2.0  # manager steps
   logits = new.params.policy['params']['Dense_1']['kernel']
   assert logits.shape == (8, 6)  # the manager picks one of 6 skills
+  # The skills stay frozen: the manager's train state holds none of their
+  # weights (so no update reaches them), and the run they come from is
+  # bitwise as it was.
+  skill_shapes = {x.shape for x in jax.tree.leaves(skills_before.policy)
+                  if x.ndim == 2}
+  assert skill_shapes and not skill_shapes & {
+      x.shape for x in jax.tree.leaves(new) if hasattr(x, 'shape')}
+  assert _folder_hashes(skill_run) == files_before
+  jax.tree.map(np.testing.assert_array_equal, _skill_params(skill_run),
+               skills_before)
 
 
 def test_bad_skill_runs_fail_in_one_line(skill_run, tmp_path):
