@@ -453,7 +453,9 @@ def test_q_filter_clones_only_expert_actions_the_critic_prefers():
   for flag, want in ((False, distance.mean()), (True, (distance * keep).mean())):
     _, aux = ddpg.actor_loss(nets, params.actor, params.critic, batch.obs,
                              ddpg.DDPGConfig(q_filter=flag), obs, action, 1.0)
-    np.testing.assert_allclose(float(aux['bc_loss']), want, rtol=1e-5)
+    # A mean of 64 squared distances (no cancellation): a chain of 64 sums.
+    np.testing.assert_allclose(float(aux['bc_loss']), want,
+                               rtol=tolerances.rtol(len(distance) + 2))
     np.testing.assert_allclose(float(aux['bc_kept']),
                                keep.mean() if flag else 1.0, rtol=1e-6)
 
