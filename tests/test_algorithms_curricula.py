@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import tolerances
 from mjx_scales.curricula import brownian, goal_gan, goal_replay, labels
 from mjx_scales.curricula import lsgan, sagg_riac
 
@@ -154,7 +155,7 @@ def test_sagg_riac_draws_regions_in_proportion_to_their_interest():
       num_points=state.num_points.at[:3].set(4))
   interests = np.asarray(sagg_riac.region_interests(state, spec.window))
   np.testing.assert_allclose(interests[:3], np.asarray(jumps) / 2,
-                             rtol=1e-6)
+                             rtol=tolerances.rtol(4))
   num = 4000
   goals = jax.jit(sagg_riac.self_generate, static_argnums=(2, 3, 4))(
       state, jax.random.PRNGKey(0), spec, num, (1.0, 0.0, 0.0), 0.1)

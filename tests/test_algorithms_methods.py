@@ -70,8 +70,10 @@ def test_the_skill_reward_adds_alpha_log_posterior_from_cell_counts():
   np.testing.assert_array_equal(shaped.obs[..., obs_size:],
                                 np.eye(2)[latent])
   np.testing.assert_array_equal(final[:, obs_size:], np.eye(2)[latent[-1]])
+  # Sums of T terms, then a mean over B, all of one sign.
   np.testing.assert_allclose(metrics['bonus_return'],
-                             np.mean(np.sum(log_post, 0)), rtol=1e-6)
+                             np.mean(np.sum(log_post, 0)),
+                             rtol=tolerances.rtol(t_len + b))
 
 
 # ---------------------------------------------------------------- HiPPO

@@ -56,14 +56,17 @@ def test_ppo_objective_clips_both_signs_of_the_advantage():
   assert float(metrics['clip_fraction']) == 0.5  # 0.5 and 1.5, both signs
 
   # Where the clip binds, the sample's gradient is zero; elsewhere not.
-  def grad_norm(rows):
-    sub = jax.tree.map(lambda x: x[rows], batch)
+  @jax.jit
+  def grad_norm(valid):
     grads = jax.grad(lambda p: ppo.surrogate_loss(
-        nets, p, params.obs_stats, sub, eps, 0.0)[0])(params.policy)
-    return float(ravel_pytree(grads)[0] @ ravel_pytree(grads)[0]) ** 0.5
+        nets, p, params.obs_stats, batch.replace(valid=valid), eps, 0.0)[0])(
+            params.policy)
+    flat = ravel_pytree(grads)[0]
+    return jp.sqrt(flat @ flat)
 
-  assert grad_norm(np.array([3, 4])) == 0.0  # r = 1.5, A > 0; r = 0.5, A < 0
-  assert grad_norm(np.array([0])) > 1e-3 and grad_norm(np.array([7])) > 1e-3
+  rows = lambda *i: jp.zeros(8).at[jp.asarray(i)].set(1.0)
+  assert float(grad_norm(rows(3, 4))) == 0.0  # r = 1.5, A > 0; r = 0.5, A < 0
+  assert float(grad_norm(rows(0))) > 1e-3 and float(grad_norm(rows(7))) > 1e-3
 
 
 # ---------------------------------------------------------------- TRPO
