@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import envs
+import tolerances
 from mjx_scales import ddpg, networks, normalizer, replay
 
 
@@ -423,7 +424,16 @@ def test_behavioural_cloning_pulls_the_actor_onto_expert_actions():
   # Weight 0: the same step as without an expert batch.
   plain = opt.update(params, state, batch, jax.random.PRNGKey(0))
   zero = opt.update(params, state, batch, jax.random.PRNGKey(0), expert, 0.0)
-  jax.tree.map(np.testing.assert_allclose, plain[0].actor, zero[0].actor)
+  # Two programs (with and without the zero-weighted term): the weights
+  # round at their own scale, and the Adam step (at most the learning rate)
+  # carries the gradient's rounding over the actor's forward and backward
+  # passes, twice the forward chain of the (16,) MLP on obs + action.
+  grad_ops = 2 * tolerances.mlp_ops(3 + 2, (16,))
+  for p, z in zip(jax.tree.leaves(plain[0].actor),
+                  jax.tree.leaves(zero[0].actor)):
+    tol = (tolerances.atol(float(jnp.max(jnp.abs(p))), 1)
+           + tolerances.atol(config.actor_learning_rate, grad_ops))
+    np.testing.assert_allclose(p, z, atol=tol)
 
 
 def test_q_filter_clones_only_expert_actions_the_critic_prefers():
@@ -443,7 +453,9 @@ def test_q_filter_clones_only_expert_actions_the_critic_prefers():
   for flag, want in ((False, distance.mean()), (True, (distance * keep).mean())):
     _, aux = ddpg.actor_loss(nets, params.actor, params.critic, batch.obs,
                              ddpg.DDPGConfig(q_filter=flag), obs, action, 1.0)
-    np.testing.assert_allclose(float(aux['bc_loss']), want, rtol=1e-5)
+    # A mean of 64 squared distances (no cancellation): a chain of 64 sums.
+    np.testing.assert_allclose(float(aux['bc_loss']), want,
+                               rtol=tolerances.rtol(len(distance) + 2))
     np.testing.assert_allclose(float(aux['bc_kept']),
                                keep.mean() if flag else 1.0, rtol=1e-6)
 
