@@ -13,6 +13,7 @@ import dataclasses
 import difflib
 import enum
 import json
+import math
 import types
 import typing
 from typing import Any, Mapping
@@ -262,8 +263,50 @@ def _from_json_value(data: Any, tp: Any, where: str) -> Any:
   if tp is float and isinstance(data, int) and not isinstance(data, bool):
     return float(data)
   if isinstance(tp, type) and issubclass(tp, enum.Enum):
+    if not isinstance(data, str) or data not in tp.__members__:
+      raise _saved_type_error(where, tp, data)
     return tp[data]
+  if not _json_fits(data, tp):
+    raise _saved_type_error(where, tp, data)
   return data
+
+
+def _json_fits(data: Any, tp: Any) -> bool:
+  """Whether saved JSON `data` can be a value of annotation `tp` (a hand
+  edit of config.json is caught here, not deep in a trace)."""
+  if tp is bool:
+    return isinstance(data, bool)
+  if tp is int:
+    return isinstance(data, int) and not isinstance(data, bool)
+  if tp is float:
+    return isinstance(data, float)
+  if tp is str:
+    return isinstance(data, str)
+  if typing.get_origin(tp) in (tuple, list):
+    return isinstance(data, (tuple, list))
+  if typing.get_origin(tp) is typing.Literal:
+    return data in typing.get_args(tp)
+  return True
+
+
+def _saved_type_error(where: str, tp: Any, data: Any) -> UsageError:
+  return UsageError(f'the saved config field {where} must be '
+                    f'{type_name(tp)}, got {json.dumps(data)}')
+
+
+def non_finite_fields(config: Any) -> list[tuple[str, Any]]:
+  """(dotted key, value) of each float field (or list item) that is NaN or
+  infinite: no numeric setting means anything there."""
+  out = []
+  for f in dataclasses.fields(config):
+    value = getattr(config, f.name)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+      out += [(f'{f.name}.{k}', v) for k, v in non_finite_fields(value)]
+      continue
+    items = value if isinstance(value, (tuple, list)) else (value,)
+    if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+      out.append((f.name, value))
+  return out
 
 
 def from_json(cls: type, data: Mapping[str, Any], prefix: str = '') -> Any:
@@ -283,7 +326,11 @@ def from_json(cls: type, data: Mapping[str, Any], prefix: str = '') -> Any:
                      'with this version of the preset')
   kwargs = {k: _from_json_value(v, types_[k], prefix + k)
             for k, v in data.items()}
-  return cls(**kwargs)
+  try:
+    return cls(**kwargs)
+  except (TypeError, ValueError) as e:  # the config's own __post_init__
+    raise UsageError(f'the saved config is invalid: '
+                     f'{" ".join(str(e).split())}') from None
 
 
 UNSET = '<unset>'
