@@ -5,18 +5,27 @@ and renames it to `<step>` once every file is on disk (AtomicRenameTemporary-
 Path, its default on local file systems), so a kill mid-save leaves only a
 tmp folder that `latest_step` never lists. Saves are asynchronous: the next
 iteration runs while the previous state is written.
+
+Integrity: each checkpoint's step metadata (Orbax's custom metadata, written
+inside the step folder before its rename) holds a CRC-32 of every leaf's
+bytes and the experiment it belongs to (`stamp`); a restore recomputes the
+sums and refuses a checkpoint whose bytes changed, naming the one before.
+A state with NaN or Inf in it is never saved.
 """
 
 from __future__ import annotations
 
 import pathlib
+import re
 import shutil
+import zlib
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
-from train.errors import UsageError
+from train.errors import NonFiniteError, UsageError
 
 # What Orbax appends to a step folder until the save is complete.
 _TMP_SUFFIX = '.orbax-checkpoint-tmp'
@@ -33,6 +42,35 @@ def keypath_str(path: tuple[Any, ...]) -> str:
     else:
       parts.append(str(entry))
   return '/'.join(parts)
+
+
+def host_leaves(state: Any) -> dict[str, np.ndarray]:
+  """Every leaf of `state` on the host, by key path; typed PRNG keys as
+  their key data (what Orbax stores)."""
+  def to_host(x):
+    dtype = getattr(x, 'dtype', None)
+    if dtype is not None and jax.dtypes.issubdtype(dtype,
+                                                   jax.dtypes.prng_key):
+      x = jax.random.key_data(x)
+    return x
+  leaves = jax.device_get(jax.tree.map(to_host, state))
+  return {keypath_str(p): np.asarray(x)
+          for p, x in jax.tree_util.tree_leaves_with_path(leaves)}
+
+
+def checksums(leaves: dict[str, np.ndarray]) -> dict[str, str]:
+  """CRC-32 of each leaf's dtype, shape and bytes, as hex."""
+  out = {}
+  for path, x in leaves.items():
+    head = f'{x.dtype.str}{x.shape}'.encode()
+    out[path] = f'{zlib.crc32(np.ascontiguousarray(x).tobytes(), zlib.crc32(head)):08x}'
+  return out
+
+
+def non_finite(leaves: dict[str, np.ndarray]) -> list[str]:
+  """The key paths of the float leaves holding a NaN or an Inf."""
+  return [path for path, x in leaves.items()
+          if np.issubdtype(x.dtype, np.inexact) and not np.isfinite(x).all()]
 
 
 def _stored_leaf(leaf: jax.ShapeDtypeStruct) -> tuple[tuple[int, ...], str]:
@@ -61,6 +99,7 @@ class Checkpoints:
     # Orbax's tensorstore backend rejects relative paths.
     directory = pathlib.Path(directory).absolute()
     self.directory = directory
+    self._stamp: dict[str, Any] = {}
     options = ocp.CheckpointManagerOptions(
         create=create,
         preservation_policy=ocp.checkpoint_managers.LatestN(keep),
@@ -118,6 +157,10 @@ class Checkpoints:
     """
     where = self.directory / str(step)
     try:
+      custom = self._manager.metadata(step).custom_metadata or {}
+      sums = custom.get('checksums') if isinstance(custom, dict) else None
+      if not isinstance(sums, dict) or not sums:
+        raise ValueError('it carries no checksums')
       stored = self._manager.item_metadata(step)
       stored_tree = getattr(stored, 'tree', stored)
       if stored_tree is None:
@@ -127,7 +170,7 @@ class Checkpoints:
           for p, m in jax.tree_util.tree_leaves_with_path(stored_tree)}
     except Exception as e:  # pylint: disable=broad-except
       raise UsageError(f'cannot resume: checkpoint {where} is corrupt '
-                       f'({_one_line(e)})') from None
+                       f'({_one_line(e)}){self._offer(step)}') from None
     wanted = {keypath_str(p): _stored_leaf(a)
               for p, a in jax.tree_util.tree_leaves_with_path(abstract_state)}
     for path in sorted(set(wanted) | set(stored_leaves)):
@@ -147,10 +190,31 @@ class Checkpoints:
         lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=device),
         abstract_state)
     try:
-      return self._manager.restore(step, args=ocp.args.StandardRestore(target))
+      state = self._manager.restore(step,
+                                    args=ocp.args.StandardRestore(target))
     except Exception as e:  # pylint: disable=broad-except
       raise UsageError(f'cannot resume: checkpoint {where} is corrupt '
-                       f'({_one_line(e)})') from None
+                       f'({_one_line(e)}){self._offer(step)}') from None
+    leaves = host_leaves(state)
+    found = checksums(leaves)
+    for path in sorted(set(found) | set(sums)):
+      if sums.get(path) != found.get(path):
+        raise UsageError(f'cannot resume: checkpoint {where} fails '
+                         f'verification ({path} differs from its checksum)'
+                         f'{self._offer(step)}')
+    bad = non_finite(leaves)
+    if bad:
+      raise NonFiniteError(f'cannot resume: checkpoint {where} holds NaN or '
+                           f'Inf in {bad[0]}{self._offer(step)}')
+    return state
+
+  def _offer(self, step: int) -> str:
+    """'; the previous checkpoint is N: ...', or '' if there is none."""
+    earlier = [s for s in self.all_steps() if s < step]
+    if not earlier:
+      return ''
+    return (f'; the previous checkpoint is {earlier[-1]}: move '
+            f'{self.directory / str(step)} aside to resume from it')
 
   def remove_partial(self) -> list[pathlib.Path]:
     """Deletes the tmp folders of saves a killed launch never finished."""
@@ -159,9 +223,41 @@ class Checkpoints:
       shutil.rmtree(path, ignore_errors=True)
     return partial
 
-  def save(self, step: int, state: Any) -> None:
-    """Starts saving `state` as step `step`; returns once it is on the host."""
-    self._manager.save(step, args=ocp.args.StandardSave(state), force=True)
+  def save(self, step: int, state: Any, stamp: dict[str, Any] | None = None
+           ) -> None:
+    """Starts saving `state` as step `step`; returns once it is on the host.
+
+    Args:
+      step: the iteration the state is after.
+      state: the train state.
+      stamp: JSON data naming the experiment (config, seeds), kept beside
+        the checksums so that a resume can tell a hand-edited config.json.
+
+    Raises:
+      NonFiniteError: the state holds NaN or Inf; nothing is written.
+    """
+    leaves = host_leaves(state)
+    bad = non_finite(leaves)
+    if bad:
+      raise NonFiniteError(f'refusing to checkpoint iteration {step}: '
+                           f'{bad[0]} holds NaN or Inf')
+    metadata = {'checksums': checksums(leaves),
+                'stamp': self._stamp if stamp is None else stamp}
+    self._manager.save(step, args=ocp.args.StandardSave(state), force=True,
+                       custom_metadata=metadata)
+
+  def set_stamp(self, stamp: dict[str, Any]) -> None:
+    """The stamp every later `save` records by default."""
+    self._stamp = dict(stamp)
+
+  def stamp(self, step: int) -> dict[str, Any] | None:
+    """The `stamp` saved with step `step` (None if it has none)."""
+    try:
+      custom = self._manager.metadata(step).custom_metadata or {}
+    except Exception:  # pylint: disable=broad-except
+      return None
+    stamp = custom.get('stamp') if isinstance(custom, dict) else None
+    return stamp if isinstance(stamp, dict) else None
 
   def wait(self) -> None:
     """Blocks until every started save is renamed into place."""
@@ -172,6 +268,13 @@ class Checkpoints:
     self._manager.close()
 
 
+# What pybind11 and tensorstore put in their messages: object reprs with
+# addresses, and the spec or status payload after the first line's reason.
+_REPR = re.compile(r'<[^<>]*\bat 0x[0-9a-fA-F]+>|\[source locations=[^\]]*\]'
+                   r'|\{"[^{}]*\}')
+
+
 def _one_line(e: BaseException) -> str:
-  text = ' '.join(str(e).split()) or type(e).__name__
-  return text if len(text) <= 300 else text[:297] + '...'
+  text = _REPR.sub('', str(e))
+  text = ' '.join(text.split()) or type(e).__name__
+  return text if len(text) <= 200 else text[:197] + '...'

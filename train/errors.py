@@ -12,3 +12,9 @@ class UsageError(Exception):
 class ExperimentError(Exception):
   """An Experiment breaks its contract (train/experiment.py): a bug in the
   preset, not in the command line. The CLI prints it and exits 1."""
+
+
+class NonFiniteError(Exception):
+  """Training produced NaN or Inf; the CLI prints it and exits 3. The run
+  folder keeps its last finite checkpoint, so a resume (after a change) can
+  start from there."""
