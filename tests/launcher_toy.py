@@ -37,6 +37,9 @@ class QuickConfig:
   hidden: tuple[int, ...] = (4,)
   use_bias: bool = True
   iterations: int = 12
+  # Poisons the parameters with NaN at this iteration (0: never), for the
+  # launcher's non-finite guard.
+  nan_at: int = 0
 
   def validate(self) -> None:
     if not self.learning_rate > 0:
@@ -86,6 +89,9 @@ def build_experiment(config: QuickConfig) -> Experiment:
         state['params'], x, y)
     updates, opt_state = opt.update(grads, state['opt'])
     params = optax.apply_updates(state['params'], updates)
+    if config.nan_at:  # static: the default program is unchanged
+      poison = state['iteration'] + 1 == config.nan_at
+      params = jax.tree.map(lambda p: jnp.where(poison, jnp.nan, p), params)
     if sleep_s:
       jax.debug.callback(lambda: time.sleep(sleep_s))
     new = {'params': params, 'opt': opt_state, 'key': key,

@@ -15,15 +15,15 @@ import io
 import logging
 import os
 import pathlib
-import signal
 import sys
 import traceback
 from typing import Any, Sequence
 
 from train import configs
 from train import run_folder
+from train import stop_signals
 from train import xla_workarounds
-from train.errors import ExperimentError, UsageError
+from train.errors import ExperimentError, NonFiniteError, UsageError
 
 USAGE = """\
 usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
@@ -181,6 +181,9 @@ def _one_line(text: Any) -> str:
 
 
 def _validate(config: Any, preset: str) -> None:
+  for key, value in configs.non_finite_fields(config):
+    raise UsageError(f'invalid config for preset {preset!r}: --{key} must be '
+                     f'finite, got {value!r}')
   validate = getattr(config, 'validate', None)
   if validate is not None:
     try:
@@ -295,6 +298,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
                        '--resume DIR alone continues DIR')
     run_dir = resume_dir
     record = run_folder.read_config(pathlib.Path(run_dir))
+    run_folder.check_path(pathlib.Path(run_dir), '--resume')
     name = record['preset']
     if cmd.positional and cmd.positional[0] != name:
       raise UsageError(f'cannot resume {run_dir}: it is a run of preset '
@@ -383,24 +387,27 @@ def main(argv: Sequence[str] | None = None, registry: Any = None) -> int:
       their own.
 
   Returns:
-    The exit code: 0 done, 1 failed, 2 bad input (nothing written), 130
-    interrupted (checkpointed).
+    The exit code: 0 done, 1 failed, 2 bad input (nothing written), 3
+    non-finite values (the last finite checkpoint kept), 130 interrupted
+    (checkpointed).
   """
-  argv = sys.argv[1:] if argv is None else list(argv)
-  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
-  debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
-  if not debug:
-    _quiet_failed_restore_leftovers()
-  previous_term = _sigterm_as_interrupt()
+  # First: a SIGTERM or Ctrl-C from here on is never lost
+  # (train/stop_signals.py).
+  installed = stop_signals.install()
   try:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
+    debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
+    if not debug:
+      _quiet_failed_restore_leftovers()
     return _run(argv, registry)
   except (Exception, KeyboardInterrupt) as e:  # pylint: disable=broad-except
     code, message = _classify(e, debug)
     if debug and code != 130:
       traceback.print_exc()
   finally:
-    if previous_term is not None:
-      signal.signal(signal.SIGTERM, previous_term)
+    if installed:
+      stop_signals.restore()
   sys.stdout.flush()
   sys.stderr.write(f'error: {message}\n')
   sys.stderr.flush()
@@ -413,6 +420,8 @@ def _classify(e: BaseException, debug: bool) -> tuple[int, str]:
     return 2, _one_line(e)
   if isinstance(e, ExperimentError):
     return 1, _one_line(e)
+  if isinstance(e, NonFiniteError):
+    return 3, _one_line(e)
   if isinstance(e, KeyboardInterrupt):
     return 130, 'interrupted'
   message = f'{type(e).__name__}: {_one_line(e)}'
@@ -441,17 +450,3 @@ def _quiet_failed_restore_leftovers() -> None:
 
   hook.mjx_scales_quiet = True
   sys.unraisablehook = hook
-
-
-def _sigterm_as_interrupt() -> Any:
-  """Makes SIGTERM (a scheduler's preemption notice) act like Ctrl-C, so
-  that the run checkpoints its last iteration before exiting; returns the
-  previous handler, or None where signals cannot be set (not the main
-  thread)."""
-  def handler(signum, frame):
-    del signum, frame
-    raise KeyboardInterrupt
-  try:
-    return signal.signal(signal.SIGTERM, handler)
-  except ValueError:
-    return None

@@ -14,7 +14,6 @@ iteration (a baseline run to 100 beside Goal GAN runs to 200).
 
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import os
@@ -27,6 +26,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from train import arguments  # noqa: E402
 from train import learning_curve  # noqa: E402
 from train import metrics_log  # noqa: E402
 
@@ -190,7 +190,7 @@ def _task_metric(run_dir: str) -> str:
 
 
 def main(argv) -> int:
-  parser = argparse.ArgumentParser(prog='python -m train compare',
+  parser = arguments.OneLineParser(prog='python -m train compare',
                                    description=__doc__.splitlines()[0])
   parser.add_argument('runs', nargs='+', help='run folders')
   parser.add_argument('--metric', default=None,

@@ -13,7 +13,6 @@ transfer, Table 2.1); a change to what the state holds fails the restore.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
 import json
@@ -22,14 +21,15 @@ import pathlib
 import sys
 from typing import Any, Sequence
 
+from train import arguments
 from train import configs
 from train import metrics_log
 from train import run_folder
-from train.errors import UsageError
+from train.errors import NonFiniteError, UsageError
 
 
 def _parser() -> argparse.ArgumentParser:
-  parser = argparse.ArgumentParser(
+  parser = arguments.OneLineParser(
       prog='python -m train evaluate',
       description='Measure the task metric of a run\'s checkpoint afresh, '
       'per seed; writes nothing into the run folder.')
@@ -158,10 +158,12 @@ def load_run_state(run_dir: pathlib.Path, checkpoint: int | None,
     abstract = jax.eval_shape(init, runner.seed_keys(options))
     try:
       state = ckpts.restore(step, abstract)
-    except UsageError as e:
-      # The restore's messages are written for a resume.
-      raise UsageError(str(e).replace('cannot resume', f'cannot {verb}', 1)
-                       ) from None
+    except (UsageError, NonFiniteError) as e:
+      # The restore's messages are written for a resume; a state with NaN
+      # or Inf is refused as well (it would measure 0 without a word).
+      raise type(e)(str(e).replace('cannot resume', f'cannot {verb}', 1)
+                    .replace(' to resume from it', f' to {verb} it')
+                    ) from None
   finally:
     ckpts.close()
   return record, config, exp, step, state, options

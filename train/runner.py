@@ -41,7 +41,8 @@ from train import learning_curve
 from train import metrics_log
 from train import progress as progress_lib
 from train import run_folder
-from train.errors import ExperimentError, UsageError
+from train import stop_signals
+from train.errors import ExperimentError, NonFiniteError, UsageError
 from train.experiment import Experiment
 
 DEFAULT_JAX_CACHE = '~/.cache/mjx_scales/jax'
@@ -143,14 +144,38 @@ def _strong(tree: Any) -> Any:
   return jax.tree.map(strong, tree)
 
 
+# The step's metrics carry, under this key, whether its losses and the
+# train state it returns are all finite; the launcher reads and drops them.
+FINITE = '_finite'
+_FINITE_KEYS = (f'{FINITE}/loss', f'{FINITE}/state')
+
+
+def _all_finite(leaves: Sequence[Any]) -> jax.Array:
+  """One bool: every float element of `leaves` is finite."""
+  flags = [jnp.all(jnp.isfinite(x)) for x in leaves
+           if jnp.issubdtype(x.dtype, jnp.inexact)]
+  return jnp.all(jnp.stack(flags)) if flags else jnp.array(True)
+
+
+def _is_loss(name: str) -> bool:
+  return 'loss' in name
+
+
 def programs(exp: Experiment, num_seeds: int):
-  """(init, step) as the launcher jits them: strong types, seeds vmapped."""
+  """(init, step) as the launcher jits them: strong types, seeds vmapped,
+  and the step's finiteness flags in its metrics (under FINITE)."""
   def init(key):
     return _strong(exp.init(key))
 
   def step(state):
     state, metrics = exp.step(state)
-    return _strong(state), metrics
+    state = _strong(state)
+    metrics = dict(metrics)
+    losses = [v for p, v in jax.tree_util.tree_leaves_with_path(metrics)
+              if _is_loss(_metric_name(p))]
+    metrics[FINITE] = {'loss': _all_finite(losses),
+                       'state': _all_finite(jax.tree.leaves(state))}
+    return state, metrics
 
   if num_seeds > 1:
     # The named axis lets rare branches (evaluation) stay branches.
@@ -177,8 +202,10 @@ def _check_contract(exp: Experiment, abstract_state: Any, step_out: Any,
   scalar_shape = () if num_seeds == 1 else (num_seeds,)
   scalars, arrays = [], []
   for path, leaf in jax.tree_util.tree_leaves_with_path(metrics):
-    (scalars if leaf.shape == scalar_shape else arrays).append(
-        _metric_name(path))
+    name = _metric_name(path)
+    if name in _FINITE_KEYS:
+      continue
+    (scalars if leaf.shape == scalar_shape else arrays).append(name)
   if exp.task_metric not in scalars:
     raise ExperimentError(
         f'experiment {exp.name!r}: its task metric {exp.task_metric!r} is not '
@@ -242,6 +269,41 @@ def _config_record(exp: Experiment, preset: str, options: RunOptions,
       'versions': launch['versions'],
       'launches': [launch],
   }
+
+
+def _stamp(exp: Experiment, options: RunOptions) -> dict[str, Any]:
+  """What each checkpoint records of its experiment: what the state holds
+  and what its metrics mean."""
+  return {'preset_config': configs.to_json(exp.config),
+          'seed': options.base_seed, 'seeds': options.seeds,
+          'env_steps_per_iteration': exp.env_steps_per_iteration}
+
+
+def _check_stamp(ckpts: checkpoints_lib.Checkpoints, step: int,
+                 stamp: dict[str, Any]) -> None:
+  """Refuses a resume whose config.json no longer says what the checkpoint
+  was written with (a hand edit).
+
+  Raises:
+    UsageError: a field differs.
+  """
+  saved = ckpts.stamp(step)
+  if not saved:
+    return  # the restore's checksum check refuses it with its own message
+  changed = [(f'config field {key}', old, new) for key, old, new in
+             configs.diff(saved.get('preset_config', {}),
+                          stamp['preset_config'])
+             if old is not configs.UNSET]
+  changed += [(key, saved.get(key), stamp[key])
+              for key in ('seed', 'seeds', 'env_steps_per_iteration')
+              if saved.get(key) != stamp[key]]
+  if changed:
+    key, old, new = changed[0]
+    raise UsageError(f'cannot resume: {key} is {new!r} in {run_folder.CONFIG} '
+                     f'but checkpoint {step} was written with {old!r} (of '
+                     f'{len(changed)} changed); a change to what the state '
+                     'holds or what its metrics mean is refused: restore '
+                     f'{run_folder.CONFIG} or start a new run')
 
 
 def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
@@ -371,15 +433,18 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
         _warn(warning)
     else:
       run_folder.check_new(run_dir)
+    stop_signals.check()
     enable_compilation_cache()
     seeds = seed_list(options)
     keys = seed_keys(options)
+    stamp = _stamp(exp, options)
     init_fn, step_fn = programs(exp, options.seeds)
     init_traced = jax.jit(init_fn).trace(keys)
     abstract_state = init_traced.out_info
     step_traced = jax.jit(step_fn).trace(abstract_state)
     scalar_keys, array_keys = _check_contract(
         exp, abstract_state, step_traced.out_info, options.seeds)
+    stop_signals.check()
 
     history: list[dict[str, Any]] = []
     truncate_at = None
@@ -393,6 +458,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       if start > options.iterations:
         raise UsageError(f'cannot resume: the checkpoint is at iteration '
                          f'{start}, past --iterations {options.iterations}')
+      _check_stamp(ckpts, start, stamp)
       state = ckpts.restore(start, abstract_state)
       history, truncate_at = metrics_log.read_until(
           run_dir / run_folder.METRICS, start, len(seeds))
@@ -409,18 +475,26 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     else:
       start = 0
       t = time.perf_counter()
+      stop_signals.check()
       state = init_traced.lower().compile()(keys)
       jax.block_until_ready(state)
       init_s = time.perf_counter() - t
+    stop_signals.check()
     t = time.perf_counter()
     step = step_traced.lower().compile()
     step_compile_s = time.perf_counter() - t
+    # The last moment a signal stops the launch at once; from here on it
+    # stops the loop at an iteration boundary (train/stop_signals.py).
+    stop_signals.defer()
 
     if not resume:
       run_dir.mkdir(parents=True, exist_ok=True)
       stack.enter_context(run_folder.locked(run_dir))
       # Again, now that it is ours: compiling may have taken minutes.
       run_folder.check_new(run_dir)
+      # Marks the folder as a launch's until checkpoint 0 is on disk: a
+      # kill before then leaves a folder a new run may take.
+      run_folder.begin_new(run_dir)
     # From here on the folder is written.
     launch = run_folder.launch_record(argv)
     launch['start_iteration'] = start
@@ -435,17 +509,35 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     run_folder.write_json_atomic(run_dir / run_folder.CONFIG, record)
     if resume:
       ckpts.remove_partial()
+      ckpts.set_stamp(stamp)
     else:
       ckpts = checkpoints_lib.Checkpoints(
           run_dir / run_folder.CHECKPOINTS, options.keep_checkpoints)
       stack.callback(ckpts.close)
+      ckpts.set_stamp(stamp)
       ckpts.save(0, state)
+      ckpts.wait()
+      run_folder.end_new(run_dir)
     begin = _Begin(state=state, iteration=start, history=history,
                    truncate_at=truncate_at, wall_offset=wall_offset,
                    t_launch=t_launch, init_s=init_s, step=step,
                    step_compile_s=step_compile_s, scalar_keys=scalar_keys,
                    array_keys=array_keys, resumed=resume)
     return _loop(exp, preset, run_dir, options, ckpts, begin, out, stop_after)
+
+
+def _non_finite_what(scalars: dict[str, Any], finite: dict[str, np.ndarray],
+                     state: Any, index: int, num_seeds: int) -> str:
+  """Names what went non-finite for the seed at `index`: the loss metrics,
+  else the train state's first such leaf."""
+  if not finite[f'{FINITE}/loss'][index]:
+    names = [k for k, v in scalars.items() if _is_loss(k) and not np.isfinite(
+        np.asarray(v).reshape(-1)[index if num_seeds > 1 else 0])]
+    return 'loss ' + ', '.join(names) if names else 'loss'
+  leaves = checkpoints_lib.host_leaves(state)
+  bad = checkpoints_lib.non_finite(
+      {k: (v[index] if num_seeds > 1 else v) for k, v in leaves.items()})
+  return f'parameters ({bad[0]})' if bad else 'parameters'
 
 
 @dataclasses.dataclass
@@ -497,13 +589,29 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
   def due(every: int, it: int) -> bool:
     return every > 0 and it % every == 0
 
+  non_finite = None  # (iteration, what, seeds) of a NaN or Inf
+
   try:
     for it in range(start + 1, total + 1):
+      # A stop request (train/stop_signals.py) ends the loop here, with
+      # `done` checkpointed below.
+      stop_signals.check()
       t = time.perf_counter()
       new_state, new_metrics = step(done[1])
       flat = _flat_metrics(new_metrics)
-      scalars = jax.device_get({k: flat[k] for k in scalar_keys})
+      scalars = jax.device_get({k: flat[k] for k in
+                                scalar_keys + list(_FINITE_KEYS)})
       iter_s = time.perf_counter() - t
+      finite = {k: np.asarray(scalars.pop(k)).reshape(-1)
+                for k in _FINITE_KEYS}
+      failed = [i for i in range(len(seeds))
+                if not all(bool(f[i]) for f in finite.values())]
+      if failed:
+        non_finite = (it, _non_finite_what(scalars, finite, new_state,
+                                           failed[0], len(seeds)),
+                      [seeds[i] for i in failed])
+        status = 'non-finite'
+        break
       if compile_s is None:
         compile_s = begin.step_compile_s + iter_s
         progress.message(
@@ -553,6 +661,7 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
   finally:
     try:
       if status != 'stopped':
+        # A stop request from here on changes nothing: the run ends anyway.
         # `done` is always a fully recorded iteration (see above), so it is
         # safe to checkpoint even after a failure.
         if done[0] > last_saved:
@@ -585,5 +694,11 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
                      f'{rate}; run folder {run_dir}')
   if status == 'interrupted':
     raise KeyboardInterrupt
+  if non_finite is not None:
+    it, what, bad_seeds = non_finite
+    which = (f'seed {bad_seeds[0]}' if len(bad_seeds) == 1 else
+             f'seeds {", ".join(map(str, bad_seeds))} of {len(seeds)}')
+    raise NonFiniteError(f'non-finite {what} at iteration {it}, {which}; '
+                         f'the last finite checkpoint is {last_saved}')
   return RunResult(run_dir, start, done[0], status, init_s, compile_s,
                    steady_iter_s)
