@@ -1,6 +1,7 @@
 """The launcher's XLA flags: set before JAX starts, and they stop the hang."""
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -22,6 +23,43 @@ def test_flag_is_added_once_beside_the_users_flags():
   empty = {}
   xla_workarounds.avoid_cpu_deadlock(empty)
   assert empty['XLA_FLAGS'] == f'--{FLAG}=false'
+
+
+def test_flags_only_on_the_checked_jaxlib_and_the_cpu():
+  other = {}
+  assert not xla_workarounds.avoid_cpu_deadlock(other, version='0.11.0')
+  assert not xla_workarounds.compile_fast_on_cpu(other, version='0.9.9')
+  assert 'XLA_FLAGS' not in other
+  gpu = {'JAX_PLATFORMS': 'cuda'}
+  assert not xla_workarounds.avoid_cpu_deadlock(gpu, version='0.10.2')
+  assert 'XLA_FLAGS' not in gpu
+  cpu = {'JAX_PLATFORMS': 'cpu'}
+  assert xla_workarounds.avoid_cpu_deadlock(cpu, version='0.10.2')
+
+
+def test_the_locked_jaxlib_gets_the_deadlock_flag():
+  # requirements.lock pins the jaxlib the hang was seen on; the installed
+  # one must be it for the flag (and the test below) to apply.
+  lock = open(os.path.join(REPO, 'requirements.lock')).read()
+  pinned = re.search(r'^jaxlib==(\S+)', lock, re.M).group(1)
+  assert pinned in xla_workarounds.HANG_SEEN_ON
+  assert xla_workarounds.jaxlib_version() == pinned
+
+
+def test_a_launch_on_the_locked_versions_sets_the_flag_and_runs(tmp_path):
+  child = _run_child(f"""
+      import os, sys
+      sys.path.insert(0, 'tests')
+      import launcher_toy
+      from train import cli
+      code = cli.main(['quick', '--run-dir', {str(tmp_path / 'run')!r},
+                       '--iterations', '2', '--plot-every', '0'],
+                      registry=launcher_toy)
+      print(code, os.environ['XLA_FLAGS'])
+      """, timeout=240)
+  assert child.returncode == 0, child.stderr[-2000:]
+  code, flags = child.stdout.strip().splitlines()[-1].split(' ', 1)
+  assert code == '0' and f'--{FLAG}=false' in flags
 
 
 def test_a_flag_the_user_set_is_kept():
