@@ -434,10 +434,21 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     else:
       run_folder.check_new(run_dir)
     stop_signals.check()
+    stamp = _stamp(exp, options)
+    if resume:
+      # Before anything is compiled: the checkpoint must be of this very
+      # experiment (config.json may have been edited by hand).
+      ckpts = checkpoints_lib.Checkpoints.open_existing(
+          run_dir / run_folder.CHECKPOINTS, options.keep_checkpoints)
+      stack.callback(ckpts.close)
+      start = ckpts.latest_step()
+      if start > options.iterations:
+        raise UsageError(f'cannot resume: the checkpoint is at iteration '
+                         f'{start}, past --iterations {options.iterations}')
+      _check_stamp(ckpts, start, stamp)
     enable_compilation_cache()
     seeds = seed_list(options)
     keys = seed_keys(options)
-    stamp = _stamp(exp, options)
     init_fn, step_fn = programs(exp, options.seeds)
     init_traced = jax.jit(init_fn).trace(keys)
     abstract_state = init_traced.out_info
@@ -451,14 +462,6 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     wall_offset = 0.0
     if resume:
       t = time.perf_counter()
-      ckpts = checkpoints_lib.Checkpoints.open_existing(
-          run_dir / run_folder.CHECKPOINTS, options.keep_checkpoints)
-      stack.callback(ckpts.close)
-      start = ckpts.latest_step()
-      if start > options.iterations:
-        raise UsageError(f'cannot resume: the checkpoint is at iteration '
-                         f'{start}, past --iterations {options.iterations}')
-      _check_stamp(ckpts, start, stamp)
       state = ckpts.restore(start, abstract_state)
       history, truncate_at = metrics_log.read_until(
           run_dir / run_folder.METRICS, start, len(seeds))
