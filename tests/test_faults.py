@@ -11,6 +11,7 @@ marked slow.
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import json
 import os
@@ -326,6 +327,53 @@ def test_damage_to_each_kind_of_checkpoint_file(base_run, longer_run,
   report('damaged checkpoints refused or resumed bit-identically',
          len(outcomes), len(outcomes))
   print(json.dumps(outcomes, indent=1))
+
+
+# --- signals ----------------------------------------------------------------
+
+
+def _signal_inside_gc_callback() -> bool:
+  """Sends SIGTERM from inside a garbage-collection callback (JAX keeps
+  one, jax._src.lib._xla_gc_callback); returns whether KeyboardInterrupt
+  reached the caller."""
+  def callback(phase, info):
+    del info
+    if phase == 'start':
+      os.kill(os.getpid(), signal.SIGTERM)
+      _ = [0] * 8  # the handler runs here, inside the callback
+  gc.callbacks.append(callback)
+  try:
+    with contextlib.redirect_stderr(io.StringIO()):  # 'Exception ignored'
+      gc.collect()
+    return False
+  except KeyboardInterrupt:
+    return True
+  finally:
+    gc.callbacks.remove(callback)
+
+
+# What Python reports of the KeyboardInterrupt the gc callback swallowed.
+@pytest.mark.filterwarnings('ignore::pytest.PytestUnraisableExceptionWarning')
+def test_a_signal_inside_a_gc_callback_is_not_lost():
+  from train import stop_signals  # pylint: disable=g-import-not-at-top
+
+  def raising(signum, frame):
+    raise KeyboardInterrupt
+  # The cause: Python drops an exception raised inside a gc callback.
+  previous = signal.signal(signal.SIGTERM, raising)
+  try:
+    assert not _signal_inside_gc_callback()
+  finally:
+    signal.signal(signal.SIGTERM, previous)
+  assert stop_signals.install()
+  try:
+    _signal_inside_gc_callback()
+    assert stop_signals.requested()
+    with pytest.raises(KeyboardInterrupt):
+      stop_signals.check()
+  finally:
+    stop_signals.restore()
+  assert signal.getsignal(signal.SIGTERM) is previous
 
 
 # --- kills and signals (subprocesses) ---------------------------------------
