@@ -15,6 +15,9 @@ A state with NaN or Inf in it is never saved.
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import os
 import pathlib
 import re
 import shutil
@@ -29,6 +32,21 @@ from train.errors import NonFiniteError, UsageError
 
 # What Orbax appends to a step folder until the save is complete.
 _TMP_SUFFIX = '.orbax-checkpoint-tmp'
+
+
+@contextlib.contextmanager
+def _quiet_reads():
+  """Orbax logs (absl ERROR, on stderr) each unreadable metadata file
+  before raising or returning None; the caller reports it in one line, so
+  the log is dropped unless MJX_SCALES_DEBUG=1."""
+  absl = logging.getLogger('absl')
+  previous = absl.level
+  if os.environ.get('MJX_SCALES_DEBUG') != '1':
+    absl.setLevel(logging.CRITICAL)
+  try:
+    yield
+  finally:
+    absl.setLevel(previous)
 
 
 def keypath_str(path: tuple[Any, ...]) -> str:
@@ -121,8 +139,9 @@ class Checkpoints:
     if not directory.is_dir():
       raise UsageError(f'cannot resume: {directory.parent} has no checkpoints')
     try:
-      ckpts = cls(directory, keep, create=False)
-      latest = ckpts.latest_step()
+      with _quiet_reads():
+        ckpts = cls(directory, keep, create=False)
+        latest = ckpts.latest_step()
     except Exception as e:  # pylint: disable=broad-except
       raise UsageError(f'cannot resume: {directory} is unreadable '
                        f'({_one_line(e)})') from None
@@ -140,6 +159,11 @@ class Checkpoints:
     return sorted(self._manager.all_steps())
 
   def restore(self, step: int, abstract_state: Any) -> Any:
+    """See `_restore`; Orbax's own logs of a damaged file are dropped."""
+    with _quiet_reads():
+      return self._restore(step, abstract_state)
+
+  def _restore(self, step: int, abstract_state: Any) -> Any:
     """Restores step `step` into the structure, shapes and dtypes given.
 
     Args:
@@ -253,7 +277,8 @@ class Checkpoints:
   def stamp(self, step: int) -> dict[str, Any] | None:
     """The `stamp` saved with step `step` (None if it has none)."""
     try:
-      custom = self._manager.metadata(step).custom_metadata or {}
+      with _quiet_reads():
+        custom = self._manager.metadata(step).custom_metadata or {}
     except Exception:  # pylint: disable=broad-except
       return None
     stamp = custom.get('stamp') if isinstance(custom, dict) else None

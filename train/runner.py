@@ -418,6 +418,10 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     UsageError: the folder cannot be used (not empty; no, corrupt or
       mismatching checkpoints; resume policy, see `check_resume`).
     ExperimentError: the experiment breaks its contract.
+    NonFiniteError: a step produced NaN or Inf in a loss or in the train
+      state; the last finite iteration is checkpointed, the bad one never.
+    KeyboardInterrupt: SIGTERM or SIGINT (train/stop_signals.py) or Ctrl-C;
+      once the folder is written, the last iteration is checkpointed first.
   """
   t_launch = time.perf_counter()
   run_dir = pathlib.Path(run_dir)
