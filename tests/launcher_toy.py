@@ -8,7 +8,13 @@ changes every later metric.
 
 from __future__ import annotations
 
-import dataclasses
+if __name__ == '__main__':
+  # As `python -m train` does, before the heavy imports: a signal from
+  # here on is recorded, never lost (train/stop_signals.py).
+  from train import stop_signals  # pylint: disable=g-import-not-at-top
+  stop_signals.install()
+
+import dataclasses  # pylint: disable=g-import-not-at-top,wrong-import-position
 import os
 import pathlib
 import time

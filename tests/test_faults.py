@@ -468,9 +468,12 @@ def _signal_trial(tmp_path, trial: int, rng: random.Random):
   elif proc.returncode == 0:
     ok = False  # the signal was lost: the run went on to the end
   else:
-    # Stopped: by our handler (130, within one iteration) or, before the
-    # launcher's main() ran, by Python's default handlers.
-    ok = (proc.returncode in (130, -sig) and final <= lines_at_signal + 2)
+    # Stopped: by the launcher (130, within one iteration); before its
+    # handlers are set, by Python's own (-SIGTERM; SIGINT's
+    # KeyboardInterrupt exits with -SIGINT); and by a KeyboardInterrupt
+    # raised during the toy's module imports (-SIGINT).
+    ok = (proc.returncode in (130, -sig, -signal.SIGINT)
+          and final <= lines_at_signal + 2)
     if proc.returncode == 130:
       ok = ok and err.strip().splitlines()[-1] == 'error: interrupted'
   return ok, detail

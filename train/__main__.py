@@ -2,7 +2,17 @@
 
 import sys
 
-from train.cli import main
+# Before the imports below: a SIGTERM or Ctrl-C from here on is recorded
+# (train/stop_signals.py), never lost.
+from train import stop_signals
+
+stop_signals.install()
+
+try:
+  from train.cli import main  # pylint: disable=g-import-not-at-top
+except KeyboardInterrupt:
+  sys.stderr.write('error: interrupted\n')
+  sys.exit(130)
 
 if __name__ == '__main__':
   sys.exit(main())

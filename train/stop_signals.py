@@ -8,13 +8,18 @@ every safe point: before and after each compile, and at the top of every
 outer iteration.
 
 Until the run folder is first written (`defer`), the handler also raises,
-so that a long trace stops at once where it can; from then on it only
+so that a long trace stops at once where it can (but never inside a gc
+callback, which would only print the exception); from then on it only
 records, and the loop stops at the next iteration boundary with the last
 iteration checkpointed, never in the middle of a write.
+
+Entry points install the handlers before their heavy imports (importing
+JAX runs gc callbacks too); a later `install` keeps what was recorded.
 """
 
 from __future__ import annotations
 
+import gc
 import signal
 from typing import Any
 
@@ -24,17 +29,27 @@ _raise = [False]
 _previous: dict[int, Any] = {}
 
 
+def _in_gc_callback(frame) -> bool:
+  codes = {getattr(cb, '__code__', None) for cb in gc.callbacks}
+  while frame is not None:
+    if frame.f_code in codes:
+      return True
+    frame = frame.f_back
+  return False
+
+
 def _handler(signum, frame):
-  del frame
   _requested.append(signum)
-  if _raise[0]:
+  if _raise[0] and not _in_gc_callback(frame):
     raise KeyboardInterrupt
 
 
 def install() -> bool:
   """Sets the handlers (the first thing a launcher does); False where
-  signals cannot be set (not the main thread)."""
-  _requested.clear()
+  signals cannot be set (not the main thread). Requests recorded by
+  handlers still installed are kept."""
+  if not _previous:
+    _requested.clear()
   try:
     for sig in _SIGNALS:
       previous = signal.signal(sig, _handler)
