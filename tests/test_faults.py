@@ -468,10 +468,9 @@ def _signal_trial(tmp_path, trial: int, rng: random.Random):
   elif proc.returncode == 0:
     ok = False  # the signal was lost: the run went on to the end
   else:
-    # Stopped: by the launcher (130, within one iteration); before its
-    # handlers are set, by Python's own (-SIGTERM; SIGINT's
-    # KeyboardInterrupt exits with -SIGINT); and by a KeyboardInterrupt
-    # raised during the toy's module imports (-SIGINT).
+    # Stopped: by the launcher (130, within one iteration); or, in the
+    # moment before its handlers are set, by Python's own (-SIGTERM;
+    # SIGINT's KeyboardInterrupt exits with -SIGINT). Never a crash.
     ok = (proc.returncode in (130, -sig, -signal.SIGINT)
           and final <= lines_at_signal + 2)
     if proc.returncode == 130:
@@ -494,13 +493,16 @@ def test_a_kill_and_a_signal_early(tmp_path, straight_sub):
 @pytest.mark.slow
 def test_random_kills(tmp_path, straight_sub):
   rng = random.Random(46)
-  tried = survived = identical = 0
+  tried = survived = identical = resumed = 0
   for trial in range(20):
     tried += 1
-    _, same = _kill_trial(tmp_path, straight_sub, trial, rng)
+    how, same = _kill_trial(tmp_path, straight_sub, trial, rng)
     survived += 1  # _finish asserts the folder resumed or was taken
     identical += same
+    resumed += how == 'resumed'
   report('kills survived', survived, tried)
+  report('killed folders resumed (the rest taken by a new run)', resumed,
+         tried)
   report('resumes bit-identical', identical, tried)
   assert identical == tried
 

@@ -8,11 +8,7 @@ from train import stop_signals
 
 stop_signals.install()
 
-try:
-  from train.cli import main  # pylint: disable=g-import-not-at-top
-except KeyboardInterrupt:
-  sys.stderr.write('error: interrupted\n')
-  sys.exit(130)
+from train.cli import main  # pylint: disable=g-import-not-at-top,wrong-import-position
 
 if __name__ == '__main__':
   sys.exit(main())

@@ -260,6 +260,10 @@ def _preset_help(name: str, cls: type) -> None:
 
 def _run(argv: Sequence[str], registry: Any) -> int:
   """main without the error handling; returns the exit code."""
+  if argv and argv[0] in ('compare', 'evaluate'):
+    # They write no run folder: Python's own handlers stop them at once.
+    stop_signals.check()
+    stop_signals.restore()
   if argv and argv[0] == 'compare':
     # Another tool with flags of its own (train/compare.py): hand it the rest.
     try:
@@ -283,6 +287,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     _list(registry if registry is not None else load_registry())
     return 0
   registry = registry if registry is not None else load_registry()
+  stop_signals.check()  # the presets' imports take seconds
 
   resume_dir = cmd.launcher.get('resume')
   run_dir = cmd.launcher.get('run_dir')
@@ -351,6 +356,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     raise UsageError(f'invalid config for preset {name!r}: '
                      f'{_one_line(e)}') from None
 
+  stop_signals.check()
   saved = record or {}
   if iterations is None:
     iterations = int(saved.get('iterations', exp.num_iterations))

@@ -490,9 +490,10 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     t = time.perf_counter()
     step = step_traced.lower().compile()
     step_compile_s = time.perf_counter() - t
-    # The last moment a signal stops the launch at once; from here on it
-    # stops the loop at an iteration boundary (train/stop_signals.py).
-    stop_signals.defer()
+    # The last moment a stop request ends the launch with nothing written;
+    # from here on it stops the loop at an iteration boundary
+    # (train/stop_signals.py).
+    stop_signals.check()
 
     if not resume:
       run_dir.mkdir(parents=True, exist_ok=True)

@@ -2,46 +2,35 @@
 
 A handler that raises KeyboardInterrupt loses the signal whenever it fires
 inside code that swallows exceptions: a garbage-collection callback (JAX
-registers some) reports the exception as unraisable and goes on. So the
-handler first records the request, and the launcher checks the record at
-every safe point: before and after each compile, and at the top of every
-outer iteration.
+keeps one, jax._src.lib._xla_gc_callback) reports the exception as
+unraisable and goes on. Raised inside JAX's C++ callbacks (a trace, an
+import of jaxlib), it also left processes that crashed (SIGSEGV) at exit.
+So the handler only records the request, and the launcher checks the
+record at every safe point: after loading the presets and building the
+experiment, after each trace and compile, and at the top of every outer
+iteration. Before the run folder is first written a request stops the
+launch with nothing written; after, the loop stops at the next iteration
+boundary with the last iteration checkpointed, never in the middle of a
+write. (Python runs handlers between bytecodes only, so a request made
+during an XLA compile is seen when the compile returns.)
 
-Until the run folder is first written (`defer`), the handler also raises,
-so that a long trace stops at once where it can (but never inside a gc
-callback, which would only print the exception); from then on it only
-records, and the loop stops at the next iteration boundary with the last
-iteration checkpointed, never in the middle of a write.
-
-Entry points install the handlers before their heavy imports (importing
-JAX runs gc callbacks too); a later `install` keeps what was recorded.
+Entry points install the handlers before their heavy imports; a later
+`install` keeps what was recorded.
 """
 
 from __future__ import annotations
 
-import gc
 import signal
 from typing import Any
 
 _SIGNALS = (signal.SIGTERM, signal.SIGINT)
 _requested: list[int] = []
-_raise = [False]
 _previous: dict[int, Any] = {}
 
 
-def _in_gc_callback(frame) -> bool:
-  codes = {getattr(cb, '__code__', None) for cb in gc.callbacks}
-  while frame is not None:
-    if frame.f_code in codes:
-      return True
-    frame = frame.f_back
-  return False
-
-
 def _handler(signum, frame):
+  del frame
   _requested.append(signum)
-  if _raise[0] and not _in_gc_callback(frame):
-    raise KeyboardInterrupt
 
 
 def install() -> bool:
@@ -56,7 +45,6 @@ def install() -> bool:
       _previous.setdefault(sig, previous)
   except ValueError:
     return False
-  _raise[0] = True
   return True
 
 
@@ -68,7 +56,6 @@ def restore() -> None:
     except ValueError:
       return
     del _previous[sig]
-  _raise[0] = False
 
 
 def requested() -> bool:
@@ -80,10 +67,3 @@ def check() -> None:
   """Raises KeyboardInterrupt if a stop was asked for (a safe point)."""
   if _requested:
     raise KeyboardInterrupt
-
-
-def defer() -> None:
-  """From now on a signal only records the request (see the module doc);
-  raises KeyboardInterrupt first if one is already recorded."""
-  _raise[0] = False
-  check()
