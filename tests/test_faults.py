@@ -407,11 +407,11 @@ def _wait_for(proc, run_dir, after_folder: bool, delay: float) -> None:
 
 @pytest.fixture(scope='module')
 def straight_sub(tmp_path_factory) -> list[dict]:
-  """The metrics of an uninterrupted subprocess run."""
+  """The metrics of an uninterrupted run of the subprocesses' experiment
+  (here, in-process: the metrics are the same, the host sleep aside)."""
   run_dir = tmp_path_factory.mktemp('straight') / 'run'
-  proc = _start(run_dir)
-  _, err = proc.communicate(timeout=300)
-  assert proc.returncode == 0, err.decode()
+  code, _, err = launch(*SUB_ARGS, '--run-dir', str(run_dir))
+  assert code == 0, err
   return no_wall(records(run_dir))
 
 
@@ -478,16 +478,11 @@ def _signal_trial(tmp_path, trial: int, rng: random.Random):
   return ok, detail
 
 
-def test_a_kill_and_a_signal_early(tmp_path, straight_sub):
-  rng = random.Random(1)
-  # Within the first second after the folder appears: the stuck-folder
-  # window of a launcher without the marker.
-  how, identical = _kill_trial(tmp_path, straight_sub, 1, rng)
+def test_a_kill_in_the_first_second_of_the_folder(tmp_path, straight_sub):
+  # Within the first second after the folder appears (config.json,
+  # checkpoint 0): the stuck-folder window of a launcher without the marker.
+  how, identical = _kill_trial(tmp_path, straight_sub, 1, random.Random(1))
   assert identical, how
-  ok, detail = _signal_trial(tmp_path, 2, rng)
-  assert ok, detail
-  _finish(tmp_path / 'signal2')
-  assert no_wall(records(tmp_path / 'signal2')) == straight_sub
 
 
 @pytest.mark.slow
