@@ -698,7 +698,9 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
     if steady_iter_s:
       steady_rate = len(seeds) * per_iteration / steady_iter_s
       rate = f', steady {progress_lib.si(steady_rate)} steps/s'
-    progress.message(f'[{preset}] {status} at iteration {done[0]}/{total}'
+    said = ('stopped by NaN or Inf in the next iteration'
+            if status == 'non-finite' else status)
+    progress.message(f'[{preset}] {said} at iteration {done[0]}/{total}'
                      f'{rate}; run folder {run_dir}')
   if status == 'interrupted':
     raise KeyboardInterrupt
