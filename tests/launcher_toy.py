@@ -8,7 +8,13 @@ changes every later metric.
 
 from __future__ import annotations
 
-import dataclasses
+if __name__ == '__main__':
+  # As `python -m train` does, before the heavy imports: a signal from
+  # here on is recorded, never lost (train/stop_signals.py).
+  from train import stop_signals  # pylint: disable=g-import-not-at-top
+  stop_signals.install()
+
+import dataclasses  # pylint: disable=g-import-not-at-top,wrong-import-position
 import os
 import pathlib
 import time
@@ -37,6 +43,9 @@ class QuickConfig:
   hidden: tuple[int, ...] = (4,)
   use_bias: bool = True
   iterations: int = 12
+  # Poisons the parameters with NaN at this iteration (0: never), for the
+  # launcher's non-finite guard.
+  nan_at: int = 0
 
   def validate(self) -> None:
     if not self.learning_rate > 0:
@@ -86,6 +95,9 @@ def build_experiment(config: QuickConfig) -> Experiment:
         state['params'], x, y)
     updates, opt_state = opt.update(grads, state['opt'])
     params = optax.apply_updates(state['params'], updates)
+    if config.nan_at:  # static: the default program is unchanged
+      poison = state['iteration'] + 1 == config.nan_at
+      params = jax.tree.map(lambda p: jnp.where(poison, jnp.nan, p), params)
     if sleep_s:
       jax.debug.callback(lambda: time.sleep(sleep_s))
     new = {'params': params, 'opt': opt_state, 'key': key,

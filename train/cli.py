@@ -15,7 +15,6 @@ import io
 import logging
 import os
 import pathlib
-import signal
 import sys
 import traceback
 from typing import Any, Sequence
@@ -23,8 +22,9 @@ from typing import Any, Sequence
 from train import configs
 from train import gl_backend
 from train import run_folder
+from train import stop_signals
 from train import xla_workarounds
-from train.errors import ExperimentError, UsageError
+from train.errors import ExperimentError, NonFiniteError, UsageError
 
 USAGE = """\
 usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
@@ -196,6 +196,9 @@ def _one_line(text: Any) -> str:
 
 
 def _validate(config: Any, preset: str) -> None:
+  for key, value in configs.non_finite_fields(config):
+    raise UsageError(f'invalid config for preset {preset!r}: --{key} must be '
+                     f'finite, got {value!r}')
   validate = getattr(config, 'validate', None)
   if validate is not None:
     try:
@@ -272,6 +275,10 @@ def _preset_help(name: str, cls: type) -> None:
 
 def _run(argv: Sequence[str], registry: Any) -> int:
   """main without the error handling; returns the exit code."""
+  if argv and argv[0] in ('compare', 'evaluate'):
+    # They write no run folder: Python's own handlers stop them at once.
+    stop_signals.check()
+    stop_signals.restore()
   if argv and argv[0] == 'compare':
     # Another tool with flags of its own (train/compare.py): hand it the rest.
     try:
@@ -302,6 +309,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     _list(registry if registry is not None else load_registry())
     return 0
   registry = registry if registry is not None else load_registry()
+  stop_signals.check()  # the presets' imports take seconds
 
   resume_dir = cmd.launcher.get('resume')
   run_dir = cmd.launcher.get('run_dir')
@@ -317,6 +325,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
                        '--resume DIR alone continues DIR')
     run_dir = resume_dir
     record = run_folder.read_config(pathlib.Path(run_dir))
+    run_folder.check_path(pathlib.Path(run_dir), '--resume')
     name = record['preset']
     if cmd.positional and cmd.positional[0] != name:
       raise UsageError(f'cannot resume {run_dir}: it is a run of preset '
@@ -371,6 +380,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     raise UsageError(f'invalid config for preset {name!r}: '
                      f'{_one_line(e)}') from None
 
+  stop_signals.check()
   saved = record or {}
   if iterations is None:
     iterations = int(saved.get('iterations', exp.num_iterations))
@@ -408,25 +418,28 @@ def main(argv: Sequence[str] | None = None, registry: Any = None) -> int:
       their own.
 
   Returns:
-    The exit code: 0 done, 1 failed, 2 bad input (nothing written), 130
-    interrupted (checkpointed).
+    The exit code: 0 done, 1 failed, 2 bad input (nothing written), 3
+    non-finite values (the last finite checkpoint kept), 130 interrupted
+    (checkpointed).
   """
-  argv = sys.argv[1:] if argv is None else list(argv)
-  xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
-  gl_backend.choose()  # before MuJoCo is imported
-  debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
-  if not debug:
-    _quiet_failed_restore_leftovers()
-  previous_term = _sigterm_as_interrupt()
+  # First: a SIGTERM or Ctrl-C from here on is never lost
+  # (train/stop_signals.py).
+  installed = stop_signals.install()
   try:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
+    gl_backend.choose()  # before MuJoCo is imported
+    debug = os.environ.get('MJX_SCALES_DEBUG') == '1'
+    if not debug:
+      _quiet_failed_restore_leftovers()
     return _run(argv, registry)
   except (Exception, KeyboardInterrupt) as e:  # pylint: disable=broad-except
     code, message = _classify(e, debug)
     if debug and code != 130:
       traceback.print_exc()
   finally:
-    if previous_term is not None:
-      signal.signal(signal.SIGTERM, previous_term)
+    if installed:
+      stop_signals.restore()
   sys.stdout.flush()
   sys.stderr.write(f'error: {message}\n')
   sys.stderr.flush()
@@ -439,6 +452,8 @@ def _classify(e: BaseException, debug: bool) -> tuple[int, str]:
     return 2, _one_line(e)
   if isinstance(e, ExperimentError):
     return 1, _one_line(e)
+  if isinstance(e, NonFiniteError):
+    return 3, _one_line(e)
   if isinstance(e, KeyboardInterrupt):
     return 130, 'interrupted'
   message = f'{type(e).__name__}: {_one_line(e)}'
@@ -467,17 +482,3 @@ def _quiet_failed_restore_leftovers() -> None:
 
   hook.mjx_scales_quiet = True
   sys.unraisablehook = hook
-
-
-def _sigterm_as_interrupt() -> Any:
-  """Makes SIGTERM (a scheduler's preemption notice) act like Ctrl-C, so
-  that the run checkpoints its last iteration before exiting; returns the
-  previous handler, or None where signals cannot be set (not the main
-  thread)."""
-  def handler(signum, frame):
-    del signum, frame
-    raise KeyboardInterrupt
-  try:
-    return signal.signal(signal.SIGTERM, handler)
-  except ValueError:
-    return None
