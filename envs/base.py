@@ -20,6 +20,8 @@ from brax.envs import base as brax_base
 from flax import struct
 from mujoco import mjx
 
+from envs import c_physics
+
 
 @struct.dataclass
 class Task:
@@ -53,6 +55,9 @@ class EnvConfig:
   sim_dt: float = 0.02
   episode_length: int = 500
   reward: str = 'indicator'  # 'indicator' (Eq. 3.1) or 'l2' (negative distance).
+  # Who steps the model: 'mjx', 'c' (MuJoCo C on the host, envs/c_physics.py)
+  # or 'auto' ('c' where JAX runs on the CPU); the env keeps the resolved one.
+  physics: str = 'auto'
 
   @property
   def n_substeps(self) -> int:
@@ -72,10 +77,16 @@ class MjxTaskEnv(brax_base.Env):
     config = config or self.config_class()
     if overrides:
       config = dataclasses.replace(config, **overrides)
+    config = dataclasses.replace(config,
+                                 physics=c_physics.resolve(config.physics))
     self.config = config
     self.mj_model = self._build_mjmodel()
     self.mj_model.opt.timestep = config.sim_dt
     self.mjx_model = mjx.put_model(self.mj_model)
+    # MuJoCo C's batches copy the model at their first call, after
+    # `_post_init` (which may still edit it).
+    self.c_physics = (c_physics.CPhysics(self.mj_model)
+                      if config.physics == 'c' else None)
     self._init_qpos = jp.asarray(self.mj_model.qpos0)
     self._post_init()
     # Traced once per env and input shape, not once per call site: a
@@ -115,7 +126,7 @@ class MjxTaskEnv(brax_base.Env):
     data = mjx.make_data(self.mjx_model)
     data = data.replace(qpos=task.qpos, qvel=task.qvel,
                         ctrl=jp.zeros(self.mjx_model.nu, data.qpos.dtype))
-    data = mjx.forward(self.mjx_model, self._place(data, task))
+    data = self._forward(self._place(data, task))
     # Brax's wrappers sum metrics per episode and assume scalars, so the
     # achieved goal f(s) (a vector) rides in info.
     info = {'task': task, 'rng': rng, 'success': jp.zeros((), jp.float32),
@@ -129,10 +140,7 @@ class MjxTaskEnv(brax_base.Env):
     data = state.pipeline_state
     data = data.replace(ctrl=self._ctrl_from_action(action, data))
 
-    def substep(d, _):
-      return mjx.step(self.mjx_model, d), None
-
-    data, _ = jax.lax.scan(substep, data, None, length=self.config.n_substeps)
+    data = self._physics_step(data, self.config.n_substeps)
     data = self._post_step(data)
     task = state.info['task']
     success = self.is_success(data, task).astype(jp.float32)
@@ -144,6 +152,22 @@ class MjxTaskEnv(brax_base.Env):
     metrics = dict(state.metrics, distance=self._distance(data, task))
     return state.replace(pipeline_state=data, obs=obs, reward=reward,
                          done=done, metrics=metrics, info=info)
+
+  def _forward(self, data: mjx.Data) -> mjx.Data:
+    """The derived fields of `data` at its state (mj_forward)."""
+    if self.c_physics is not None:
+      return self.c_physics.forward(data)
+    return mjx.forward(self.mjx_model, data)
+
+  def _physics_step(self, data: mjx.Data, nstep: int) -> mjx.Data:
+    """`nstep` physics steps of `data` by the config's backend."""
+    if self.c_physics is not None:
+      return self.c_physics.step(data, nstep)
+
+    def substep(d, _):
+      return mjx.step(self.mjx_model, d), None
+
+    return jax.lax.scan(substep, data, None, length=nstep)[0]
 
   @functools.cached_property
   def observation_size(self) -> int:
@@ -304,7 +328,7 @@ class MjxTaskEnv(brax_base.Env):
     def of_start(key):
       qpos, qvel = self.sample_start(key)
       data = mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel)
-      return self.achieved_goal(mjx.forward(self.mjx_model, data))
+      return self.achieved_goal(self._forward(data))
 
     return of_start(jax.random.PRNGKey(0))
 

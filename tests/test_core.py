@@ -227,7 +227,7 @@ def test_a_program_traces_the_env_once_for_all_its_call_sites(point_env):
       traced['step'] += 1
       return super()._step(state, action)
 
-  env = Counting()
+  env = Counting(physics='mjx')  # the trace that costs seconds is MJX's
 
   def program(keys):
     states = jax.vmap(env.reset)(keys)

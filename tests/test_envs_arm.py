@@ -124,7 +124,8 @@ class _Programs:
   def _submit(self, name):
     if name in self._jobs:
       return
-    env = envs.make(name)  # under x64: a float64 model
+    # Under x64: a float64 model; MJX's step is what is checked against C.
+    env = envs.make(name, physics='mjx')
     nq = env.mj_model.nq
     tasks = envs.Task(goal=jp.zeros((2, env.goal_size)),
                       qpos=jp.zeros((2, nq)), qvel=jp.zeros((2, nq)))

@@ -19,8 +19,9 @@ GOAL = np.array([0.05, -0.03, peg_insertion.BOX_TOP])
 
 
 @functools.cache
-def _env(perception_std=0.03):
-  return envs.make('peg_insertion', perception_std=perception_std)
+def _env(perception_std=0.03, physics='auto'):
+  return envs.make('peg_insertion', perception_std=perception_std,
+                   physics=physics)
 
 
 def _task(env, goal=GOAL):
@@ -32,7 +33,7 @@ def _task(env, goal=GOAL):
 @functools.cache
 def _scripted_rollout(steps=120):
   """The scripted insertion with a perfect estimate, in MJX."""
-  env = _env(0.0)
+  env = _env(0.0, physics='mjx')
 
   @jax.jit
   def run(key):

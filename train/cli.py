@@ -301,6 +301,10 @@ def _run(argv: Sequence[str], registry: Any) -> int:
                        f'{name!r}, not {cmd.positional[0]!r}')
     cls = preset_class(registry, name)
     base = configs.from_json(cls, record.get('config', {}))
+    if ('physics' in configs.field_types(cls)
+        and 'physics' not in record.get('config', {})):
+      # Saved before the field existed: that run stepped MJX.
+      base = dataclasses.replace(base, physics='mjx')
   else:
     if not cmd.positional:
       raise UsageError('missing PRESET; see `python -m train list`')

@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
+from envs import c_physics  # noqa: E402
 from mjx_scales import guapo, networks, sac  # noqa: E402
 from train import learning_curve  # noqa: E402
 from train.experiment import Experiment  # noqa: E402
@@ -40,6 +41,9 @@ class PegInsertionTask:
   task: str = 'peg_insertion'
   method: str = 'guapo'
   seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
   # Fig. 4.9 trains one robot for 60 iterations of two episodes (120
   # episodes). Here 16 robots, each with its own hole, play one episode
   # each per iteration, and 30 iterations are 480 episodes. At two a
@@ -87,6 +91,7 @@ class PegInsertionTask:
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
+    c_physics.check(self.physics)
     if self.iterations <= 0:
       raise ValueError(f'iterations must be positive, got {self.iterations}')
     if self.horizon < 0 or self.perception_std < 0:
@@ -195,7 +200,8 @@ def plot_fig_4_9(path, history) -> None:
 
 def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
   config.validate()
-  env = envs.make(config.task, perception_std=config.perception_std)
+  env = envs.make(config.task, perception_std=config.perception_std,
+                  physics=config.physics)
   horizon = config.horizon or env.config.episode_length
   training = config.guapo_config(horizon)
   task = guapo_task(env, config)

@@ -16,6 +16,7 @@ from typing import ClassVar
 import jax
 
 import envs
+from envs import c_physics
 from envs import planner
 from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
@@ -45,6 +46,9 @@ class HERGoalReach:
   # expert batches of expert_batch).
   learner: str = 'ddpg'
   seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
   iterations: int = 100
   # One iteration is one HER epoch: `cycles` x (play num_envs episodes, take
   # updates_per_cycle gradient steps, move the targets).
@@ -103,6 +107,7 @@ class HERGoalReach:
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
+    c_physics.check(self.physics)
     if self.learner not in LEARNERS:
       raise ValueError(f'unknown learner {self.learner!r}; choose from '
                        f'{", ".join(LEARNERS)}')
@@ -296,7 +301,7 @@ def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
 
 def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
   config.validate()
-  env = envs.make(config.task, reward=config.reward)
+  env = envs.make(config.task, reward=config.reward, physics=config.physics)
   horizon = config.horizon or env.config.episode_length
   obs_size, action_size = env.observation_size, env.action_size
   if config.learner == 'bc':

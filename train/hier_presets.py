@@ -17,6 +17,7 @@ from typing import ClassVar
 import jax
 
 import envs
+from envs import c_physics
 from mjx_scales import distributions, hierarchy, networks, task_training
 from train import on_policy, skill_plots, skill_presets
 from train.errors import UsageError
@@ -45,6 +46,9 @@ class HierarchicalTask(on_policy.OnPolicyFields):
   # The task's physics step; 0: the one the skills were trained at.
   sim_dt: float = 0.0
   seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
   iterations: int = 2000  # environments.md (Gather).
   # A.1, Gather: batch 100k low-level steps, episodes of 5k, T = 10.
   num_envs: int = 20
@@ -57,6 +61,7 @@ class HierarchicalTask(on_policy.OnPolicyFields):
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
+    c_physics.check(self.physics)
     if not self.skill_run:
       raise ValueError('a manager needs pretrained skills: pass --skill_run '
                        'DIR, a snn_* (or single_policy_* sweep) run folder')
@@ -139,7 +144,8 @@ def load_skills(config: HierarchicalTask):
 def make_env(config: HierarchicalTask, skill_config=None):
   """The task at the skills' physics step, unless `sim_dt` sets one."""
   sim_dt = config.sim_dt or (skill_config.sim_dt if skill_config else 0.0)
-  return envs.make(config.task, **({'sim_dt': sim_dt} if sim_dt else {}))
+  return envs.make(config.task, physics=config.physics,
+                   **({'sim_dt': sim_dt} if sim_dt else {}))
 
 
 def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:

@@ -16,6 +16,7 @@ import os
 from typing import ClassVar
 
 import envs
+from envs import c_physics
 from envs import locomotion
 from mjx_scales import agent, hippo, networks, task_training
 from train import on_policy, skill_plots
@@ -39,6 +40,9 @@ class HiPPOTask(on_policy.OnPolicyFields):
   task: str = 'snake_gather'
   method: str = 'hippo'
   seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
   iterations: int = 2000  # environments.md, the README's command.
   # Batch 100k low-level steps (A.2): 12 episodes of Snake Gather's 8000.
   num_envs: int = 12
@@ -78,6 +82,7 @@ class HiPPOTask(on_policy.OnPolicyFields):
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
+    c_physics.check(self.physics)
     if self.method not in METHODS:
       raise ValueError(f'unknown method {self.method!r}; choose from '
                        f'{", ".join(METHODS)}')
@@ -163,6 +168,7 @@ def presets(derive) -> dict[str, type]:
 def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
   config.validate()
   overrides = {'com_reward': config.com_reward} if config.com_reward else {}
+  overrides['physics'] = config.physics
   overrides.update({name: getattr(config, name) for name in DYNAMICS
                     if getattr(config, name) != 1.0})
   if config.sim_dt:

@@ -11,6 +11,7 @@ from typing import ClassVar
 import numpy as np
 
 import envs
+from envs import c_physics
 from mjx_scales import goal_training, networks, task_spaces
 from mjx_scales import curricula
 from train import goal_plots, on_policy
@@ -33,6 +34,9 @@ class PolicyTraining(on_policy.OnPolicyFields):
   task: str = 'point_2d'
   reward: str = 'indicator'
   seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
   iterations: int = 40
   # Rollouts: episodes per policy iteration and policy iterations per outer
   # iteration (A.3: 5). 64 episodes x 400 steps is close to rllab's 20k batch.
@@ -61,6 +65,7 @@ class PolicyTraining(on_policy.OnPolicyFields):
   def validate(self) -> None:
     _check_choice('task', self.task, envs.ALL_ENVS)
     _check_choice('reward', self.reward, ('indicator', 'l2'))
+    c_physics.check(self.physics)
     self.validate_optimizer()
     for name in ('iterations', 'num_envs', 'episodes_per_env',
                  'policy_iterations', 'eval_every'):
@@ -279,11 +284,22 @@ def make_env(config):
   """The task env of any preset's config (its reward and physics step, if
   the config sets them)."""
   overrides = {}
+  if hasattr(config, 'physics'):
+    overrides['physics'] = config.physics
   if hasattr(config, 'reward'):
     overrides['reward'] = config.reward
   if getattr(config, 'sim_dt', 0.0):
     overrides['sim_dt'] = config.sim_dt
   return envs.make(config.task, **overrides)
+
+
+def resolve_physics(config):
+  """`config` with physics 'auto' replaced by the backend it means here, so
+  that the experiment, and the run's config.json, name the one that ran."""
+  physics = getattr(config, 'physics', None)
+  if physics is None or physics == c_physics.resolve(physics):
+    return config
+  return dataclasses.replace(config, physics=c_physics.resolve(physics))
 
 
 def make_curriculum(config: GoalReach, env):
@@ -352,6 +368,7 @@ def build_experiment(config: PolicyTraining, name: str = '') -> Experiment:
   """The launcher's Experiment for a goal (Goal GAN) or start (reverse
   curriculum) preset."""
   from train import guapo_presets, her_presets, hier_presets, hippo_presets, skill_presets, start_presets  # pylint: disable=import-outside-toplevel,line-too-long
+  config = resolve_physics(config)
   if isinstance(config, guapo_presets.PegInsertionTask):
     return guapo_presets.build_experiment(config, name)
   if isinstance(config, her_presets.HERGoalReach):

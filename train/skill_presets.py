@@ -12,6 +12,7 @@ import dataclasses
 from typing import ClassVar
 
 import envs
+from envs import c_physics
 from mjx_scales import networks, skill_training
 from train import on_policy, skill_plots
 from train.experiment import Experiment
@@ -26,6 +27,9 @@ class SNNPretrain(on_policy.OnPolicyFields):
 
   task: str = 'swimmer'
   seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
   iterations: int = 500
   # Batch 50,000 steps: 100 episodes of 500.
   num_envs: int = 100
@@ -48,6 +52,7 @@ class SNNPretrain(on_policy.OnPolicyFields):
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
+    c_physics.check(self.physics)
     if envs.get_config(self.task).reward != 'com_speed':
       raise ValueError(f'task {self.task!r} is not a skill-pretraining '
                        'robot; use swimmer, snake or low_gear_ant')
@@ -104,6 +109,7 @@ def presets(derive) -> dict[str, type]:
 
 def make_env(config: SNNPretrain):
   overrides = {'sim_dt': config.sim_dt} if config.sim_dt else {}
+  overrides['physics'] = config.physics
   return envs.make(config.task, **overrides)
 
 

@@ -1,0 +1,211 @@
+"""physics='c' (MuJoCo C behind a host callback) against physics='mjx'.
+
+Every registered task, float64, from the same keys with the same fixed
+random actions: qpos within 1e-6, and the observation, reward, success and
+termination agree, as do the derived fields C fills in (body and site poses,
+subtree_com, ...). The MJX side compiles a float64 reset-plus-steps program
+per task, 10-40 s each on 2 CPU cores: the default suite checks one task per
+robot and scene for `FEW_STEPS` steps, and `-m slow` every task for 100.
+Also: C results do not depend on the thread count, the default follows the
+device, and C stepping works under `vmap` over seeds inside one program.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+from mujoco import mjx
+
+import envs
+from envs import c_physics
+from train import cli, configs, metrics_log, presets, runner
+
+NUM_STEPS = 100
+FEW_STEPS = 10
+HOLD = 10  # actions are held for HOLD steps so the agents travel
+BATCH = 2
+# One task per distinct robot and scene kind, the rest with -m slow.
+DEFAULT = ('point_2d', 'point_g_maze', 'ant_u_maze', 'arm_key',
+           'swimmer_gather', 'peg_insertion')
+TASKS = [n if n in DEFAULT else pytest.param(n, marks=pytest.mark.slow)
+         for n in envs.ALL_ENVS]
+# Fields MJX's and C's solvers reach to their own tolerance (the constraint
+# force and the accelerations it sets), compared loosely; the rest tightly.
+SOLVER_FIELDS = ('qacc', 'qacc_warmstart', 'qfrc_constraint', 'qfrc_smooth',
+                 'qacc_smooth', 'act_dot', 'actuator_length')
+
+
+def _actions(env, steps: int, key) -> jax.Array:
+  held = jax.random.uniform(key, (-(-steps // HOLD), BATCH, env.action_size),
+                            minval=-1.0, maxval=1.0)
+  return jp.repeat(held, HOLD, axis=0)[:steps]
+
+
+def _run(env, steps: int):
+  """(per-step qpos, obs, reward, success, done; the final data)."""
+
+  @jax.jit
+  def run(keys, actions):
+    state = jax.vmap(env.reset)(keys)
+
+    def body(s, a):
+      # Under x64 some rewards come out float64 after a float32 reset.
+      s = jax.tree.map(lambda new, old: new.astype(old.dtype),
+                       jax.vmap(env.step)(s, a), s)
+      return s, (s.pipeline_state.qpos, s.obs, s.reward, s.info['success'],
+                 s.done)
+
+    state, out = jax.lax.scan(body, state, actions)
+    return out, state.pipeline_state
+
+  keys = jax.random.split(jax.random.PRNGKey(3), BATCH)
+  return jax.device_get(run(keys, _actions(env, steps, jax.random.PRNGKey(4))))
+
+
+def _compare(name: str, steps: int) -> None:
+  prev = jax.config.read('jax_enable_x64')
+  jax.config.update('jax_enable_x64', True)
+  try:
+    (c, c_data), (m, m_data) = [_run(envs.make(name, physics=p), steps)
+                                for p in ('c', 'mjx')]
+  finally:
+    jax.config.update('jax_enable_x64', prev)
+  qpos_c, obs_c, reward_c, success_c, done_c = c
+  qpos_m, obs_m, reward_m, success_m, done_m = m
+  assert qpos_c.dtype == np.float64
+  err = np.abs(qpos_c - qpos_m).max()
+  print(f'{name}: max |qpos_c - qpos_mjx| over {steps} steps = {err:.2e}')
+  assert err <= 1e-6
+  np.testing.assert_allclose(obs_c, obs_m, rtol=1e-6, atol=1e-6)
+  np.testing.assert_allclose(reward_c, reward_m, rtol=1e-6, atol=1e-6)
+  np.testing.assert_array_equal(success_c, success_m)
+  np.testing.assert_array_equal(done_c, done_m)
+  for field in c_physics.public_fields(c_data):
+    if field in c_physics.NOT_COMPUTED:
+      continue
+    a = np.asarray(getattr(c_data, field), np.float64)
+    b = np.asarray(getattr(m_data, field), np.float64)
+    scale = 1.0 + np.abs(b).max() if b.size else 1.0
+    tol = 1e-4 * scale if field in SOLVER_FIELDS else 1e-6 * scale
+    assert np.abs(a - b).max(initial=0.0) <= tol, field
+
+
+@pytest.mark.parametrize('name', TASKS)
+def test_c_matches_mjx(name):
+  # The default suite's few steps; -m slow: all tasks, 100 steps.
+  _compare(name, FEW_STEPS if name in DEFAULT else NUM_STEPS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', DEFAULT)
+def test_c_matches_mjx_100_steps(name):
+  _compare(name, NUM_STEPS)
+
+
+def test_thread_count_does_not_change_results():
+  """1 and 2 threads, bit for bit, on the Ant's contacts."""
+  env = envs.make('ant_u_maze', physics='c')
+  run = jax.jit(lambda keys, actions: _scan(env, keys, actions))
+  keys = jax.random.split(jax.random.PRNGKey(0), 8)
+  actions = jax.random.uniform(jax.random.PRNGKey(1), (30, 8, 8),
+                               minval=-1.0, maxval=1.0)
+  results = []
+  for threads in (1, 2):
+    env.c_physics.nthread = threads
+    results.append(jax.device_get(run(keys, actions)))
+  for a, b in zip(jax.tree.leaves(results[0]), jax.tree.leaves(results[1])):
+    np.testing.assert_array_equal(a, b)
+  assert np.abs(results[0][-1][-1] - results[0][-1][0]).max() > 0.01  # moved
+
+
+def _scan(env, keys, actions):
+  state = jax.vmap(env.reset)(keys)
+
+  def body(s, a):
+    s = jax.vmap(env.step)(s, a)
+    return s, s.pipeline_state.qpos
+
+  return jax.lax.scan(body, state, actions)[1]
+
+
+def test_vmapped_seeds_match_one_by_one():
+  """A vmap over seeds of a scan of vmapped C steps: one program, and each
+  seed's result equals running it alone."""
+  env = envs.make('point_g_maze', physics='c')
+  actions = jax.random.uniform(jax.random.PRNGKey(1), (3, 20, 4, 2),
+                               minval=-1.0, maxval=1.0)
+  keys = jax.vmap(lambda k: jax.random.split(k, 4))(
+      jax.random.split(jax.random.PRNGKey(0), 3))
+  run = jax.jit(lambda k, a: _scan(env, k, a))
+  swept = jax.jit(jax.vmap(lambda k, a: _scan(env, k, a)))(keys, actions)
+  for seed in range(3):
+    np.testing.assert_array_equal(swept[seed], run(keys[seed], actions[seed]))
+  assert np.abs(swept[:, -1] - swept[:, 0]).max() > 0.1
+
+
+def test_default_follows_the_device():
+  want = 'c' if jax.default_backend() == 'cpu' else 'mjx'
+  assert c_physics.resolve('auto') == want
+  assert envs.make('point_2d').config.physics == want
+  assert envs.make('point_2d', physics='mjx').c_physics is None
+  with pytest.raises(ValueError, match='unknown physics'):
+    envs.make('point_2d', physics='bullet')
+
+
+# -- the launcher ------------------------------------------------------------
+
+_TINY_PPO = dict(num_envs=8, horizon=20, policy_iterations=1, num_goals=8,
+                 num_new_goals=8, eval_every=2, hidden='8,8',
+                 value_hidden='8,8', physics='c')
+
+
+def _records(run_dir) -> list[dict]:
+  lines = (run_dir / 'metrics.jsonl').read_text().splitlines()
+  return [{k: v for k, v in json.loads(line).items()
+           if k not in metrics_log.WALL_CLOCK_FIELDS} for line in lines]
+
+
+def _launch(*argv: str) -> int:
+  with contextlib.redirect_stdout(io.StringIO()):
+    return cli.main(list(argv))
+
+
+def test_killed_c_run_resumes_bit_identical(tmp_path):
+  """A physics=c run stopped past a checkpoint as a kill would leave it,
+  resumed by the launcher, writes the straight run's metrics bit for bit;
+  config.json names the backend."""
+  flags = [a for k, v in _TINY_PPO.items() for a in (f'--{k}', str(v))]
+  common = ['--iterations', '4', '--checkpoint-every', '2', '--plot-every',
+            '0']
+  straight = tmp_path / 'straight'
+  assert _launch('point_ppo', *flags, *common, '--run-dir', str(straight)) == 0
+  record = json.loads((straight / 'config.json').read_text())
+  assert record['config']['physics'] == 'c'
+
+  killed = tmp_path / 'killed'
+  config = configs.apply_overrides(
+      presets.PRESETS['point_ppo'](), {k: str(v) for k, v in _TINY_PPO.items()},
+      'point_ppo')
+  exp = presets.build_experiment(config)
+  options = runner.RunOptions(iterations=4, checkpoint_every=2, plot_every=0)
+  result = runner.run(exp, killed, options, preset='point_ppo', stop_after=3,
+                      out=io.StringIO())
+  assert result.status == 'stopped' and len(_records(killed)) == 3
+  assert _launch('--resume', str(killed)) == 0
+  launches = json.loads((killed / 'config.json').read_text())['launches']
+  assert [l['start_iteration'] for l in launches] == [0, 2]
+  assert _records(killed) == _records(straight)
+
+
+def test_every_preset_takes_physics():
+  for name, cls in presets.PRESETS.items():
+    config = configs.apply_overrides(cls(), {'physics': 'c'}, name)
+    assert config.physics == 'c', name
+  resolved = presets.resolve_physics(presets.PRESETS['point_ppo']())
+  assert resolved.physics == c_physics.resolve('auto')
