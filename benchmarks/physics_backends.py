@@ -106,8 +106,8 @@ def bench_raw(env, batch: int, key) -> dict:
           'calls': calls}
 
 
-def step_rows(tasks, batches) -> list[dict]:
-  rows, key = [], jax.random.PRNGKey(0)
+def step_rows(tasks, batches, rows=None, save=lambda: None) -> list[dict]:
+  rows, key = [] if rows is None else rows, jax.random.PRNGKey(0)
   for task in tasks:
     c_env = envs.make(task, physics='c')
     mjx_env = envs.make(task, physics='mjx')
@@ -124,13 +124,15 @@ def step_rows(tasks, batches) -> list[dict]:
       row['c_over_raw_mjx'] = row['c'] / row['raw_mjx']
       rows.append(row)
       print(json.dumps(row), flush=True)
+      save()
   return rows
 
 
-def preset_rows(names) -> list[dict]:
-  rows = []
+def preset_rows(names, backends=('c', 'mjx'), rows=None,
+                save=lambda: None) -> list[dict]:
+  rows = [] if rows is None else rows
   for name in names:
-    for physics in ('c', 'mjx'):
+    for physics in backends:
       settings = dict(PRESET_SETTINGS.get(name, {}), physics=physics)
       config = outer_iteration._configured(  # pylint: disable=protected-access
           name, [f'{k}={v}' for k, v in settings.items()])
@@ -139,11 +141,13 @@ def preset_rows(names) -> list[dict]:
              **{k: v for k, v in row.items() if k != 'preset'}}
       rows.append(row)
       print(json.dumps(row), flush=True)
+      save()
   for row in rows:
-    if row['physics'] == 'c':
-      mjx_row = next(r for r in rows if r['preset'] == row['preset']
-                     and r['physics'] == 'mjx')
-      row['mjx_over_c_iteration'] = mjx_row['iteration_s'] / row['iteration_s']
+    mjx_row = [r for r in rows if r['preset'] == row['preset']
+               and r['physics'] == 'mjx']
+    if row['physics'] == 'c' and mjx_row:
+      row['mjx_over_c_iteration'] = (mjx_row[0]['iteration_s']
+                                     / row['iteration_s'])
   return rows
 
 
@@ -172,6 +176,8 @@ def main(argv=None) -> int:
   parser.add_argument('--batches', default=','.join(map(str, BATCHES)))
   parser.add_argument('--presets', default=','.join(PRESETS),
                       help="comma list; '' for none")
+  parser.add_argument('--preset-physics', default='c,mjx',
+                      help='backends of the outer-iteration rows')
   parser.add_argument('--note', default='',
                       help='recorded in the JSON (e.g. how shared the CPU is)')
   parser.add_argument('--json', default='')
@@ -188,24 +194,30 @@ def main(argv=None) -> int:
       parser.error(f'unknown preset {name!r}')
   batches = [int(b) for b in args.batches.split(',') if b]
   start = time.perf_counter()
-  step = step_rows(tasks, batches)
-  outer = preset_rows(names)
   device = jax.devices()[0].device_kind
+  step, outer = [], []
   result = {
       'device': device, 'cpu_count': os.cpu_count(),
       'c_threads': c_physics.default_threads(),
       'date': datetime.date.today().isoformat(), 'note': args.note,
       'unroll': UNROLL, 'jax': jax.__version__,
-      'total_s': time.perf_counter() - start,
+      'preset_settings': {n: PRESET_SETTINGS.get(n, {}) for n in names},
       'env_steps_per_s': step, 'outer_iteration': outer,
   }
-  table = markdown(step, outer, f'device: {device}, {os.cpu_count()} CPUs, '
-                   f'{result["date"]}; env steps/s')
-  result['markdown'] = table
-  print('\n' + table)
-  if args.json:
-    with open(args.json, 'w') as f:
-      json.dump(result, f, indent=1)
+
+  def save():  # after every row, so that a cut-short run keeps its rows
+    result['total_s'] = time.perf_counter() - start
+    result['markdown'] = markdown(
+        step, outer, f'device: {device}, {os.cpu_count()} CPUs, '
+        f'{result["date"]}; env steps/s')
+    if args.json:
+      with open(args.json, 'w') as f:
+        json.dump(result, f, indent=1)
+
+  step_rows(tasks, batches, step, save)
+  preset_rows(names, args.preset_physics.split(','), outer, save)
+  save()
+  print('\n' + result['markdown'])
   return 0
 
 

@@ -39,16 +39,26 @@ from mujoco import mjx
 
 THREADS_ENV = 'MJX_SCALES_C_THREADS'
 
-# mjx.Data's mjSTATE_INTEGRATION components: what a simulation runs from.
-STATE_FIELDS = ('time', 'qpos', 'qvel', 'act', 'history', 'qacc_warmstart',
-                'plugin_state', 'plastic', 'ctrl', 'qfrc_applied',
-                'xfrc_applied', 'eq_active', 'mocap_pos', 'mocap_quat',
-                'userdata')
+# mjx.Data's fields of the mjSTATE_INTEGRATION components: what a simulation
+# runs from, and the order of a state row (mj_getState's: by component bit).
+_S = mujoco.mjtState
+STATE_COMPONENTS = (
+    ('time', _S.mjSTATE_TIME), ('qpos', _S.mjSTATE_QPOS),
+    ('qvel', _S.mjSTATE_QVEL), ('act', _S.mjSTATE_ACT),
+    ('history', _S.mjSTATE_HISTORY),
+    ('qacc_warmstart', _S.mjSTATE_WARMSTART),
+    ('plugin_state', _S.mjSTATE_PLUGIN), ('plastic', _S.mjSTATE_PLASTIC),
+    ('ctrl', _S.mjSTATE_CTRL), ('qfrc_applied', _S.mjSTATE_QFRC_APPLIED),
+    ('xfrc_applied', _S.mjSTATE_XFRC_APPLIED),
+    ('eq_active', _S.mjSTATE_EQ_ACTIVE), ('mocap_pos', _S.mjSTATE_MOCAP_POS),
+    ('mocap_quat', _S.mjSTATE_MOCAP_QUAT), ('userdata', _S.mjSTATE_USERDATA))
+STATE_FIELDS = tuple(name for name, _ in STATE_COMPONENTS)
 # The state components mj_step changes (the rest are inputs).
 STEPPED_FIELDS = ('time', 'qpos', 'qvel', 'act', 'history', 'qacc_warmstart',
                   'plugin_state', 'plastic')
 # Public mjx.Data fields that neither mj_step nor mj_forward computes.
 NOT_COMPUTED = ('qfrc_inverse',)
+INTEGRATION = int(_S.mjSTATE_INTEGRATION)
 
 
 # The physics backends (`EnvConfig.physics`); 'auto' follows the device.
@@ -90,8 +100,24 @@ def public_fields(data: mjx.Data) -> tuple[str, ...]:
   return tuple(f.name for f in dataclasses.fields(data) if f.name != '_impl')
 
 
+def state_layout(model: mujoco.MjModel) -> tuple[tuple[str, int], ...]:
+  """(field, size) of the non-empty components of a mjSTATE_INTEGRATION row,
+  in mj_getState's order."""
+  layout = sorted(((int(bit), name) for name, bit in STATE_COMPONENTS),
+                  key=lambda x: x[0])
+  out = tuple((name, mujoco.mj_stateSize(model, bit)) for bit, name in layout)
+  out = tuple((name, size) for name, size in out if size)
+  if sum(size for _, size in out) != mujoco.mj_stateSize(model, INTEGRATION):
+    raise ValueError('mjSTATE_INTEGRATION holds components mjx.Data lacks')
+  return out
+
+
 class CPhysics:
   """Steps and forwards mjx.Data of one MjModel with MuJoCo C.
+
+  A call passes one array each way (a host callback's cost grows with its
+  operands): the state rows [..., nstate] in, and the new state rows with
+  the derived fields packed after them out.
 
   Attributes:
     nthread: threads per call; read at each call, so it can change between
@@ -101,66 +127,78 @@ class CPhysics:
   def __init__(self, model: mujoco.MjModel, nthread: int | None = None):
     self.model = model
     self.nthread = default_threads() if nthread is None else nthread
-    self._batches: dict[tuple[int, int], tuple[mj_batch.Batch,
-                                               threading.Lock]] = {}
+    self._batches: dict[tuple[int, int], tuple] = {}
     self._lock = threading.Lock()
     template = mujoco.MjData(model)
     fields = public_fields(mjx.make_data(model))
-    self._inputs = tuple(n for n in STATE_FIELDS if n in fields
-                         and np.size(getattr(template, n)))
-    derived = tuple(n for n in fields if n not in STATE_FIELDS
-                    and n not in NOT_COMPUTED and n in mj_batch.DATA_FIELDS
-                    and np.size(getattr(template, n)))
-    stepped = tuple(n for n in STEPPED_FIELDS if n in self._inputs)
-    # What a call returns: after a step the new state and derived fields;
-    # after a forward only derived fields (mj_forward keeps the state).
-    self._outputs = {'step': stepped + derived, 'forward': derived}
+    missing = set(STATE_FIELDS) - set(fields)
+    if missing:
+      raise ValueError(f'mjx.Data lacks state fields {sorted(missing)}')
+    self._state = state_layout(model)
+    self._nstate = sum(size for _, size in self._state)
+    self._derived = tuple(
+        (n, int(np.size(getattr(template, n)))) for n in fields
+        if n not in STATE_FIELDS and n not in NOT_COMPUTED
+        and n in mj_batch.DATA_FIELDS and np.size(getattr(template, n)))
+    self._nout = {'step': self._nstate + sum(s for _, s in self._derived),
+                  'forward': sum(s for _, s in self._derived)}
 
-  def _batch(self, nsim: int) -> tuple[mj_batch.Batch, threading.Lock]:
+  def _batch(self, nsim: int):
+    """(batch, lock, derived views) for `nsim` simulations."""
     key = (nsim, self.nthread)
     with self._lock:
       if key not in self._batches:
         # The model is copied here: the env's model is final by then.
         b = mj_batch.Batch(self.model, nsim, self.nthread)
-        for name in self._outputs['step']:
-          b.bind(name)
-        self._batches[key] = (b, threading.Lock())
+        views = tuple(b.bind(n).reshape(nsim, size)
+                      for n, size in self._derived)
+        self._batches[key] = (b, threading.Lock(), views)
       return self._batches[key]
 
-  def _host(self, kind: str, nstep: int, outputs, *inputs: np.ndarray):
-    """The callback: `inputs` in `self._inputs` order with leading batch
-    dims; returns `outputs` (name, per-simulation shape, dtype)."""
-    lead = np.shape(inputs[0])  # time: a scalar per simulation
+  def _host(self, kind: str, nstep: int, rows: np.ndarray) -> np.ndarray:
+    """The callback: state rows [..., nstate] (any leading dims) -> the
+    packed outputs [..., nout]."""
+    lead = rows.shape[:-1]
     nsim = int(np.prod(lead, dtype=np.int64))
-    b, lock = self._batch(nsim)
+    b, lock, views = self._batch(nsim)
+    out = np.empty((nsim, self._nout[kind]), rows.dtype)
     with lock:  # XLA may run independent callbacks at once
-      for name, value in zip(self._inputs, inputs):
-        view = b.bind(name)
-        view[...] = np.reshape(value, view.shape)
+      b.state[...] = rows.reshape(nsim, self._nstate)
       if kind == 'step':
         b.step(nstep=nstep)
+        out[:, :self._nstate] = b.state
+        start = self._nstate
       else:
         b.forward()
-      return tuple(b.bind(name).reshape(lead + shape).astype(dtype)
-                   for name, shape, dtype in outputs)
+        start = 0
+      for view, (_, size) in zip(views, self._derived):
+        out[:, start:start + size] = view
+        start += size
+    return out.reshape(lead + (self._nout[kind],))
 
   def _call(self, kind: str, data: mjx.Data, nstep: int = 1) -> mjx.Data:
-    names = self._outputs[kind]
-    fields = [getattr(data, n) for n in names]
-    shapes = tuple(jax.ShapeDtypeStruct(x.shape, x.dtype) for x in fields)
-    # Per simulation: without the axes of a batch passed in as such (vmap's
-    # axes, which the host sees too, are not in these shapes).
-    axes = data.time.ndim
-    outputs = tuple((n, tuple(x.shape[axes:]), np.dtype(x.dtype))
-                    for n, x in zip(names, fields))
-    inputs = [getattr(data, n) for n in self._inputs]
-    # C reads eq_active as a number.
-    inputs = [x.astype(data.qpos.dtype) if x.dtype == jp.bool_ else x
-              for x in inputs]
-    outs = jax.pure_callback(
-        functools.partial(self._host, kind, nstep, outputs), shapes, *inputs,
+    # Leading axes of a batch passed in as such (vmap's axes, which the host
+    # sees too, are not in these shapes).
+    lead = data.time.shape
+    dtype = data.qpos.dtype
+    rows = jp.concatenate(
+        [getattr(data, n).reshape(lead + (size,)).astype(dtype)
+         for n, size in self._state], -1)
+    out = jax.pure_callback(
+        functools.partial(self._host, kind, nstep),
+        jax.ShapeDtypeStruct(lead + (self._nout[kind],), dtype), rows,
         vmap_method='broadcast_all')
-    return data.replace(**dict(zip(names, outs)))
+    parts = list(self._derived)
+    if kind == 'step':
+      parts = list(self._state) + parts
+    fields, start = {}, 0
+    for name, size in parts:
+      if kind != 'step' or name in STEPPED_FIELDS or name not in STATE_FIELDS:
+        old = getattr(data, name)
+        fields[name] = out[..., start:start + size].reshape(old.shape).astype(
+            old.dtype)
+      start += size
+    return data.replace(**fields)
 
   def step(self, data: mjx.Data, nstep: int) -> mjx.Data:
     """`nstep` mj_steps of `data` (unbatched or with leading batch axes)."""

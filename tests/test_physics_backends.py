@@ -18,9 +18,9 @@ import json
 
 import jax
 import jax.numpy as jp
+import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 import envs
 from envs import c_physics
@@ -30,15 +30,34 @@ NUM_STEPS = 100
 FEW_STEPS = 10
 HOLD = 10  # actions are held for HOLD steps so the agents travel
 BATCH = 2
-# One task per distinct robot and scene kind, the rest with -m slow.
-DEFAULT = ('point_2d', 'point_g_maze', 'ant_u_maze', 'arm_key',
-           'swimmer_gather', 'peg_insertion')
-TASKS = [n if n in DEFAULT else pytest.param(n, marks=pytest.mark.slow)
-         for n in envs.ALL_ENVS]
+# The default suite's task (the Ant's floor and wall contacts); the rest,
+# and 100 steps of it, with -m slow.
+DEFAULT = ('ant_u_maze',)
+# Where MJX itself departs from MuJoCo C by more than 1e-6 within 100 steps
+# (measured: the C backend matches a plain mj_step loop to 2e-15 there).
+# The N-d points' Newton solver runs 1 iteration, whose result depends on
+# the implementation once a joint limit is violated: 7e-5 apart after a
+# limit hit at step 30.
+MJX_DIVERGES = {n: 'MJX and C differ on a violated joint limit with 1 '
+                   'Newton iteration' for n in ('point_4d', 'point_5d',
+                                                'point_6d')}
+
+
+def _param(name: str):
+  marks = [] if name in DEFAULT else [pytest.mark.slow]
+  if name in MJX_DIVERGES:
+    marks.append(pytest.mark.xfail(reason=MJX_DIVERGES[name], strict=True))
+  return pytest.param(name, marks=marks)
+
+
+TASKS = [_param(n) for n in envs.ALL_ENVS]
 # Fields MJX's and C's solvers reach to their own tolerance (the constraint
 # force and the accelerations it sets), compared loosely; the rest tightly.
 SOLVER_FIELDS = ('qacc', 'qacc_warmstart', 'qfrc_constraint', 'qfrc_smooth',
                  'qacc_smooth', 'act_dot', 'actuator_length')
+# MJX adds the fluid forces into qfrc_passive and leaves qfrc_fluid zero;
+# C fills both (qfrc_passive, which holds them, is compared).
+MJX_LEAVES_ZERO = ('qfrc_fluid',)
 
 
 def _actions(env, steps: int, key) -> jax.Array:
@@ -87,7 +106,7 @@ def _compare(name: str, steps: int) -> None:
   np.testing.assert_array_equal(success_c, success_m)
   np.testing.assert_array_equal(done_c, done_m)
   for field in c_physics.public_fields(c_data):
-    if field in c_physics.NOT_COMPUTED:
+    if field in c_physics.NOT_COMPUTED + MJX_LEAVES_ZERO:
       continue
     a = np.asarray(getattr(c_data, field), np.float64)
     b = np.asarray(getattr(m_data, field), np.float64)
@@ -106,6 +125,78 @@ def test_c_matches_mjx(name):
 @pytest.mark.parametrize('name', DEFAULT)
 def test_c_matches_mjx_100_steps(name):
   _compare(name, NUM_STEPS)
+
+
+# Mocap bodies and rays, sites, 50 substeps of fluid and walls; the rest
+# with -m slow.
+REPLAYED = ('peg_insertion', 'arm_key', 'swimmer_gather')
+
+
+@pytest.mark.parametrize('name', [
+    n if n in REPLAYED else pytest.param(n, marks=pytest.mark.slow)
+    for n in envs.ALL_ENVS])
+def test_c_step_is_mj_step(name):
+  """Every task: each C env step, replayed from its recorded state with a
+  plain MuJoCo C mj_step loop, gives the same state to float64 rounding."""
+  prev = jax.config.read('jax_enable_x64')
+  jax.config.update('jax_enable_x64', True)
+  try:
+    env = envs.make(name, physics='c')
+    steps = 3
+
+    @jax.jit
+    def run(key, actions):
+      state = env.reset(key)
+
+      def body(s, a):
+        s2 = jax.tree.map(lambda new, old: new.astype(old.dtype),
+                          env.step(s, a), s)
+        # The state that was stepped (ctrl set by the action), and after.
+        return s2, (s.data, s2.data.ctrl, s2.data.qpos)
+
+      return jax.lax.scan(body, state, actions)[1]
+
+    actions = jax.random.uniform(jax.random.PRNGKey(1),
+                                 (steps, env.action_size), minval=-1.0,
+                                 maxval=1.0)
+    before, ctrl, qpos = jax.device_get(run(jax.random.PRNGKey(0),
+                                                  actions))
+  finally:
+    jax.config.update('jax_enable_x64', prev)
+  m = env.mj_model
+  d = mujoco.MjData(m)
+  for t in range(steps):
+    for field, _ in c_physics.state_layout(m):
+      value = np.asarray(getattr(before, field)[t])
+      if field == 'time':
+        d.time = float(value)
+      else:
+        getattr(d, field)[...] = value
+    d.ctrl[:] = ctrl[t]
+    for _ in range(env.config.n_substeps):
+      mujoco.mj_step(m, d)
+    # qpos: _post_step hooks may change qvel (the N-d points clip it). A
+    # float32 start (the arm's) keeps float32 state: C's result is rounded.
+    eps = 1e-12 if qpos.dtype == np.float64 else 1e-6
+    np.testing.assert_allclose(d.qpos, qpos[t], rtol=0,
+                               atol=eps * (1 + np.abs(qpos[t]).max()))
+
+
+def test_state_rows_are_mj_get_state():
+  """The packed row order is mj_getState's (peg insertion has mocap)."""
+  m = envs.make('peg_insertion', physics='c').mj_model
+  d = mujoco.MjData(m)
+  rng = np.random.default_rng(0)
+  for field, _ in c_physics.state_layout(m):
+    if field == 'time':
+      d.time = 0.5
+    else:
+      getattr(d, field)[...] = rng.normal(size=getattr(d, field).shape)
+  row = np.empty(mujoco.mj_stateSize(m, c_physics.INTEGRATION))
+  mujoco.mj_getState(m, d, row, c_physics.INTEGRATION)
+  packed = np.concatenate([np.ravel(getattr(d, f))
+                           for f, _ in c_physics.state_layout(m)])
+  np.testing.assert_array_equal(row, packed)
 
 
 def test_thread_count_does_not_change_results():
