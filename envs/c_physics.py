@@ -21,6 +21,13 @@ layout) have no C counterpart of that layout and keep their reset values;
 tasks read contact forces through sensors (sensordata), which C computes.
 
 Threads: `MJX_SCALES_C_THREADS`, else every CPU this process may use.
+
+Cost: each physics call hands the batch to the host and back. Inside a
+compiled loop on 2 shared CPU cores that hand-off measured 2-6 ms a call
+(the host work itself 0.1 ms for 64 point masses), so for a cheap model at
+a small batch MJX is faster: the 2-D point at batch 64 stepped 10-16k env
+steps/s with C against 135k with MJX (2026-12-21). Contact-rich models
+(the Ant, the arm) are where C wins.
 """
 
 from __future__ import annotations
