@@ -12,12 +12,14 @@ RK4 step runs collision and the constraint solver four times. We use Euler
 (semi-implicit, joint damping implicit) at sim_dt 0.01 with 2 sub-steps per
 0.02 s control step: half the solver work, the same control rate, and the
 contact time constant 0.02 s stays at MuJoCo's 2 * timestep safety limit
-instead of being softened to 0.04 s. Newton solver capped at 20 iterations
-and 20 line-search steps: it converges in a few, and under `vmap` its loops
-run as long as the slowest env.
+instead of being softened to 0.04 s. The MJCF caps the Newton solver at 20
+iterations and 20 line-search steps; `ant_tuning` (on by default) lowers
+them to 4 and 6, turns eulerdamp off and takes the thighs out of
+collision: under `vmap` the solver's loops run as long as the slowest env.
 
 Contacts. Ant geoms never collide with each other. The floor (condim 3) meets
-the torso, the thigh capsules and a foot sphere at each shin's tip; the walls
+the torso, the thigh capsules (untuned model only) and a foot sphere at each
+shin's tip; the walls
 (frictionless condim 1, 2 s tall) meet the torso and spheres at the knees and
 feet; the shin capsules themselves collide with nothing. Why: MuJoCo C and
 MJX orient a capsule-on-plane contact's friction pyramid differently once the
@@ -28,9 +30,9 @@ the shin's lowest point while the torso tilts less than the knee's 30 deg
 minimum bend. A leg never crosses a flat wall face (the wall spheres at both
 ends of a segment would have to), but a convex wall corner can poke up to
 ~0.2 m into the gap between two of them. MJX checks every geom pair;
-`max_contact_points` keeps the 24 deepest contacts per condim group, which
-drops no touching contact (9 wall spheres touch at most 2 boxes each; the
-floor group has only 13).
+`max_contact_points` keeps the 24 (tuned: 18) deepest contacts per condim
+group, which drops no touching contact (9 wall spheres touch at most 2
+boxes each; the floor group has only 13, tuned 5).
 
 Observation (41-D state per thesis A.3, then the goal terms): qpos (15),
 qvel (14), torso rotation matrix (9), CoM xyz (3), goal (2), CoM-to-goal
@@ -50,7 +52,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import base, maze as maze_lib, xy_goals
+from envs import base, maze as maze_lib, tuning, xy_goals
 
 _TORSO_R = 0.25
 _LIMB_R = 0.08
@@ -143,6 +145,34 @@ def ant_mjcf(name: str, sim_dt: float, gear: float, arena: str = '',
 </mujoco>"""
 
 
+# Wall spheres (torso, knees, feet) that can touch walls at once, at most 2
+# boxes or arena planes each.
+_WALL_CONTACTS_MAX = 18
+
+
+def ant_tuning(walls: bool) -> tuning.MjxTuning:
+  """The Ant's MJX settings (envs/tuning.py; benchmarks/physics_tuning.py
+  measures them against the untuned model).
+
+  Newton 4 iterations and 6 line-search steps (the MJCF's 20 and 20): the
+  rest pose and the gaits under random actions keep their torso heights and
+  fall rates within seed noise; Brax's Ant's single iteration does not (it
+  lifts our torso out of its rest pose). Eulerdamp off: joint damping 1 on
+  armature 1 at dt 0.01 is 1% of a step, well inside explicit Euler's
+  stability. No thigh-floor contacts: the thighs are horizontal at the
+  torso's height; the foot sphere under each knee meets the floor first at
+  any tilt the episode survives (z in [0.3, 1]), so their 8 capsule-plane
+  contacts (32 pyramid rows) never carry load. Walls: at most
+  `_WALL_CONTACTS_MAX` contact rows instead of 24 (mazes) or 36 (Gather's 4
+  planes); MuJoCo C keeps all, so the MJX-against-C tests catch a cap that
+  drops one.
+  """
+  return tuning.MjxTuning(
+      iterations=4, ls_iterations=6, eulerdamp=False,
+      no_contact=tuple(f'thigh{k}' for k in range(4)),
+      max_contact_points=_WALL_CONTACTS_MAX if walls else None)
+
+
 def torso_out_of_range(data: mjx.Data,
                        z_range: tuple[float, float]) -> jax.Array:
   """[] bool: the torso's height (qpos[2]) is outside z_range, a fall."""
@@ -169,6 +199,9 @@ class Ant(xy_goals.XYGoalTask, base.MjxTaskEnv):
   def _contact_cap(self) -> int:
     """Contacts kept per condim group: more than can touch at once (18)."""
     return 24
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    return ant_tuning(walls=self.maze is not None)
 
   def mjcf(self) -> str:
     walls, custom = '', ''

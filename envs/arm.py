@@ -97,7 +97,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import base
+from envs import base, tuning
 
 JOINTS = ('r_shoulder_pan_joint', 'r_shoulder_lift_joint',
           'r_upper_arm_roll_joint', 'r_elbow_flex_joint',
@@ -533,6 +533,17 @@ class KeyInsertion(ArmTask):
   start_set_name = 'arm_key'
   goal_qpos = (0.06228577, 0.1804754, -2.09677093, -1.72018548, -1.85768652,
                -1.09090177, -2.81056015)
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    """At most 32 of the 140 candidate contact rows (20 key spheres against
+    7 lock boxes).
+
+    MuJoCo C rollouts of 100 Brownian steps from 200 stored rho_0 starts
+    touch at most 13 at once (1-5 usually); pressing the key into a corner
+    adds a few, and 32 leaves twice the most seen. The Newton caps (8 and 8)
+    and implicit damping stay: the arm's damping sets its time constants.
+    """
+    return tuning.MjxTuning(max_contact_points=32)
 
   KEY_LENGTH = 0.30
   SHAFT_R, BIT_R = 0.006, 0.005

@@ -20,6 +20,8 @@ from brax.envs import base as brax_base
 from flax import struct
 from mujoco import mjx
 
+from envs import tuning as tuning_lib
+
 
 @struct.dataclass
 class Task:
@@ -53,6 +55,9 @@ class EnvConfig:
   sim_dt: float = 0.02
   episode_length: int = 500
   reward: str = 'indicator'  # 'indicator' (Eq. 3.1) or 'l2' (negative distance).
+  # The task's MJX performance settings (envs/tuning.py); False: the model
+  # as written in its MJCF.
+  mjx_tuning: bool = True
 
   @property
   def n_substeps(self) -> int:
@@ -89,7 +94,12 @@ class MjxTaskEnv(brax_base.Env):
   # -- model ---------------------------------------------------------------
 
   def _build_mjmodel(self) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_string(self.mjcf())
+    return tuning_lib.build(
+        self.mjcf(), self.mjx_tuning() if self.config.mjx_tuning else None)
+
+  def mjx_tuning(self) -> tuning_lib.MjxTuning | None:
+    """The model's MJX performance settings (envs/tuning.py); None: none."""
+    return None
 
   def mjcf(self) -> str:
     """The MJCF text of this env's model."""

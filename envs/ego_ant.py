@@ -54,6 +54,11 @@ class EgoAnt(locomotion.CoMSpeedTask):
   config_class = EgoAntConfig
   wall_affinity = 2  # the torso, knee and foot spheres (envs/ant.py).
 
+  def mjx_tuning(self):
+    # Gather's subclass adds 4 wall planes, whose contacts the cap bounds;
+    # it leaves the floor's 5 (torso and feet) alone.
+    return ant.ant_tuning(walls=True)
+
   def mjcf(self) -> str:
     return self._arena_mjcf()
 

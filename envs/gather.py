@@ -58,7 +58,7 @@ import jax.numpy as jp
 import numpy as np
 from mujoco import mjx
 
-from envs import base, ego_ant, locomotion, swimmer
+from envs import base, ego_ant, locomotion, swimmer, tuning
 
 
 @dataclasses.dataclass(frozen=True)
@@ -236,6 +236,12 @@ class Gather(GatherTask, swimmer.Swimmer):
   """The Swimmer (or, with `num_links=5`, the Snake) collecting apples."""
 
   config_class = GatherConfig
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    # The robot (at most 5 m long) cannot span the 14 m arena, so at most 2
+    # walls touch it, each with 2 contacts per link capsule.
+    return dataclasses.replace(super().mjx_tuning(),
+                               max_contact_points=4 * self.config.num_links)
 
 
 class AntGather(GatherTask, ego_ant.EgoAnt):

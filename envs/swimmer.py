@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jp
 from mujoco import mjx
 
-from envs import base, locomotion
+from envs import base, locomotion, tuning
 
 _LINK = 1.0
 _RADIUS = 0.1
@@ -84,6 +84,19 @@ class Swimmer(locomotion.CoMSpeedTask):
     super().__init__(config, **overrides)
     if self.config.num_links < 2:
       raise ValueError(f'num_links must be >= 2, got {self.config.num_links}')
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    """Newton 4 iterations and 6 line-search steps (MuJoCo's defaults 100
+    and 50; the mazes' MJCF sets 10 and 10), eulerdamp off.
+
+    The joints have no damping, so eulerdamp only adds a mass-matrix
+    factorisation per step (MuJoCo C skips it then; MJX does not). The
+    constraints are the joint limits and, in Gather and the mazes,
+    frictionless wall contacts: Newton converges in 1-3 iterations, and
+    MJX's vmapped line search runs every one of its `ls_iterations` steps,
+    50 times per control step at the 1 ms timestep.
+    """
+    return tuning.MjxTuning(iterations=4, ls_iterations=6, eulerdamp=False)
 
   def mjcf(self) -> str:
     return self._arena_mjcf()

@@ -73,7 +73,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import base, maze as maze_lib, swimmer
+from envs import base, maze as maze_lib, swimmer, tuning
 
 # Wall-contact spheres: sphere gaps along a link (4: every 0.25 m).
 _SPHERE_GAPS = 4
@@ -118,6 +118,13 @@ class SwimmerMaze(swimmer.Swimmer):
     return dataclasses.replace(layout, scale=self.config.maze_scaling)
 
   # -- model --------------------------------------------------------------
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    # A wall sphere (r 0.1) in corridors >= 4 m wide touches at most the 2
+    # boxes of a corner.
+    spheres = self.config.num_links * _SPHERE_GAPS + 1
+    return dataclasses.replace(super().mjx_tuning(),
+                               max_contact_points=2 * spheres)
 
   def mjcf(self) -> str:
     half_z = self.maze.scale / 2  # any height: the robot stays in z = 0
