@@ -24,7 +24,8 @@ after (`mjx_tuning=True`) its MJX performance settings (envs/tuning.py):
              `z` is the tuned-minus-untuned difference over its standard
              error, sqrt((s_a^2 + s_b^2) / seeds): |z| < 3 is within noise.
   speed      physics steps/s of vmapped raw `mjx.step` under uniform random
-             controls at `--speed-batch` envs (median of 3 timed calls).
+             controls at `--speed-batch` envs from the default start
+             (median of 3 timed calls, before's and after's interleaved).
 
 Usage:
   python benchmarks/physics_tuning.py --tasks ant_u_maze,arm_key \
@@ -169,8 +170,9 @@ def behaviour(env, batch: int, steps: int, seeds: int) -> dict:
   return result, compile_s
 
 
-def raw_speed(env, batch: int, unroll: int, key) -> tuple[float, float]:
-  """(physics steps/s of vmapped mjx.step, compile seconds)."""
+def raw_speed_program(env, batch: int, unroll: int, key):
+  """(compiled call, its first data) of `unroll` control steps of vmapped
+  raw `mjx.step` under uniform random controls; compiles it."""
   model = env.mjx_model
   n_sub = env.config.n_substeps
   # The default start, built eagerly: a jitted reset would be one more
@@ -194,13 +196,23 @@ def raw_speed(env, batch: int, unroll: int, key) -> tuple[float, float]:
 
   begin = time.perf_counter()
   data = jax.block_until_ready(run(data, key))
-  compile_s = time.perf_counter() - begin
-  times = []
-  for _ in range(3):
-    begin = time.perf_counter()
-    data = jax.block_until_ready(run(data, key))
-    times.append(time.perf_counter() - begin)
-  return batch * unroll * n_sub / sorted(times)[1], compile_s
+  return run, data, time.perf_counter() - begin
+
+
+def raw_speeds(programs, batch: int, unroll: int, key,
+               repeats: int = 3) -> list[float]:
+  """Physics steps/s of each (run, data, n_substeps), median of `repeats`,
+  the programs' calls interleaved so that load on a shared host falls on
+  all of them alike."""
+  times = [[] for _ in programs]
+  datas = [data for _, data, _ in programs]
+  for _ in range(repeats):
+    for k, (run, _, _) in enumerate(programs):
+      begin = time.perf_counter()
+      datas[k] = jax.block_until_ready(run(datas[k], key))
+      times[k].append(time.perf_counter() - begin)
+  return [batch * unroll * n_sub / sorted(t)[len(t) // 2]
+          for t, (_, _, n_sub) in zip(times, programs)]
 
 
 def model_settings(env) -> dict:
@@ -235,16 +247,28 @@ def compare(before: dict, after: dict, seeds: int) -> dict:
 
 def run_task(name: str, args) -> dict:
   row = {'task': name}
-  for tuned in (False, True):
-    tag = 'after' if tuned else 'before'
-    env = envs.make(name, mjx_tuning=tuned)
+  models = {tag: envs.make(name, mjx_tuning=tag == 'after')
+            for tag in ('before', 'after')}
+  programs = []
+  for tag, env in models.items():
     row[f'model_{tag}'] = model_settings(env)
+    print(f'{name} {tag}: {row[f"model_{tag}"]}', flush=True)
     if args.speed_batch:
-      sps, compile_s = raw_speed(env, args.speed_batch, args.speed_unroll,
-                                 jax.random.PRNGKey(0))
-      row[f'physics_sps_{tag}'] = sps
+      run, data, compile_s = raw_speed_program(
+          env, args.speed_batch, args.speed_unroll, jax.random.PRNGKey(0))
+      programs.append((run, data, env.config.n_substeps))
       row[f'speed_compile_s_{tag}'] = compile_s
-    if args.steps:
+  if args.speed_batch:
+    speeds = raw_speeds(programs, args.speed_batch, args.speed_unroll,
+                        jax.random.PRNGKey(1))
+    for tag, sps in zip(models, speeds):
+      row[f'physics_sps_{tag}'] = sps
+    row['speedup'] = row['physics_sps_after'] / row['physics_sps_before']
+    print(f"{name}: {row['physics_sps_before']:,.0f} -> "
+          f"{row['physics_sps_after']:,.0f} physics steps/s", flush=True)
+    del programs
+  if args.steps:
+    for tag, env in models.items():
       # Statistics, not timings: XLA's slow optimisation passes are off
       # (compiles take minutes on a loaded CPU otherwise), for both models.
       jax.config.update('jax_disable_most_optimizations', args.fast_compile)
@@ -254,10 +278,6 @@ def run_task(name: str, args) -> dict:
         jax.config.update('jax_disable_most_optimizations', False)
       row[f'behaviour_{tag}'] = stats
       row[f'behaviour_compile_s_{tag}'] = compile_s
-    print(f'{name} {tag}: {row[f"model_{tag}"]}', flush=True)
-  if args.speed_batch:
-    row['speedup'] = row['physics_sps_after'] / row['physics_sps_before']
-  if args.steps:
     row['compare'] = compare(row['behaviour_before'], row['behaviour_after'],
                              args.seeds)
     row['within_noise'] = all(
@@ -312,20 +332,26 @@ def main(argv=None) -> int:
   if args.steps and args.seeds < 2:
     parser.error('--seeds must be >= 2 to measure the noise')
   begin = time.perf_counter()
-  rows = [run_task(name, args) for name in args.tasks.split(',')]
-  wall = time.perf_counter() - begin
+  rows = []
+  for name in args.tasks.split(','):
+    rows.append(run_task(name, args))
+    wall = time.perf_counter() - begin
+    if args.json:  # after every task: a long run keeps what it measured
+      _write_json(args, rows, wall)
   print(table(rows))
   print(f'{wall:.0f} s on {jax.devices()[0].device_kind} '
         f'({jax.default_backend()})')
-  if args.json:
-    os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-    with open(args.json, 'w') as f:
-      json.dump({'device': jax.devices()[0].device_kind,
-                 'backend': jax.default_backend(),
-                 'host_cpus': os.cpu_count(), 'platform': platform.platform(),
-                 'date': time.strftime('%Y-%m-%d'), 'wall_s': wall,
-                 'args': vars(args), 'rows': rows}, f, indent=1)
   return 0
+
+
+def _write_json(args, rows, wall: float) -> None:
+  os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+  with open(args.json, 'w') as f:
+    json.dump({'device': jax.devices()[0].device_kind,
+               'backend': jax.default_backend(),
+               'host_cpus': os.cpu_count(), 'platform': platform.platform(),
+               'date': time.strftime('%Y-%m-%d'), 'wall_s': wall,
+               'args': vars(args), 'rows': rows}, f, indent=1)
 
 
 if __name__ == '__main__':

@@ -41,7 +41,8 @@ swimmer hitting a wall head-on does; the contact normal, all that condim 1
 uses, agrees. rllab's walls were condim-3 boxes; in the viscous fluid the
 wall friction matters little. Cost: every step runs the 8 contacts per link
 (2 per link and wall) through the constraint solver, about 2-3x the
-wall-less robot's step time on CPU.
+wall-less robot's step time on CPU; the tuned model (`Gather.mjx_tuning`)
+keeps the contact rows of the 2 walls the robot can reach at once.
 
 Objects are not part of the `Task` (the task carries only the start qpos
 and qvel, and the goal space is empty): `reset` draws them from its key and

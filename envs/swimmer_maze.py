@@ -56,7 +56,9 @@ The Newton solver is capped at 10 iterations and 10 line-search steps
 (MuJoCo's defaults 100 and 50): it converges in a few, but MJX's line
 search is a fixed-length scan that a vmapped batch runs in full, so the
 caps make the step ~1.4x faster on CPU; MuJoCo C's trajectories beside the
-walls come out bit-identical with either caps. A vmapped step still costs
+walls come out bit-identical with either caps. The Swimmer's MJX settings
+(`Swimmer.mjx_tuning`, on by default) lower them to 4 and 6 and keep at
+most 2 wall contacts per sphere (`max_contact_points`). A vmapped step still costs
 about 3x the wall-less Swimmer's on CPU (1.6x Gather's; the Snake's 2x).
 """
 
