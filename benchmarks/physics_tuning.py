@@ -27,7 +27,7 @@ after (`mjx_tuning=True`) its MJX performance settings (envs/tuning.py):
              controls at `--speed-batch` envs from the default start
              (median of 3 timed calls, before's and after's interleaved).
 
-Usage:
+Usage (CPU, 2 cores; a GPU takes e.g. --batch 4096 --steps 500):
   python benchmarks/physics_tuning.py --tasks ant_u_maze,arm_key \
       --batch 32 --steps 100 --seeds 4 --speed-batch 128 --json out.json
 """
@@ -318,8 +318,9 @@ def main(argv=None) -> int:
   parser.add_argument('--steps', type=int, default=100,
                       help='control steps per episode (0: no behaviour)')
   parser.add_argument('--seeds', type=int, default=4)
-  parser.add_argument('--speed-batch', type=int, default=128,
-                      help='envs of the raw mjx.step timing (0: none)')
+  parser.add_argument('--speed-batch', type=int, default=-1,
+                      help='envs of the raw mjx.step timing (-1: --batch; '
+                      '0: no timing)')
   parser.add_argument('--speed-unroll', type=int, default=10,
                       help='control steps per timed call')
   parser.add_argument('--fast-compile', type=int, default=1,
@@ -327,6 +328,8 @@ def main(argv=None) -> int:
                       'slow optimisations (timed programs always use them)')
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
+  if args.speed_batch < 0:
+    args.speed_batch = args.batch
   xla_workarounds.avoid_cpu_deadlock()  # before JAX starts a backend
   runner.enable_compilation_cache()
   if args.steps and args.seeds < 2:

@@ -150,3 +150,24 @@ def test_swimmer_tuning_changes_no_trajectory():
     qpos[tuned] = d.qpos.copy()
   assert limited > 0
   np.testing.assert_allclose(qpos[True], qpos[False], atol=1e-6)
+
+
+def test_benchmark_statistics_mask_falls_and_score_differences():
+  from benchmarks import physics_tuning  # pylint: disable=g-import-not-at-top
+  # Two episodes of 4 steps: the second falls at step 2 (z 1.2 > 1).
+  z = np.array([[0.5, 0.6], [0.5, 0.6], [0.5, 1.2], [0.5, 0.1]])
+  fell = (z < 0.3) | (z > 1.0)
+  success = np.array([[0, 0], [1, 0], [0, 0], [0, 0]], np.float32)
+  start, end = np.zeros((2, 3)), np.array([[3.0, 4, 0], [0, 0, 1]])
+  stats = physics_tuning.episode_stats(z, fell, success, np.ones((4, 2)),
+                                       start, end, height=True)
+  # Heights before the fall: 4 x 0.5, 2 x 0.6.
+  assert stats['height_p50'] == 0.5 and stats['height_p95'] == 0.6
+  assert stats['fall'] == 0.5 and stats['success'] == 0.5
+  assert stats['success_steps'] == 1 / 8 and stats['travel'] == 3.0
+  rows = physics_tuning.compare(
+      {'random': {'fall': [0.1, 0.3, 0.2, 0.2]}},
+      {'random': {'fall': [0.5, 0.7, 0.6, 0.6]}}, seeds=4)
+  sd = np.std([0.1, 0.3, 0.2, 0.2], ddof=1)
+  np.testing.assert_allclose(rows['random']['fall']['z'],
+                             0.4 / np.sqrt(2 * sd ** 2 / 4))
