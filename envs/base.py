@@ -21,6 +21,7 @@ from flax import struct
 from mujoco import mjx
 
 from envs import c_physics
+from envs import tuning as tuning_lib
 
 
 @struct.dataclass
@@ -58,6 +59,9 @@ class EnvConfig:
   # Who steps the model: 'mjx', 'c' (MuJoCo C on the host, envs/c_physics.py)
   # or 'auto' ('c' where JAX runs on the CPU); the env keeps the resolved one.
   physics: str = 'auto'
+  # The task's MJX performance settings (envs/tuning.py); False: the model
+  # as written in its MJCF.
+  mjx_tuning: bool = True
 
   @property
   def n_substeps(self) -> int:
@@ -100,7 +104,12 @@ class MjxTaskEnv(brax_base.Env):
   # -- model ---------------------------------------------------------------
 
   def _build_mjmodel(self) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_string(self.mjcf())
+    return tuning_lib.build(
+        self.mjcf(), self.mjx_tuning() if self.config.mjx_tuning else None)
+
+  def mjx_tuning(self) -> tuning_lib.MjxTuning | None:
+    """The model's MJX performance settings (envs/tuning.py); None: none."""
+    return None
 
   def mjcf(self) -> str:
     """The MJCF text of this env's model."""

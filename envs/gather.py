@@ -41,7 +41,8 @@ swimmer hitting a wall head-on does; the contact normal, all that condim 1
 uses, agrees. rllab's walls were condim-3 boxes; in the viscous fluid the
 wall friction matters little. Cost: every step runs the 8 contacts per link
 (2 per link and wall) through the constraint solver, about 2-3x the
-wall-less robot's step time on CPU.
+wall-less robot's step time on CPU; the tuned model (`Gather.mjx_tuning`)
+keeps the contact rows of the 2 walls the robot can reach at once.
 
 Objects are not part of the `Task` (the task carries only the start qpos
 and qvel, and the goal space is empty): `reset` draws them from its key and
@@ -58,7 +59,7 @@ import jax.numpy as jp
 import numpy as np
 from mujoco import mjx
 
-from envs import base, ego_ant, locomotion, swimmer
+from envs import base, ego_ant, locomotion, swimmer, tuning
 
 
 @dataclasses.dataclass(frozen=True)
@@ -236,6 +237,12 @@ class Gather(GatherTask, swimmer.Swimmer):
   """The Swimmer (or, with `num_links=5`, the Snake) collecting apples."""
 
   config_class = GatherConfig
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    # The robot (at most 5 m long) cannot span the 14 m arena, so at most 2
+    # walls touch it, each with 2 contacts per link capsule.
+    return dataclasses.replace(super().mjx_tuning(),
+                               max_contact_points=4 * self.config.num_links)
 
 
 class AntGather(GatherTask, ego_ant.EgoAnt):

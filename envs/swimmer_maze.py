@@ -56,7 +56,9 @@ The Newton solver is capped at 10 iterations and 10 line-search steps
 (MuJoCo's defaults 100 and 50): it converges in a few, but MJX's line
 search is a fixed-length scan that a vmapped batch runs in full, so the
 caps make the step ~1.4x faster on CPU; MuJoCo C's trajectories beside the
-walls come out bit-identical with either caps. A vmapped step still costs
+walls come out bit-identical with either caps. The Swimmer's MJX settings
+(`Swimmer.mjx_tuning`, on by default) lower them to 4 and 6 and keep at
+most 2 wall contacts per sphere (`max_contact_points`). A vmapped step still costs
 about 3x the wall-less Swimmer's on CPU (1.6x Gather's; the Snake's 2x).
 """
 
@@ -73,7 +75,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import base, maze as maze_lib, swimmer
+from envs import base, maze as maze_lib, swimmer, tuning
 
 # Wall-contact spheres: sphere gaps along a link (4: every 0.25 m).
 _SPHERE_GAPS = 4
@@ -118,6 +120,13 @@ class SwimmerMaze(swimmer.Swimmer):
     return dataclasses.replace(layout, scale=self.config.maze_scaling)
 
   # -- model --------------------------------------------------------------
+
+  def mjx_tuning(self) -> tuning.MjxTuning:
+    # A wall sphere (r 0.1) in corridors >= 4 m wide touches at most the 2
+    # boxes of a corner.
+    spheres = self.config.num_links * _SPHERE_GAPS + 1
+    return dataclasses.replace(super().mjx_tuning(),
+                               max_contact_points=2 * spheres)
 
   def mjcf(self) -> str:
     half_z = self.maze.scale / 2  # any height: the robot stays in z = 0
