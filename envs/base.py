@@ -76,13 +76,15 @@ class MjxTaskEnv(brax_base.Env):
   """
 
   config_class: type[EnvConfig] = EnvConfig
+  # physics='auto' keeps MJX on a CPU host (c_physics.resolve).
+  mjx_faster_on_cpu: bool = False
 
   def __init__(self, config: EnvConfig | None = None, **overrides: Any):
     config = config or self.config_class()
     if overrides:
       config = dataclasses.replace(config, **overrides)
-    config = dataclasses.replace(config,
-                                 physics=c_physics.resolve(config.physics))
+    config = dataclasses.replace(config, physics=c_physics.resolve(
+        config.physics, self.mjx_faster_on_cpu))
     self.config = config
     self.mj_model = self._build_mjmodel()
     self.mj_model.opt.timestep = config.sim_dt

@@ -79,12 +79,20 @@ def check(physics: str) -> None:
                      f"{', '.join(repr(p) for p in PHYSICS)}")
 
 
-def resolve(physics: str) -> str:
-  """'mjx' or 'c' for a `physics` setting: 'auto' is 'c' where JAX's default
-  backend is the CPU (MuJoCo C is faster there), 'mjx' on an accelerator."""
+def resolve(physics: str, mjx_faster_on_cpu: bool = False) -> str:
+  """'mjx' or 'c' for a `physics` setting.
+
+  'auto' is 'c' where JAX's default backend is the CPU, 'mjx' on an
+  accelerator; except for models a task marks `mjx_faster_on_cpu`, whose
+  physics costs less than the host callback's hand-off (the contact-free
+  N-d point mass at 64 envs on 2 CPU cores, 2026-12-21: 141k env steps/s
+  with MJX against 48k with C; the walled point mazes ran at 1.0-1.9x
+  with C).
+  """
   check(physics)
   if physics == 'auto':
-    return 'c' if jax.default_backend() == 'cpu' else 'mjx'
+    on_cpu = jax.default_backend() == 'cpu'
+    return 'c' if on_cpu and not mjx_faster_on_cpu else 'mjx'
   return physics
 
 

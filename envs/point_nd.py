@@ -40,6 +40,9 @@ def feasible_box(dim: int) -> tuple[np.ndarray, np.ndarray]:
 class PointND(base.MjxTaskEnv):
   """Goal-conditioned N-d double integrator; goal = position."""
 
+  # No contacts: MJX outruns the C callback's hand-off on a CPU.
+  mjx_faster_on_cpu = True
+
   config_class = PointNDConfig
 
   def __init__(self, config=None, **overrides):

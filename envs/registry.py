@@ -29,6 +29,12 @@ def make(name: str, **overrides: Any) -> base.MjxTaskEnv:
   return _ENVS[name](**overrides)
 
 
+def env_class(name: str) -> type[base.MjxTaskEnv]:
+  """The class task `name` builds."""
+  factory = _ENVS[name]
+  return factory.func if isinstance(factory, functools.partial) else factory
+
+
 def get_config(name: str) -> base.EnvConfig:
   """The default config of task `name` (an immutable dataclass)."""
   factory = _ENVS[name]

@@ -243,8 +243,12 @@ def test_vmapped_seeds_match_one_by_one():
 def test_default_follows_the_device():
   want = 'c' if jax.default_backend() == 'cpu' else 'mjx'
   assert c_physics.resolve('auto') == want
-  assert envs.make('point_2d').config.physics == want
-  assert envs.make('point_2d', physics='mjx').c_physics is None
+  assert envs.make('point_g_maze').config.physics == want
+  # The contact-free point mass keeps MJX, which is faster there.
+  assert envs.make('point_2d').config.physics == 'mjx'
+  assert c_physics.resolve('auto', mjx_faster_on_cpu=True) == 'mjx'
+  assert envs.make('point_2d', physics='c').c_physics is not None
+  assert envs.make('point_g_maze', physics='mjx').c_physics is None
   with pytest.raises(ValueError, match='unknown physics'):
     envs.make('point_2d', physics='bullet')
 
@@ -299,4 +303,6 @@ def test_every_preset_takes_physics():
     config = configs.apply_overrides(cls(), {'physics': 'c'}, name)
     assert config.physics == 'c', name
   resolved = presets.resolve_physics(presets.PRESETS['point_ppo']())
+  assert resolved.physics == 'mjx'
+  resolved = presets.resolve_physics(presets.PRESETS['brownian_gmaze']())
   assert resolved.physics == c_physics.resolve('auto')

@@ -300,9 +300,14 @@ def resolve_physics(config):
   """`config` with physics 'auto' replaced by the backend it means here, so
   that the experiment, and the run's config.json, name the one that ran."""
   physics = getattr(config, 'physics', None)
-  if physics is None or physics == c_physics.resolve(physics):
+  if physics is None:
     return config
-  return dataclasses.replace(config, physics=c_physics.resolve(physics))
+  task = getattr(config, 'task', None) or getattr(config, 'env', None)
+  faster = (task in envs.ALL_ENVS
+            and envs.registry.env_class(task).mjx_faster_on_cpu)
+  resolved = c_physics.resolve(physics, faster)
+  return config if resolved == physics else dataclasses.replace(
+      config, physics=resolved)
 
 
 def make_curriculum(config: GoalReach, env):
