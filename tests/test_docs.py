@@ -10,7 +10,7 @@ import subprocess
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-README_LIMIT = 15 * 1024
+README_LIMIT = 15_000
 # Markdown links and images: [text](target) or ![alt](target).
 _LINK = re.compile(r'!?\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
 # Spelled apart so that this file passes its own checks.
