@@ -99,19 +99,21 @@ def test_queued_episodes_give_fast_goals_more_tries():
 
 def test_learning_progress_compares_each_goal_with_its_own_first_try():
   from mjx_scales import goal_training
-  # [P=3 policy iterations, G=4 goals].
-  hits = np.array([[1., 0., 0., 0.],
-                   [2., 2., 0., 0.],
-                   [0., 2., 2., 0.]])
-  tries = np.array([[2., 0., 0., 0.],
-                    [2., 2., 0., 0.],
-                    [0., 2., 2., 0.]])
+  from mjx_scales.curricula import labels
+  # [P=3 policy iterations, G=5 goals].
+  hits = np.array([[1., 0., 0., 0., 0.],
+                   [2., 1., 0., 0., 2.],
+                   [0., 2., 2., 0., 2.]])
+  tries = np.array([[2., 0., 0., 0., 0.],
+                    [2., 2., 0., 0., 2.],
+                    [0., 2., 2., 0., 2.]])
   before, after = goal_training.progress_returns(hits, tries)
   # Goal 0: 1/2 in its first iteration, 2/2 after. Goal 1 was first tried in
-  # iteration 1, mastered there and after: no progress, not 0 -> 1. Goal 2,
-  # tried once, and goal 3, never, have no progress to measure.
-  np.testing.assert_array_equal(before, [0.5, 1.0, 1.0, 0.0])
-  np.testing.assert_array_equal(after, [1.0, 1.0, 1.0, 0.0])
-  from mjx_scales.curricula import labels
+  # iteration 1 (1/2), then 2/2. Goal 2, tried once, and goal 3, never, have
+  # no progress to measure. Goal 4, first tried in iteration 1 and mastered
+  # there and after, made none: counting its "before" as 0 would call it
+  # progress.
+  np.testing.assert_array_equal(before, [0.5, 0.5, 1.0, 0.0, 1.0])
+  np.testing.assert_array_equal(after, [1.0, 1.0, 1.0, 0.0, 1.0])
   np.testing.assert_array_equal(
-      labels.learning_progress_labels(before, after, 0.1), [1., 0., 0., 0.])
+      labels.learning_progress_labels(before, after, 0.1), [1., 1., 0., 0., 0.])

@@ -201,8 +201,9 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
               'curriculum/replay_size'):
     assert np.isfinite(np.asarray(metrics[key])).all(), key
   # One seed's arrays, as the launcher hands them over per seed.
+  # The launcher reads and drops the finiteness flags before plotting.
   exp.plot(str(tmp_path), history, {k: np.asarray(v)[0] for k, v in
-                                    metrics.items()})
+                                    metrics.items() if k != runner.FINITE})
   names = {p.name for p in tmp_path.iterdir()}
   assert {'success_rho0.png', 'good_starts.png', 'starts_00002.png',
           'rho0_00002.png'} <= names
