@@ -286,10 +286,16 @@ def _devices(config: dict[str, Any] | None) -> str:
   names = []
   for launch in config.get('launches', []):
     device = launch.get('device') or {}
-    name = f"{device.get('count', 1)}x {device.get('name', '?')}"
+    if device.get('platform') == 'cpu':
+      cpus = device.get('host_cpus')
+      name = f'CPU, {cpus} cores' if cpus else 'CPU'
+    else:
+      count = device.get('count', 1)
+      name = (f"{count}x " if count > 1 else '') + device.get('name', '?')
     if name not in names:
       names.append(name)
-  return ', '.join(names)
+  physics = (config.get('config') or {}).get('physics')
+  return ', '.join(names) + (f' (physics {physics})' if physics else '')
 
 
 def _wall(records: list[dict[str, Any]]) -> str:

@@ -284,8 +284,12 @@ def git_info() -> dict[str, Any]:
 def device_info() -> dict[str, Any]:
   import jax  # pylint: disable=g-import-not-at-top
   devices = jax.devices()
+  try:
+    cpus = len(os.sched_getaffinity(0))
+  except AttributeError:  # not Linux
+    cpus = os.cpu_count()
   return {'platform': devices[0].platform, 'name': devices[0].device_kind,
-          'count': len(devices)}
+          'count': len(devices), 'host_cpus': cpus}
 
 
 def launch_record(argv: list[str] | None) -> dict[str, Any]:
