@@ -294,6 +294,8 @@ def _devices(config: dict[str, Any] | None) -> str:
       name = (f"{count}x " if count > 1 else '') + device.get('name', '?')
     if name not in names:
       names.append(name)
+  if 'CPU' in names and any(n.startswith('CPU, ') for n in names):
+    names.remove('CPU')  # a launch recorded before host_cpus was
   physics = (config.get('config') or {}).get('physics')
   return ', '.join(names) + (f' (physics {physics})' if physics else '')
 
