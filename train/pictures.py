@@ -23,6 +23,7 @@ import pathlib
 import sys
 from typing import Any, Sequence
 
+from train import arguments
 from train import gl_backend
 
 gl_backend.choose()  # before MuJoCo is imported
@@ -40,7 +41,7 @@ from train.errors import UsageError  # noqa: E402
 
 
 def _parser() -> argparse.ArgumentParser:
-  parser = argparse.ArgumentParser(
+  parser = arguments.OneLineParser(
       prog='python -m train pictures',
       description='The thesis\'s hierarchy pictures (Figs. 2.5, 2.6, '
       'HiPPO\'s skill switches, Fig. 4.6) from a run\'s checkpoint.')

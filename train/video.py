@@ -21,6 +21,7 @@ import sys
 import warnings
 from typing import Any, Sequence
 
+from train import arguments
 from train import gl_backend
 
 gl_backend.choose()  # before MuJoCo is imported
@@ -468,7 +469,7 @@ def render_video(acting, state, out: pathlib.Path, key: jax.Array,
 
 
 def _parser() -> argparse.ArgumentParser:
-  parser = argparse.ArgumentParser(
+  parser = arguments.OneLineParser(
       prog='python -m train video',
       description='An mp4 (and a contact-sheet PNG beside it) of episodes '
       'of a run\'s trained policy, rendered headless.')
