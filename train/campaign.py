@@ -217,11 +217,10 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
     The exit code: 0, or 1 if a launch failed.
   """
   deadline = time.monotonic() + budget_s
-  runs = [r for r in read_plan(store)
-          if only is None or only in r.experiment or only in r.preset]
   states = {f'{r.experiment}/{r.preset}': status(store, r)
             for r in read_plan(store)}
-  todo = sorted((s for s in (status(store, r) for r in runs) if not s.done),
+  todo = sorted((s for s in states.values() if not s.done and (
+      only is None or only in s.run.experiment or only in s.run.preset)),
                 key=lambda s: s.fraction)
   waiting = [s for s in todo
              if not all(states[name].done for name in s.run.after)]
