@@ -70,12 +70,15 @@ class HiPPOBatch:
     skills: the skills' surrogate samples; its target trains b_l.
     step_valid: [N] the steps both baselines regress on.
     skill_value_obs: [N, O + 1 + K] b_l's inputs (the full observation).
+    num_envs: B, where N = T * B steps are laid out time-major; 0 when
+      unknown (then Lemma 1's gradient check is skipped).
   """
 
   manager: agent.Batch
   skills: agent.Batch
   step_valid: jax.Array
   skill_value_obs: jax.Array
+  num_envs: int = struct.field(pytree_node=False, default=0)
 
 
 def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
@@ -196,7 +199,8 @@ def make_batch(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
                         flat(target_h), flat(traj.valid * ex['decision']))
   skill = agent.Batch(flat(s_obs), flat(traj.action), flat(ex['log_prob']),
                       flat(adv_l), flat(target_l), flat(traj.valid))
-  return HiPPOBatch(manager, skill, flat(traj.valid), flat(v_obs))
+  return HiPPOBatch(manager, skill, flat(traj.valid), flat(v_obs),
+                    num_envs=traj.valid.shape[1])
 
 
 def value_loss(nets: HiPPONets, weights, batch: HiPPOBatch,
@@ -236,6 +240,80 @@ def skill_overlap(nets: HiPPONets, params: HiPPOParams, batch: agent.Batch,
   # Clipped at 1e4 so that one improbable action cannot swamp the mean.
   ratio = jp.exp(jp.minimum(jp.max(others, 0) - mine, jp.log(1e4)))
   return agent.masked_mean(ratio, batch.valid)
+
+
+def _by_trajectory(batch: HiPPOBatch):
+  """The surrogate samples as [B, T, ...] trajectories."""
+  b = batch.num_envs
+  by_env = lambda x: jp.swapaxes(x.reshape((-1, b) + x.shape[1:]), 0, 1)
+  return (by_env(batch.manager.obs), by_env(batch.manager.valid),
+          by_env(batch.skills.obs), by_env(batch.skills.action),
+          by_env(batch.skills.valid))
+
+
+def _log_likelihoods(nets: HiPPONets, params: HiPPOParams, num_skills: int,
+                     weights, m_obs, decision, s_obs, action, valid):
+  """One trajectory's ([T, ...] inputs) (exact, approximate) log P(tau)."""
+  k, horizon = num_skills, valid.shape[0]
+  manager = params.manager.replace(policy=weights['manager'])
+  skill = params.skills.replace(policy=weights['skills'])
+  base, own = s_obs[:, :-k], jp.argmax(s_obs[:, -k:], -1)
+  every = jp.arange(k)
+  m_dist = agent.dist_params(nets.manager, manager, m_obs)
+  lp_h = jax.vmap(lambda j: nets.manager.dist.log_prob(
+      m_dist, jp.full((horizon,), j)))(every)  # [K, T]
+  lp_l = jax.vmap(lambda j: nets.skills.dist.log_prob(agent.dist_params(
+      nets.skills, skill, skills.with_latent(
+          base, jp.full((horizon,), j), k)), action))(every)  # [K, T]
+  # Segment s holds the steps from the s-th decision to the next; ids out of
+  # range (invalid steps) are dropped by segment_sum.
+  segment = jp.where(valid > 0, jp.cumsum(decision > 0) - 1, horizon)
+  total = lambda x: jax.ops.segment_sum(x, segment, horizon)
+  joint = total((lp_h * decision).T) + total((lp_l * valid).T)  # [T, K]
+  starts = total(decision)
+  chosen = total(own * decision).astype(jp.int32)
+  exact = jp.where(starts > 0, jax.nn.logsumexp(joint, -1), 0.0)
+  approx = jp.where(starts > 0, jp.take_along_axis(
+      joint, chosen[:, None], -1)[:, 0], 0.0)
+  return jp.sum(exact), jp.sum(approx)
+
+
+def trajectory_log_likelihoods(nets: HiPPONets, params: HiPPOParams,
+                               batch: HiPPOBatch, num_skills: int):
+  """Per trajectory, log P(tau)'s policy terms two ways: ([B] exact, [B]
+  approximate).
+
+  exact (Eq. 2.5): each segment of one time-commitment marginalises its
+  skill, log sum_j pi_h(z_j | s_kp) prod_t pi_l(a_t | s_t, z_j).
+  approximate (Eq. 2.6, Lemma 1): z treated as observed, log pi_h(z_kp |
+  s_kp) + sum_t log pi_l(a_t | s_t, z_kp).
+  """
+  weights = {'manager': params.manager.policy, 'skills': params.skills.policy}
+  one = lambda *t: _log_likelihoods(nets, params, num_skills, weights, *t)
+  return jax.vmap(one)(*_by_trajectory(batch))
+
+
+def gradient_cosine(nets: HiPPONets, params: HiPPOParams, batch: HiPPOBatch,
+                    num_skills: int) -> tuple[jax.Array, jax.Array]:
+  """Table 2.2's check of Lemma 1: the cosine similarity between the
+  gradients of the exact (Eq. 2.5) and approximate (Eq. 2.6) log-likelihood
+  of each trajectory, w.r.t. both levels' policy parameters. (mean, std)
+  over the batch's trajectories."""
+  weights = {'manager': params.manager.policy, 'skills': params.skills.policy}
+
+  def grads(*trajectory):
+    pair = lambda w: _log_likelihoods(nets, params, num_skills, w, *trajectory)
+    exact = jax.grad(lambda w: pair(w)[0])(weights)
+    approx = jax.grad(lambda w: pair(w)[1])(weights)
+    flat = lambda tree: jp.concatenate(
+        [x.reshape(-1) for x in jax.tree.leaves(tree)])
+    return flat(exact), flat(approx)
+
+  exact, approx = jax.vmap(grads)(*_by_trajectory(batch))  # [B, P] each
+  norm = lambda g: jp.sqrt(jp.sum(jp.square(g), -1))
+  cosine = jp.sum(exact * approx, -1) / jp.maximum(
+      norm(exact) * norm(approx), 1e-30)
+  return jp.mean(cosine), jp.std(cosine)
 
 
 @struct.dataclass
@@ -285,6 +363,8 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
              key: jax.Array):
     overlap = (skill_overlap(nets, params, batch.skills, config.num_skills)
                if config.num_skills > 1 else jp.zeros(()))
+    cosine = (gradient_cosine(nets, params, batch, config.num_skills)
+              if batch.num_envs else None)
     norm = lambda b: b.replace(advantage=agent.normalize_advantages(
         b.advantage, b.valid))
     batch = batch.replace(manager=norm(batch.manager),
@@ -310,6 +390,8 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
                               value=weights['skill_value']))
     metrics = jax.tree.map(jp.mean, metrics)
     metrics['skill_overlap'] = overlap
+    if cosine is not None:
+      metrics['gradient_cosine'], metrics['gradient_cosine_std'] = cosine
     return params, HiPPOState(opt), metrics
 
   return ppo.PolicyOptimizer(init, update)

@@ -108,6 +108,8 @@ def test_one_update_moves_both_levels_within_the_clip():
   assert abs(float(metrics['skill_approx_kl'])) < 0.1
   # Freshly initialised skills barely differ: Lemma 1's epsilon is near 1.
   assert 0.3 < float(metrics['skill_overlap']) <= 1e4
+  # Table 2.2's gradient check is logged beside it.
+  assert -1.0 <= float(metrics['gradient_cosine']) <= 1.0
   # The baselines take their own step size: at 0 they stay, the policies
   # still move.
   frozen = hippo.make_hippo(nets, dataclasses.replace(
@@ -144,6 +146,85 @@ def test_skill_overlap_is_small_for_distinct_skills_and_one_for_equal_ones():
       nets.skills, sharp_params.skills, batch.obs)['mean'])
   assert float(hippo.skill_overlap(nets, sharp_params, on_mean,
                                    config.num_skills)) < 0.02
+
+
+def _segments(decision, valid):
+  """[(start, end)] of each time-commitment, from the decisions."""
+  starts = list(np.flatnonzero(decision)) + [int(valid.sum())]
+  return list(zip(starts[:-1], starts[1:]))
+
+
+def test_lemma1_likelihoods_match_the_rollout_and_a_sum_over_segments():
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  exact, approx = jax.jit(lambda p, b: hippo.trajectory_log_likelihoods(
+      nets, p, b, config.num_skills))(params, batch)
+  ex, k = traj.extras, config.num_skills
+  # Eq. 2.6 is the log-likelihood the rollout recorded as it acted.
+  recorded = (np.sum(np.asarray(ex['manager_log_prob'] * ex['decision']), 0)
+              + np.sum(np.asarray(ex['log_prob']), 0))
+  np.testing.assert_allclose(approx, recorded, rtol=1e-5, atol=1e-3)
+  # Eq. 2.5 segment by segment, every skill scored on every step.
+  obs = np.asarray(batch.skills.obs).reshape(H, B, -1)[..., :-k]
+  m_obs = np.asarray(batch.manager.obs).reshape(H, B, -1)
+  for b in range(B):
+    want = 0.0
+    for s, e in _segments(np.asarray(ex['decision'][:, b]),
+                          np.asarray(traj.valid[:, b])):
+      terms = []
+      for j in range(k):
+        m_dist = agent.dist_params(nets.manager, params.manager, m_obs[s, b])
+        lp = float(nets.manager.dist.log_prob(m_dist, jnp.asarray(j)))
+        x = np.concatenate([obs[s:e, b], np.tile(np.eye(k)[j], (e - s, 1))],
+                           -1).astype(np.float32)
+        dist = agent.dist_params(nets.skills, params.skills, x)
+        lp += float(jnp.sum(nets.skills.dist.log_prob(
+            dist, traj.action[s:e, b])))
+        terms.append(lp)
+      want += float(np.logaddexp.reduce(terms))
+    np.testing.assert_allclose(exact[b], want, rtol=1e-5)
+  assert (np.asarray(exact) >= np.asarray(approx) - 1e-3).all()
+
+
+def test_lemma1_gradient_cosine_is_one_for_distinct_skills_only():
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  cosine = jax.jit(lambda p, b: hippo.gradient_cosine(
+      nets, p, b, config.num_skills))
+  std_key = ('params', 'GaussianPolicyNet_0', 'log_std')
+  get = lambda tree: tree[std_key[0]][std_key[1]][std_key[2]]
+
+  def with_skills(policy):
+    return params.replace(skills=params.skills.replace(policy=policy))
+
+  # Equal skills: the mixture of Eq. 2.5 no longer depends on the manager,
+  # so its manager gradient is zero where Eq. 2.6's is not.
+  flat = jax.tree.map(jnp.zeros_like, params.skills.policy)
+  flat['params']['GaussianPolicyNet_0']['log_std'] = get(params.skills.policy)
+  same = with_skills(flat)
+  mean, _ = cosine(same, batch)
+  assert 0.0 < float(mean) < 0.999
+  weights = {'manager': same.manager.policy, 'skills': same.skills.policy}
+  one = lambda w: hippo._log_likelihoods(  # pylint: disable=protected-access
+      nets, same, config.num_skills, w,
+      *[x[0] for x in hippo._by_trajectory(batch)])[0]  # pylint: disable=protected-access
+  manager_grad = jax.grad(one)(weights)['manager']
+  assert max(float(jnp.max(jnp.abs(g))) for g in
+             jax.tree.leaves(manager_grad)) < 1e-5
+  # Distinct, sharp skills acting on their own means: cosine ~ 1 (Table 2.2).
+  sharp = jax.tree.map(lambda x: x, params.skills.policy)
+  sharp['params']['GaussianPolicyNet_0']['log_std'] = jnp.full_like(
+      get(sharp), -4.0)
+  sharp_params = with_skills(sharp)
+  on_mean = batch.replace(skills=batch.skills.replace(action=agent.dist_params(
+      nets.skills, sharp_params.skills, batch.skills.obs)['mean']))
+  mean, std = cosine(sharp_params, on_mean)
+  np.testing.assert_allclose(float(mean), 1.0, atol=1e-4)
+  assert float(std) < 1e-3
 
 
 def test_gather_adds_the_proxy_reward_only_when_asked():

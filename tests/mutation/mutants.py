@@ -149,6 +149,16 @@ MUTANTS = (
            'latent = chosen.astype(jp.int32)',
            (_METHODS + 'test_hippo_commitments_are_uniform_on_p_min_to_'
             'p_max',)),
+    Mutant('hippo_exact_likelihood_as_max', 'HiPPO', 'mjx_scales/hippo.py',
+           'exact = jp.where(starts > 0, jax.nn.logsumexp(joint, -1), 0.0)',
+           'exact = jp.where(starts > 0, jp.max(joint, -1), 0.0)',
+           ('tests/test_hippo.py::test_lemma1_likelihoods_match_the_rollout_'
+            'and_a_sum_over_segments',)),
+    Mutant('hippo_manager_scored_every_step', 'HiPPO', 'mjx_scales/hippo.py',
+           'joint = total((lp_h * decision).T)',
+           'joint = total((lp_h * valid).T)',
+           ('tests/test_hippo.py::test_lemma1_likelihoods_match_the_rollout_'
+            'and_a_sum_over_segments',)),
     # -- goalGAIL and HER (ch. 4) -----------------------------------------
     Mutant('gail_shaping_dropped', 'goalGAIL', 'mjx_scales/her_training.py',
            'return (1.0 - gail_weight) * reward + gail_weight * log_d',
