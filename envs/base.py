@@ -55,7 +55,9 @@ class EnvConfig:
   ctrl_dt: float = 0.02
   sim_dt: float = 0.02
   episode_length: int = 500
-  reward: str = 'indicator'  # 'indicator' (Eq. 3.1) or 'l2' (negative distance).
+  # 'indicator' (Eq. 3.1), 'l2' (negative distance), or 'indicator_l2': the
+  # indicator with the distance as an added penalty (Fig. A.17).
+  reward: str = 'indicator'
   # Who steps the model: 'mjx', 'c' (MuJoCo C on the host, envs/c_physics.py)
   # or 'auto' ('c' where JAX runs on the CPU); the env keeps the resolved one.
   physics: str = 'auto'
@@ -240,6 +242,8 @@ class MjxTaskEnv(brax_base.Env):
   def _reward(self, data: mjx.Data, task: Task, success: jax.Array):
     if self.config.reward == 'l2':
       return -self._distance(data, task)
+    if self.config.reward == 'indicator_l2':
+      return success - self._distance(data, task)
     return success
 
   def _distance(self, data: mjx.Data, task: Task) -> jax.Array:

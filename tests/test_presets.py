@@ -3,6 +3,7 @@
 import inspect
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -125,3 +126,22 @@ def test_a_tasks_gan_settings_reach_only_the_methods_with_a_gan():
     config = cls()
     want = 1.0 if config.curriculum in presets.GAN_CURRICULA else 0.0
     assert config.gan_generator_target == want, name
+
+
+def test_the_distance_penalty_is_added_to_the_indicator_not_swapped_for_it():
+  # Fig. A.17: reward = 1[d <= eps] - d, on the arm's own distance.
+  assert presets.PRESETS['brownian_distance_key']().reward == 'indicator_l2'
+  assert presets.PRESETS['brownian_key']().reward == 'indicator'
+  env = envs.make('point_2d', reward='indicator_l2')
+  plain = envs.make('point_2d')
+  key = jax.random.PRNGKey(0)
+  for goal in ([0.05, 0.0], [2.0, -1.0]):  # one inside eps, one outside
+    task = plain.sample_task(key).replace(goal=jnp.asarray(goal))
+    step = lambda e: jax.jit(e.step)(jax.jit(e.reset)(key, task),
+                                     jnp.zeros(2))
+    shaped, indicator = step(env), step(plain)
+    pos = np.asarray(shaped.pipeline_state.qpos[:2])
+    distance = float(np.linalg.norm(pos - np.asarray(goal)))
+    np.testing.assert_allclose(float(shaped.reward),
+                               float(indicator.reward) - distance, rtol=1e-5)
+    assert float(indicator.reward) == (distance <= env.goal_eps)

@@ -64,7 +64,7 @@ class PolicyTraining(on_policy.OnPolicyFields):
 
   def validate(self) -> None:
     _check_choice('task', self.task, envs.ALL_ENVS)
-    _check_choice('reward', self.reward, ('indicator', 'l2'))
+    _check_choice('reward', self.reward, ('indicator', 'l2', 'indicator_l2'))
     c_physics.check(self.physics)
     self.validate_optimizer()
     for name in ('iterations', 'num_envs', 'episodes_per_env',

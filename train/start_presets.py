@@ -121,6 +121,13 @@ _START_METHODS = {
     'brownian_all': dict(curriculum='brownian_all',
                          what='Brownian from all starts (select = identity)'),
     'uniform': dict(curriculum='uniform', what='Uniform Sampling from rho_0'),
+    # Fig. A.17: the distance to the goal state added as a penalty to the
+    # indicator reward, which the thesis found does not help (the key
+    # suffers, the ring barely changes).
+    'brownian_distance': dict(
+        curriculum='brownian', reward='indicator_l2', tasks=('ring', 'key'),
+        ref='Appendix A.4, Fig. A.17',
+        what='Brownian on good starts, indicator minus distance (Fig. A.17)'),
     'oracle': dict(curriculum='rejection', what='rejection-sampling oracle',
                    tasks=('gmaze',)),
     'self_play': dict(curriculum='self_play', what='asymmetric self-play'),
