@@ -169,10 +169,11 @@ class Checkpoints:
     Args:
       step: a step `latest_step` or `all_steps` lists.
       abstract_state: `jax.eval_shape(init, ...)`: the pytree of
-        ShapeDtypeStructs the experiment's init returns.
+        ShapeDtypeStructs the experiment's init returns; a leaf with a
+        `sharding` is restored with it.
 
     Returns:
-      The train state, on the default device.
+      The train state, on the default device or as sharded.
 
     Raises:
       UsageError: the checkpoint is unreadable, or its tree, shapes or
@@ -209,10 +210,15 @@ class Checkpoints:
         continue
       raise UsageError(f'cannot resume: checkpoint {where} does not match the '
                        f"experiment's train state: {problem}")
+    # Each leaf lands as the caller's sharding says (a run checkpointed on
+    # one mesh resumes on another); unsharded leaves on the default device.
     device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
     target = jax.tree.map(
-        lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=device),
-        abstract_state)
+        lambda a: jax.ShapeDtypeStruct(
+            a.shape, a.dtype,
+            sharding=(a.sharding if isinstance(getattr(a, 'sharding', None),
+                                               jax.sharding.Sharding)
+                      else device)), abstract_state)
     try:
       state = self._manager.restore(step,
                                     args=ocp.args.StandardRestore(target))

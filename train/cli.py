@@ -76,6 +76,10 @@ options:
                           a unit: 90s, 20m, 2h); --resume continues it
   --video-every N         write a rollout video into plots/ every N
                           iterations (default 0: never; train/video.py)
+  --devices N             split the seeds over N devices (default: all that
+                          divide --seeds); recorded as `mesh` in config.json
+  --seed-block K          vmap K seeds of a device together, blocks in turn
+                          (default 1 on CPU: same bits on any mesh; 0: all)
   -h, --help              this help
 
 environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
@@ -84,7 +88,8 @@ environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
 
 # Launcher flags; every other --key is a config field.
 _INT_FLAGS = ('seeds', 'iterations', 'checkpoint_every', 'plot_every',
-              'log_every', 'keep_checkpoints', 'video_every')
+              'log_every', 'keep_checkpoints', 'video_every', 'devices',
+              'seed_block')
 _PATH_FLAGS = ('run_dir', 'resume')
 _DURATION_FLAGS = ('time_budget',)
 # Config fields naming a task; their values must be in envs.ALL_ENVS.
@@ -371,6 +376,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   plot_every = _int_flag(cmd, 'plot_every', 0)
   log_every = _int_flag(cmd, 'log_every', 1)
   keep = _int_flag(cmd, 'keep_checkpoints', 1)
+  devices = _int_flag(cmd, 'devices', 1)
+  seed_block = _int_flag(cmd, 'seed_block', 0)
   time_budget = (configs.parse_duration(cmd.launcher['time_budget'])
                  if 'time_budget' in cmd.launcher else None)
   if record is None:
@@ -399,6 +406,10 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     log_every = max(1, iterations // 50)
   if keep is None:
     keep = int(saved.get('keep_checkpoints', 3))
+  if seed_block is None and record is not None:
+    # A resume keeps the block its seeds ran in, which fixes their last
+    # bits; a run from before meshes vmapped all its seeds at once.
+    seed_block = int(saved.get('mesh', {}).get('seed_block', 0))
 
   # Deferred: the runner pulls in JAX, which --help and list need not pay.
   from train import runner  # pylint: disable=g-import-not-at-top
@@ -406,7 +417,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
       iterations=iterations, seeds=seeds, base_seed=base_seed,
       checkpoint_every=checkpoint_every, plot_every=plot_every,
       log_every=log_every, keep_checkpoints=keep, time_budget_s=time_budget,
-      video_every=_int_flag(cmd, 'video_every', 0) or 0)
+      video_every=_int_flag(cmd, 'video_every', 0) or 0, devices=devices,
+      seed_block=seed_block)
   runner.run(exp, run_dir, options, resume=record is not None, preset=name,
              argv=['python', '-m', 'train', *argv])
   return 0

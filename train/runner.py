@@ -6,11 +6,13 @@ iteration calls the compiled step, fetches its scalar metrics, logs them,
 and checkpoints and plots on schedule.
 
 Seeds: seed s uses `jax.random.PRNGKey(s)`. A sweep `seeds=N` with base seed
-b runs seeds b, b+1, ..., b+N-1 as ONE program, `jax.vmap(init)` over the
-stacked keys and `jax.vmap(step)` over the stacked state, so seed b+k of a
-sweep starts from the same key as a single run with seed b+k (its numbers
-may still differ in the last bits, as a batched program may reduce in
-another order).
+b runs seeds b, b+1, ..., b+N-1 as ONE program over the stacked keys and
+state, so seed b+k of a sweep starts from the same key as a single run with
+seed b+k. The seeds are split over a mesh of devices (`devices`,
+mjx_scales/sharding.py); each device runs its seeds in blocks of
+`seed_block`, vmapped within a block. A seed's numbers depend on the block
+(a batched program may reduce in another order), not on the device count;
+with block 1 (the CPU's default) each seed runs a single run's program.
 
 Determinism: everything random lives in the train state (its RNG key), and
 checkpoints hold the whole state, so a resumed run replays the iterations
@@ -34,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_scales import sharding
 from mjx_scales import sweep
 from train import checkpoints as checkpoints_lib
 from train import configs
@@ -68,6 +71,13 @@ class RunOptions:
       the mean iteration so far); None: no limit.
     video_every: write a rollout video into plots/ every this many
       iterations (train/video.py); 0: never.
+    devices: split the seeds over this many devices (mjx_scales/
+      sharding.py); None: every device that divides the seeds evenly, the
+      most first.
+    seed_block: vmap this many seeds of a device together, the blocks one
+      after another; 0: every seed of the device at once (fastest); None:
+      1 on the CPU (a seed's numbers are then the same on any mesh), 0
+      elsewhere.
   """
 
   iterations: int
@@ -79,6 +89,8 @@ class RunOptions:
   keep_checkpoints: int = 3
   time_budget_s: float | None = None
   video_every: int = 0
+  devices: int | None = None
+  seed_block: int | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,9 +181,14 @@ def _is_loss(name: str) -> bool:
   return 'loss' in name
 
 
-def programs(exp: Experiment, num_seeds: int):
+def programs(exp: Experiment, num_seeds: int,
+             mesh: jax.sharding.Mesh | None = None,
+             seed_block: int | None = None):
   """(init, step) as the launcher jits them: strong types, seeds vmapped,
-  and the step's finiteness flags in its metrics (under FINITE)."""
+  and the step's finiteness flags in its metrics (under FINITE).
+
+  With a mesh, a sweep's seeds are split over its devices and run in blocks
+  of `seed_block` (`sharding.seed_program`)."""
   def init(key):
     return _strong(exp.init(key))
 
@@ -185,10 +202,47 @@ def programs(exp: Experiment, num_seeds: int):
                        'state': _all_finite(jax.tree.leaves(state))}
     return state, metrics
 
+  if num_seeds > 1 and mesh is not None:
+    return (sharding.seed_program(init, mesh, num_seeds, seed_block),
+            sharding.seed_program(step, mesh, num_seeds, seed_block))
   if num_seeds > 1:
     # The named axis lets rare branches (evaluation) stay branches.
     return sweep.vmap(init), sweep.vmap(step)
   return init, step
+
+
+def resolve_mesh(options: RunOptions) -> tuple[jax.sharding.Mesh, int]:
+  """The mesh and seed block a run uses (see RunOptions).
+
+  Raises:
+    UsageError: --devices or --seed-block cannot split the seeds.
+  """
+  have = sharding.available()
+  devices = options.devices
+  if devices is None:
+    devices = max(n for n in range(1, have + 1) if options.seeds % n == 0)
+  try:
+    sharding.check_devices(devices, options.seeds)
+  except ValueError as e:
+    raise UsageError(str(e)) from None
+  mesh = sharding.make_mesh(devices)
+  local = options.seeds // devices
+  block = options.seed_block
+  if block is None:
+    block = 1 if sharding.describe(mesh)['platform'] == 'cpu' else 0
+  block = block or local
+  if local % block:
+    raise UsageError(f'--seed-block {block} does not divide the {local} '
+                     f'seed{"s" if local > 1 else ""} of each of the '
+                     f'{devices} devices')
+  return mesh, block
+
+
+def mesh_record(mesh: jax.sharding.Mesh, block: int,
+                options: RunOptions) -> dict[str, Any]:
+  """The resolved mesh as config.json records it."""
+  return {**sharding.describe(mesh), 'seed_block': block,
+          'seeds_per_device': options.seeds // mesh.shape[sharding.SEEDS]}
 
 
 def _metric_name(path: tuple[Any, ...]) -> str:
@@ -265,7 +319,7 @@ def _config_record(exp: Experiment, preset: str, options: RunOptions,
       'seeds': options.seeds,
       'seed_list': seed_list(options),
       'seed_keys': ('seed s uses jax.random.PRNGKey(s); seeds of a sweep run '
-                    'as one jax.vmap program'),
+                    'as one program, split over the devices of `mesh`'),
       'iterations': options.iterations,
       'checkpoint_every': options.checkpoint_every,
       'plot_every': options.plot_every,
@@ -473,13 +527,20 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
         raise UsageError(f'cannot resume: the checkpoint is at iteration '
                          f'{start}, past --iterations {options.iterations}')
       _check_stamp(ckpts, start, stamp)
+    mesh, block = resolve_mesh(options)
     enable_compilation_cache()
     seeds = seed_list(options)
     keys = seed_keys(options)
-    init_fn, step_fn = programs(exp, options.seeds)
+    init_fn, step_fn = programs(exp, options.seeds, mesh, block)
+    keys = sharding.place(keys, sharding.sweep_shardings(keys, mesh,
+                                                         options.seeds))
     init_traced = jax.jit(init_fn).trace(keys)
-    abstract_state = init_traced.out_info
-    step_traced = jax.jit(step_fn).trace(abstract_state)
+    state_shardings = sharding.sweep_shardings(init_traced.out_info, mesh,
+                                               options.seeds)
+    abstract_state = sharding.with_shardings(init_traced.out_info,
+                                             state_shardings)
+    step_traced = jax.jit(step_fn, in_shardings=(state_shardings,)).trace(
+        abstract_state)
     scalar_keys, array_keys = _check_contract(
         exp, abstract_state, step_traced.out_info, options.seeds)
     stop_signals.check()
@@ -507,6 +568,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       t = time.perf_counter()
       stop_signals.check()
       state = init_traced.lower().compile()(keys)
+      state = sharding.place(state, state_shardings)
       jax.block_until_ready(state)
       init_s = time.perf_counter() - t
     stop_signals.check()
@@ -529,6 +591,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     # From here on the folder is written.
     launch = run_folder.launch_record(argv)
     launch['start_iteration'] = start
+    launch['mesh'] = mesh_record(mesh, block, options)
     if resume:
       record['launches'] = record.get('launches', []) + [launch]
       record.update(iterations=options.iterations,
@@ -537,6 +600,8 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
                     keep_checkpoints=options.keep_checkpoints)
     else:
       record = _config_record(exp, preset, options, launch)
+    # The latest launch's; each launch keeps its own in `launches`.
+    record['mesh'] = launch['mesh']
     run_folder.write_json_atomic(run_dir / run_folder.CONFIG, record)
     if resume:
       ckpts.remove_partial()

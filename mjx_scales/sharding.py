@@ -1,0 +1,197 @@
+"""A sweep over a device mesh: seeds split across devices, no pmap.
+
+A seed sweep is one program whose train state has the seeds as the leading
+axis of every leaf (`sweep.vmap`). Seeds need no communication, so the mesh
+splits that axis over its `SEEDS` devices: each device holds and steps its
+own seeds, and `jax.jit` with the shardings below compiles one SPMD program
+for all of them.
+
+    mesh = sharding.make_mesh(4)
+    state_sharding = sharding.sweep_shardings(abstract_state, mesh, seeds)
+    step = jax.jit(step_fn, in_shardings=(state_sharding,),
+                   out_shardings=(state_sharding, metrics_sharding))
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+from mjx_scales import sweep
+
+# The mesh axes: seeds of a sweep, and the env batch within one seed.
+SEEDS = 'seeds'
+ENVS = 'envs'
+
+
+def available(devices: Sequence[jax.Device] | None = None) -> int:
+  """How many devices a mesh may use: every device of every process."""
+  return len(jax.devices() if devices is None else devices)
+
+
+def check_devices(num_devices: int, num_seeds: int,
+                  devices: Sequence[jax.Device] | None = None) -> None:
+  """Refuses a device count the sweep cannot be split over.
+
+  Raises:
+    ValueError: more devices than there are, or seeds not a multiple of
+      the devices (each device must hold the same number of seeds).
+  """
+  have = available(devices)
+  if num_devices < 1:
+    raise ValueError(f'--devices must be at least 1, got {num_devices}')
+  if num_devices > have:
+    kind = (jax.devices() if devices is None else devices)[0].platform
+    raise ValueError(f'--devices {num_devices}: only {have} {kind} '
+                     f'device{"s" if have != 1 else ""} available')
+  if num_seeds % num_devices:
+    raise ValueError(f'--seeds {num_seeds} is not a multiple of --devices '
+                     f'{num_devices}: every device holds the same number of '
+                     'seeds')
+
+
+def make_mesh(num_devices: int | None = None, env_devices: int = 1,
+              devices: Sequence[jax.Device] | None = None) -> Mesh:
+  """A (SEEDS, ENVS) mesh of the first `num_devices` devices.
+
+  Args:
+    num_devices: devices in all (default: every device).
+    env_devices: how many of them split each seed's env batch; the seeds
+      are split over num_devices / env_devices.
+    devices: where to take them from (default `jax.devices()`, which spans
+      every process of a multi-host run).
+  """
+  devices = list(jax.devices() if devices is None else devices)
+  num_devices = len(devices) if num_devices is None else num_devices
+  if num_devices % env_devices:
+    raise ValueError(f'{num_devices} devices do not split into groups of '
+                     f'{env_devices}')
+  grid = np.array(devices[:num_devices]).reshape(num_devices // env_devices,
+                                                 env_devices)
+  return Mesh(grid, (SEEDS, ENVS))
+
+
+def describe(mesh: Mesh) -> dict[str, Any]:
+  """The mesh as config.json records it."""
+  devices = mesh.devices.reshape(-1)
+  return {'devices': int(devices.size),
+          'axes': {name: int(size) for name, size in mesh.shape.items()},
+          'platform': devices[0].platform,
+          'device_kind': devices[0].device_kind,
+          'processes': len({d.process_index for d in devices})}
+
+
+def replicated(mesh: Mesh) -> NamedSharding:
+  return NamedSharding(mesh, P())
+
+
+def seed_sharding(mesh: Mesh) -> NamedSharding:
+  """Leading axis split over the SEEDS devices, the rest whole."""
+  return NamedSharding(mesh, P(SEEDS))
+
+
+def sweep_shardings(tree: Any, mesh: Mesh, num_seeds: int) -> Any:
+  """A sharding per leaf of a sweep's `tree` (state or metrics).
+
+  With more than one seed every leaf leads with the seed axis
+  (`sweep.vmap`), which is split over the SEEDS devices; a single run is
+  replicated.
+  """
+  if num_seeds == 1:
+    return jax.tree.map(lambda _: replicated(mesh), tree)
+
+  def one(leaf):
+    if not leaf.shape or leaf.shape[0] != num_seeds:
+      raise ValueError(f'a sweep leaf of shape {leaf.shape} does not lead '
+                       f'with the {num_seeds} seeds')
+    return seed_sharding(mesh)
+
+  return jax.tree.map(one, tree)
+
+
+def place(tree: Any, shardings: Any) -> Any:
+  """`tree` laid out as `shardings` say (on every device of the mesh)."""
+  return jax.device_put(tree, shardings)
+
+
+def with_shardings(tree: Any, shardings: Any) -> Any:
+  """ShapeDtypeStructs of `tree` carrying `shardings`, for AOT tracing and
+  Orbax's sharded restore."""
+  return jax.tree.map(
+      lambda a, s: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=s),
+      tree, shardings)
+
+
+def _fori_blocks(per_block, x, num_blocks, block):
+  """per_block over num_blocks blocks of x, in a loop XLA cannot unroll or
+  remove (its trip count is opaque), so that one block's program is the
+  same loop body whatever num_blocks is."""
+  def take(a, i):
+    if block == 1:
+      return jax.lax.dynamic_index_in_dim(a, i, keepdims=False)
+    return jax.lax.dynamic_slice_in_dim(a, i * block, block)
+  zero = jax.tree.map(lambda a: take(a, 0), x)
+  like = jax.eval_shape(per_block, zero)
+  out = jax.tree.map(
+      lambda s: jax.numpy.zeros((num_blocks * block,) + s.shape[
+          1 if block > 1 else 0:], s.dtype) if not jax.dtypes.issubdtype(
+              s.dtype, jax.dtypes.prng_key) else None, like)
+
+  def body(i, out):
+    y = per_block(jax.tree.map(lambda a: take(a, i), x))
+    def put(o, v):
+      if block == 1:
+        return jax.lax.dynamic_update_index_in_dim(o, v, i, 0)
+      return jax.lax.dynamic_update_slice_in_dim(o, v, i * block, 0)
+    return jax.tree.map(put, out, y)
+
+  bound = jax.lax.optimization_barrier(jax.numpy.int32(num_blocks))
+  return jax.lax.fori_loop(0, bound, body, out)
+
+
+def seed_program(fn: Callable[[Any], Any], mesh: Mesh, num_seeds: int,
+                 block: int | None = None, loop: str = 'map'
+                 ) -> Callable[[Any], Any]:
+  """One seed's `fn` as a sweep over the mesh: [S, ...] in, [S, ...] out.
+
+  Each SEEDS device takes its S / devices local seeds and runs them in
+  blocks of `block` seeds, one block after another (`lax.map`), the seeds
+  of a block vmapped together (`sweep.vmap`). A seed's numbers depend on
+  the block, never on the device count: XLA lowers some ops by their shape
+  (on the CPU a matrix-vector product of one seed is fused into an
+  elementwise loop, while the same product batched over seeds calls the
+  library matmul, which sums in another order), so the program each seed
+  sees must not change with the mesh. block 1 runs every seed as a single
+  run's program; block None vmaps all local seeds at once (fastest, but its
+  last bits change with the device count).
+  """
+  devices = mesh.shape[SEEDS]
+  if num_seeds % devices:
+    raise ValueError(f'{num_seeds} seeds do not split over {devices} devices')
+  local = num_seeds // devices
+  block = local if block is None else block
+  if block < 1 or local % block:
+    raise ValueError(f'a seed block of {block} does not divide the {local} '
+                     'seeds of each device')
+  per_block = sweep.vmap(fn) if block > 1 else fn
+
+  def on_device(x):
+    if loop == 'fori':
+      return _fori_blocks(per_block, x, local // block, block)
+    if block == local:
+      if block > 1:
+        return per_block(x)
+      return jax.tree.map(lambda a: a[None], fn(jax.tree.map(lambda a: a[0],
+                                                             x)))
+    blocks = jax.tree.map(
+        lambda a: a.reshape(local // block, block, *a.shape[1:])
+        if block > 1 else a, x)
+    out = jax.lax.map(per_block, blocks)
+    return jax.tree.map(
+        lambda a: a.reshape(local, *a.shape[2:]) if block > 1 else a, out)
+
+  return jax.shard_map(on_device, mesh=mesh, in_specs=P(SEEDS),
+                       out_specs=P(SEEDS), check_vma=False)

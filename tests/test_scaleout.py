@@ -1,0 +1,133 @@
+"""A sweep split over a device mesh: same bits on any mesh, resumable across.
+
+The multi-device launches run in subprocesses with
+`--xla_force_host_platform_device_count`, so that the flag (which JAX reads
+once, at backend start) never reaches this process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(REPO), str(REPO / 'tests')]
+
+# pylint: disable=g-import-not-at-top,wrong-import-position
+import launcher_toy
+from train import cli
+from train import metrics_log
+# pylint: enable=g-import-not-at-top,wrong-import-position
+
+# Compared with runs in subprocesses, which compile with XLA's
+# optimisations on.
+pytestmark = pytest.mark.optimized
+
+FORCED = 4
+
+
+def _env(devices: int = FORCED) -> dict[str, str]:
+  path = os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH'))
+                         if p)
+  flags = os.environ.get('XLA_FLAGS', '')
+  return dict(os.environ, PYTHONPATH=path, JAX_PLATFORMS='cpu',
+              XLA_FLAGS=f'{flags} --xla_force_host_platform_device_count='
+                        f'{devices}'.strip())
+
+
+def _toy(*argv: str, devices: int = FORCED) -> subprocess.CompletedProcess:
+  """The toy launcher in a process that sees `devices` CPU devices."""
+  return subprocess.run(
+      [sys.executable, str(REPO / 'tests' / 'launcher_toy.py'), *argv],
+      env=_env(devices), cwd=REPO, capture_output=True, text=True,
+      timeout=300)
+
+
+def _lines(run_dir: pathlib.Path) -> list[str]:
+  """metrics.jsonl without wall-clock fields, floats as repr (every bit)."""
+  out = []
+  for line in (run_dir / 'metrics.jsonl').read_text().splitlines():
+    record = json.loads(line)
+    out.append(json.dumps({k: v for k, v in record.items()
+                           if k not in metrics_log.WALL_CLOCK_FIELDS},
+                          sort_keys=True))
+  return out
+
+
+def _config(run_dir: pathlib.Path) -> dict:
+  return json.loads((run_dir / 'config.json').read_text())
+
+
+ARGS = ('quick', '--seeds', '4', '--iterations', '6', '--checkpoint-every',
+        '3', '--plot-every', '0')
+
+
+def test_seed_sharding_same_bits_on_any_mesh_and_resumes_across(tmp_path):
+  one, four, moved = tmp_path / 'one', tmp_path / 'four', tmp_path / 'moved'
+  for run_dir, devices in ((one, '1'), (four, '4')):
+    done = _toy(*ARGS, '--devices', devices, '--run-dir', str(run_dir))
+    assert done.returncode == 0, done.stderr
+  assert _lines(four) == _lines(one)
+  # The control: the 4 seeds vmapped at once on 1 device sum some of their
+  # matrix-vector products in another order, and their bits differ.
+  vmapped = tmp_path / 'vmapped'
+  done = _toy(*ARGS, '--devices', '1', '--seed-block', '0', '--run-dir',
+              str(vmapped))
+  assert done.returncode == 0, done.stderr
+  assert _lines(vmapped) != _lines(one)
+  assert _config(vmapped)['mesh']['seed_block'] == 4
+  mesh = _config(four)['mesh']
+  assert mesh['devices'] == 4 and mesh['platform'] == 'cpu'
+  assert mesh['axes'] == {'seeds': 4, 'envs': 1}
+  assert mesh['seeds_per_device'] == 1 and mesh['seed_block'] == 1
+  assert _config(one)['mesh']['devices'] == 1
+  # Checkpointed on 4 devices, resumed on 2 (Orbax restores into the new
+  # mesh's sharding), extended: the same numbers as 1 device straight.
+  done = _toy(*ARGS[:4], '3', *ARGS[5:], '--devices', '4', '--run-dir',
+              str(moved))
+  assert done.returncode == 0, done.stderr
+  done = _toy('--resume', str(moved), '--iterations', '6', '--devices', '2')
+  assert done.returncode == 0, done.stderr
+  assert _lines(moved) == _lines(one)
+  record = _config(moved)
+  assert [l['mesh']['devices'] for l in record['launches']] == [4, 2]
+  assert record['mesh']['devices'] == 2
+
+
+def test_default_mesh_takes_every_device_that_divides_the_seeds(tmp_path):
+  done = _toy(*ARGS[:2], '3', *ARGS[3:], '--run-dir', str(tmp_path / 'r'))
+  assert done.returncode == 0, done.stderr
+  assert _config(tmp_path / 'r')['mesh']['devices'] == 3
+
+
+@pytest.mark.parametrize('flags, needle', [
+    (['--devices', '8'], '--devices 8: only 4 cpu devices available'),
+    (['--devices', '3'], '--seeds 4 is not a multiple of --devices 3'),
+    (['--devices', '2', '--seed-block', '3'],
+     '--seed-block 3 does not divide the 2 seeds'),
+])
+def test_a_mesh_that_cannot_split_the_seeds_is_one_line(tmp_path, flags,
+                                                         needle):
+  run_dir = tmp_path / 'r'
+  done = _toy(*ARGS, *flags, '--run-dir', str(run_dir))
+  assert done.returncode == 2, done.stderr
+  lines = done.stderr.strip().splitlines()
+  assert len(lines) == 1 and lines[0].startswith('error: '), done.stderr
+  assert needle in lines[0]
+  assert not run_dir.exists()
+
+
+def test_devices_flag_in_process_is_checked_before_compiling(tmp_path):
+  err = io.StringIO()
+  with contextlib.redirect_stdout(io.StringIO()), \
+      contextlib.redirect_stderr(err):
+    code = cli.main(['quick', '--devices', '0', '--run-dir',
+                     str(tmp_path / 'r')], registry=launcher_toy)
+  assert code == 2 and '--devices must be at least 1' in err.getvalue()
