@@ -125,48 +125,25 @@ def with_shardings(tree: Any, shardings: Any) -> Any:
       tree, shardings)
 
 
-def _fori_blocks(per_block, x, num_blocks, block):
-  """per_block over num_blocks blocks of x, in a loop XLA cannot unroll or
-  remove (its trip count is opaque), so that one block's program is the
-  same loop body whatever num_blocks is."""
-  def take(a, i):
-    if block == 1:
-      return jax.lax.dynamic_index_in_dim(a, i, keepdims=False)
-    return jax.lax.dynamic_slice_in_dim(a, i * block, block)
-  zero = jax.tree.map(lambda a: take(a, 0), x)
-  like = jax.eval_shape(per_block, zero)
-  out = jax.tree.map(
-      lambda s: jax.numpy.zeros((num_blocks * block,) + s.shape[
-          1 if block > 1 else 0:], s.dtype) if not jax.dtypes.issubdtype(
-              s.dtype, jax.dtypes.prng_key) else None, like)
-
-  def body(i, out):
-    y = per_block(jax.tree.map(lambda a: take(a, i), x))
-    def put(o, v):
-      if block == 1:
-        return jax.lax.dynamic_update_index_in_dim(o, v, i, 0)
-      return jax.lax.dynamic_update_slice_in_dim(o, v, i * block, 0)
-    return jax.tree.map(put, out, y)
-
-  bound = jax.lax.optimization_barrier(jax.numpy.int32(num_blocks))
-  return jax.lax.fori_loop(0, bound, body, out)
-
-
 def seed_program(fn: Callable[[Any], Any], mesh: Mesh, num_seeds: int,
-                 block: int | None = None, loop: str = 'map'
-                 ) -> Callable[[Any], Any]:
+                 block: int | None = None) -> Callable[[Any], Any]:
   """One seed's `fn` as a sweep over the mesh: [S, ...] in, [S, ...] out.
 
   Each SEEDS device takes its S / devices local seeds and runs them in
   blocks of `block` seeds, one block after another (`lax.map`), the seeds
-  of a block vmapped together (`sweep.vmap`). A seed's numbers depend on
-  the block, never on the device count: XLA lowers some ops by their shape
-  (on the CPU a matrix-vector product of one seed is fused into an
+  of a block vmapped together (`sweep.vmap`). XLA lowers some ops by their
+  shape: on the CPU a matrix-vector product of one seed is fused into an
   elementwise loop, while the same product batched over seeds calls the
-  library matmul, which sums in another order), so the program each seed
-  sees must not change with the mesh. block 1 runs every seed as a single
-  run's program; block None vmaps all local seeds at once (fastest, but its
-  last bits change with the device count).
+  library matmul, which sums in another order. So with a fixed block a
+  seed sees the same program on any mesh; block 1 runs every seed as a
+  single run's program. block None vmaps all local seeds at once (fastest;
+  its last bits change with the device count).
+
+  One difference remains (docs/architecture.md, "Seeds over a device
+  mesh"): XLA compiles a program for one device without its partitioner,
+  and there its simplifier rewrites some quotients (x / sqrt(v) as
+  x * rsqrt(v)) that a partitioned program keeps, so 1 device and 2+
+  devices may differ in the last bits where such ops occur.
   """
   devices = mesh.shape[SEEDS]
   if num_seeds % devices:
@@ -179,8 +156,6 @@ def seed_program(fn: Callable[[Any], Any], mesh: Mesh, num_seeds: int,
   per_block = sweep.vmap(fn) if block > 1 else fn
 
   def on_device(x):
-    if loop == 'fori':
-      return _fori_blocks(per_block, x, local // block, block)
     if block == local:
       if block > 1:
         return per_block(x)

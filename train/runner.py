@@ -11,8 +11,9 @@ state, so seed b+k of a sweep starts from the same key as a single run with
 seed b+k. The seeds are split over a mesh of devices (`devices`,
 mjx_scales/sharding.py); each device runs its seeds in blocks of
 `seed_block`, vmapped within a block. A seed's numbers depend on the block
-(a batched program may reduce in another order), not on the device count;
-with block 1 (the CPU's default) each seed runs a single run's program.
+(a batched program may reduce in another order), not on how many devices
+share the seeds, except between one device and several, which XLA compiles
+with different passes (docs/architecture.md, "Seeds over a device mesh").
 
 Determinism: everything random lives in the train state (its RNG key), and
 checkpoints hold the whole state, so a resumed run replays the iterations
