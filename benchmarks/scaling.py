@@ -141,8 +141,8 @@ def main(argv=None) -> int:
     configured[name] = configs.apply_overrides(
         presets.PRESETS[name](), _overrides(name, args.set), name)
   rows = {mode: [] for mode in modes}
-  for mode in modes:
-    for name in args.presets:
+  for name in args.presets:  # each preset's rows complete before the next
+    for mode in modes:
       for d in counts:
         seeds = args.seeds if mode == 'strong' else args.seeds_per_device * d
         row = dict(bench(name, configured[name], d, seeds, args.repeats),

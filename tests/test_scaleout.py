@@ -88,10 +88,10 @@ def test_seed_sharding_same_bits_on_any_mesh_and_resumes_across(tmp_path):
   assert mesh['axes'] == {'seeds': 4, 'envs': 1}
   assert mesh['seeds_per_device'] == 1 and mesh['seed_block'] == 1
   assert _config(one)['mesh']['devices'] == 1
-  # Checkpointed on 4 devices, resumed on 2 (Orbax restores into the new
-  # mesh's sharding), extended: the same numbers as 1 device straight.
-  done = _toy(*ARGS[:4], '3', *ARGS[5:], '--devices', '4', '--run-dir',
-              str(moved))
+  # Checkpointed on 4 devices (the default: all that divide the seeds),
+  # resumed on 2 (Orbax restores into the new mesh's sharding), extended:
+  # the same numbers as 1 device straight.
+  done = _toy(*ARGS[:4], '3', *ARGS[5:], '--run-dir', str(moved))
   assert done.returncode == 0, done.stderr
   done = _toy('--resume', str(moved), '--iterations', '6', '--devices', '2')
   assert done.returncode == 0, done.stderr
@@ -101,14 +101,7 @@ def test_seed_sharding_same_bits_on_any_mesh_and_resumes_across(tmp_path):
   assert record['mesh']['devices'] == 2
 
 
-def test_default_mesh_takes_every_device_that_divides_the_seeds(tmp_path):
-  done = _toy(*ARGS[:2], '3', *ARGS[3:], '--run-dir', str(tmp_path / 'r'))
-  assert done.returncode == 0, done.stderr
-  assert _config(tmp_path / 'r')['mesh']['devices'] == 3
-
-
 @pytest.mark.parametrize('flags, needle', [
-    (['--devices', '8'], '--devices 8: only 4 cpu devices available'),
     (['--devices', '3'], '--seeds 4 is not a multiple of --devices 3'),
     (['--devices', '2', '--seed-block', '3'],
      '--seed-block 3 does not divide the 2 seeds'),
@@ -124,10 +117,21 @@ def test_a_mesh_that_cannot_split_the_seeds_is_one_line(tmp_path, flags,
   assert not run_dir.exists()
 
 
-def test_devices_flag_in_process_is_checked_before_compiling(tmp_path):
+@pytest.mark.parametrize('flags, needle', [
+    (['--devices', '0'], '--devices must be at least 1'),
+    (['--devices', '2'], '--devices 2: only 1 cpu device available'),
+])
+def test_devices_flag_in_process_is_checked_before_compiling(
+    tmp_path, monkeypatch, flags, needle):
+  # This process sees one CPU device.
+  from train import runner  # pylint: disable=g-import-not-at-top
+  monkeypatch.setattr(runner, 'programs',
+                      lambda *a, **k: pytest.fail('compiled'))
   err = io.StringIO()
   with contextlib.redirect_stdout(io.StringIO()), \
       contextlib.redirect_stderr(err):
-    code = cli.main(['quick', '--devices', '0', '--run-dir',
+    code = cli.main(['quick', '--seeds', '2', *flags, '--run-dir',
                      str(tmp_path / 'r')], registry=launcher_toy)
-  assert code == 2 and '--devices must be at least 1' in err.getvalue()
+  assert code == 2, err.getvalue()
+  assert needle in err.getvalue()
+  assert not (tmp_path / 'r').exists()
