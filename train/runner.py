@@ -376,7 +376,8 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
   A resume must run the experiment that was started: the same preset,
   config, seeds. Changing how it is run is fine: `iterations` (to extend or
   shorten a run, down to its checkpoint), `checkpoint_every`, `plot_every`,
-  `log_every`, `keep_checkpoints`. A config field the saved config lacks
+  `log_every`, `keep_checkpoints`, `devices` and `seed_block` (the CLI
+  keeps the saved block unless told). A config field the saved config lacks
   (added to the preset since) is accepted at its default, with a warning.
 
   Raises:
@@ -398,8 +399,9 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
   if changed:
     raise UsageError('cannot resume with a different experiment ('
                      + '; '.join(changed) + '); only --iterations, '
-                     '--checkpoint-every, --plot-every, --log-every and '
-                     '--keep-checkpoints may change on --resume')
+                     '--checkpoint-every, --plot-every, --log-every, '
+                     '--keep-checkpoints, --devices and --seed-block may '
+                     'change on --resume')
   return warnings
 
 
