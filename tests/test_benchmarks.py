@@ -74,3 +74,25 @@ def test_outer_iteration_bad_arguments_are_one_usage_line(argv, capsys):
   err = capsys.readouterr().err.strip().splitlines()
   assert 'error:' in err[-1]
   assert 'Traceback' not in '\n'.join(err)
+
+
+def test_scaling_overrides_go_to_every_preset_or_the_one_named():
+  from benchmarks import scaling  # pylint: disable=g-import-not-at-top
+  pairs = ['num_envs=8', 'brownian_key:horizon=60', 'goalgan_point4d:a=1']
+  assert scaling._overrides('brownian_key', pairs) == {'num_envs': '8',
+                                                       'horizon': '60'}
+  assert scaling._overrides('goalgan_point4d', pairs) == {'num_envs': '8',
+                                                          'a': '1'}
+  with pytest.raises(SystemExit, match='expected'):
+    scaling._overrides('brownian_key', ['brownian_key:horizon'])
+
+
+def test_scaling_table_speedup_is_against_the_fewest_devices():
+  from benchmarks import scaling  # pylint: disable=g-import-not-at-top
+  rows = [dict(preset='p', devices=d, seeds=2, init_compile_s=1.0,
+               first_iteration_s=1.0, iteration_s=2.0 / d,
+               env_steps_per_s=100.0 * d) for d in (1, 2, 4)]
+  table = scaling._table(rows, 'strong')
+  assert table.splitlines()[0] == 'strong scaling'
+  assert [line.split('|')[-2].strip() for line in table.splitlines()[3:]] == [
+      '1.00', '2.00', '4.00']
