@@ -1,4 +1,7 @@
-"""A sweep split over a device mesh: same bits on any mesh, resumable across.
+"""A sweep split over a device mesh: the toy's seeds keep their bits on 1,
+2 and 4 devices and resume across meshes (a real preset may still differ in
+its last bits between meshes: docs/architecture.md, "Seeds over a device
+mesh").
 
 The multi-device launches run in subprocesses with
 `--xla_force_host_platform_device_count`, so that the flag (which JAX reads
