@@ -221,7 +221,9 @@ class BlockPusherExpert:
     out = block + off.at[axis].set(jp.sign(off[axis] + 1e-9) * self.CORNER)
     signs = jp.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], jp.float32)
     corners = block + self.CORNER * signs
-    hit = lambda a, b: _segment_hits_square(a, b, block, self.CLEAR)  # noqa: E731
+    def hit(a, b):
+      return _segment_hits_square(a, b, block, self.CLEAR)
+
     reach = jax.vmap(lambda c: hit(p, c))(corners)
     onward = jax.vmap(lambda c: hit(c, q))(corners)
     cost = (jp.linalg.norm(corners - p, axis=-1)

@@ -161,7 +161,9 @@ class FetchTask(base.MjxTaskEnv):
     return f"""
 <mujoco model="fetch_{cfg.num_blocks}">
   <option timestep="{cfg.sim_dt}" iterations="20" ls_iterations="10"/>
-  <default><geom solref="{2 * cfg.sim_dt:g} 1" solimp="0.95 0.99 0.001"/></default>
+  <default>
+    <geom solref="{2 * cfg.sim_dt:g} 1" solimp="0.95 0.99 0.001"/>
+  </default>
   <worldbody>
     <light pos="0 0 2" dir="0 0 -1"/>
     <geom name="table" type="plane" size="0.5 0.5 0.05" friction="{fr}"

@@ -7,7 +7,8 @@ import functools
 import math
 from typing import Any, Callable
 
-from envs import ant, arm, base, ego_ant, gather, peg_insertion, point_maze
+from envs import ant, arm, base, block_pusher, ego_ant, fetch, gather
+from envs import peg_insertion, point_maze
 from envs import point_nd
 from envs import swimmer
 from envs import swimmer_maze
@@ -64,6 +65,11 @@ register('point_multi_path_maze', functools.partial(
     point_maze.PointMaze, layout='multi_path', goal_center=(0.0, 0.0),
     goal_half=7.0))
 register('point_four_rooms', point_maze.PointFourRooms)
+# goalGAIL's other tasks (ch. 4.5, Fig. 4.2b-d): the block pusher and the
+# Fetch-like gripper's Pick & Place and Stack Two.
+register('block_pusher', block_pusher.BlockPusher)
+register('fetch_pick_place', fetch.FetchPickPlace)
+register('fetch_stack_two', fetch.FetchStackTwo)
 register('ant_free', ant.Ant)
 register('ant_u_maze', functools.partial(
     ant.Ant, layout='u_maze', goal_center=(2.0, 2.0), goal_half=5.0))

@@ -17,7 +17,7 @@ import jax
 
 import envs
 from envs import c_physics
-from envs import planner
+from envs import experts
 from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
 from mjx_scales import sac
@@ -256,11 +256,11 @@ def discriminator_config(config: HERGoalReach):
 
 
 def make_demo_maker(config: HERGoalReach, env):
-  """key -> the planner's demonstrations of uniform feasible goals, each
+  """key -> the expert's demonstrations of uniform feasible goals, each
   given the task's whole episode length."""
   if not config.num_demos:
     return None
-  expert = planner.planner_for(env)
+  expert = experts.expert_for(env)
   policy = demos.expert_policy(expert.act_on_obs, config.demo_noise,
                                config.demo_random_eps)
 

@@ -148,7 +148,8 @@ def _camera(env, model: mujoco.MjModel) -> mujoco.MjvCamera:
   """A camera framing the task: a fixed one over a bounded scene (mazes,
   the Gather arena, the arm's table, the point mass's strip), a tracking
   one behind a robot free on an open floor."""
-  from envs import arm, gather, peg_insertion, point_nd  # pylint: disable=import-outside-toplevel
+  # pylint: disable-next=import-outside-toplevel
+  from envs import arm, block_pusher, fetch, gather, peg_insertion, point_nd
   cam = mujoco.MjvCamera()
   mujoco.mjv_defaultFreeCamera(model, cam)
   extent = float(model.stat.extent)
@@ -161,6 +162,13 @@ def _camera(env, model: mujoco.MjModel) -> mujoco.MjvCamera:
     low, high = model.jnt_range[:, 0].min(), model.jnt_range[:, 1].max()
     cam.lookat[:] = (0.5 * (low + high), 0.25 * (model.njnt - 1), 0.0)
     cam.distance, cam.elevation, cam.azimuth = 1.6 * (high - low), -90.0, 90.0
+  elif isinstance(env, block_pusher.BlockPusher):  # the walled arena
+    cam.lookat[:] = (0.0, 0.0, 0.0)
+    cam.distance, cam.elevation, cam.azimuth = (
+        3.0 * block_pusher.ARENA_HALF, -89.0, 90.0)
+  elif isinstance(env, fetch.FetchTask):  # the table's workspace
+    cam.lookat[:] = (0.0, 0.0, 0.1)
+    cam.distance, cam.elevation, cam.azimuth = 1.1, -30.0, 150.0
   elif isinstance(env, (arm.ArmTask, peg_insertion.PegInsertion)):
     cam.lookat[:] = model.stat.center
     cam.distance, cam.elevation, cam.azimuth = 1.2 * extent, -30.0, 150.0
@@ -201,9 +209,11 @@ def goal_points(env, goal: np.ndarray) -> tuple[np.ndarray, float]:
 
   2-D goals are the xy of a point just above the floor; the N-dim point
   mass's coordinate i lies on its body i's slide (y = 0.5 i); the arm's
-  goal is its sites' targets (in cm, the model's unit).
+  goal is its sites' targets (in cm, the model's unit); the block pusher's
+  is the block's xy and the point's.
   """
-  from envs import arm, point_nd  # pylint: disable=import-outside-toplevel
+  # pylint: disable-next=import-outside-toplevel
+  from envs import arm, block_pusher, point_nd
   goal = np.asarray(goal, np.float64)
   if isinstance(env, point_nd.PointND):
     rows = np.arange(goal.shape[0])
@@ -212,6 +222,9 @@ def goal_points(env, goal: np.ndarray) -> tuple[np.ndarray, float]:
     return goal.reshape(-1, 3) * arm.UNIT, env.goal_eps * arm.UNIT
   if goal.shape[0] == 2:
     return np.array([[goal[0], goal[1], 0.05]]), env.goal_eps
+  if isinstance(env, block_pusher.BlockPusher):  # the block's, the point's
+    return np.array([[goal[0], goal[1], 0.05], [goal[2], goal[3], 0.05]]), (
+        env.goal_eps)
   return goal.reshape(-1, 3), env.goal_eps
 
 
