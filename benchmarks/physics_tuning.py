@@ -10,7 +10,9 @@ after (`mjx_tuning=True`) its MJX performance settings (envs/tuning.py):
                          Ant's resting stance, the arm held in the lock);
                random    uniform actions in [-1, 1];
                scripted  peg insertion's model-based insertion (hover over
-                         the estimated hole, then push), where it exists.
+                         the estimated hole, then push), or the block
+                         pusher's and the Fetch tasks' scripted experts
+                         (`envs.experts`), from their default tasks.
              Statistics per run, then mean and standard deviation over runs:
                height_p05/p50/p95  torso height (qpos[2]) over the steps
                          before the first fall (the Ant family);
@@ -50,7 +52,8 @@ import numpy as np  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 import envs  # noqa: E402
-from envs import ant, arm, ego_ant, peg_insertion, tuning  # noqa: E402
+from envs import ant, arm, block_pusher, ego_ant, experts, fetch  # noqa: E402
+from envs import peg_insertion, tuning  # noqa: E402
 from train import runner  # noqa: E402
 
 DEFAULT_TASKS = ('ant_u_maze', 'ant_free', 'low_gear_ant', 'ant_gather',
@@ -67,8 +70,12 @@ def _has_height(env) -> bool:
   return isinstance(env, (ant.Ant, ego_ant.EgoAnt))
 
 
+def _has_expert(env) -> bool:
+  return isinstance(env, (block_pusher.BlockPusher, fetch.FetchTask))
+
+
 def policies(env) -> tuple[str, ...]:
-  if isinstance(env, peg_insertion.PegInsertion):
+  if isinstance(env, peg_insertion.PegInsertion) or _has_expert(env):
     return ('random', 'scripted')
   if _has_height(env) or isinstance(env, arm.ArmTask):
     return ('zero', 'random')
@@ -95,6 +102,7 @@ def rollout_program(env, batch: int, steps: int):
   height = _has_height(env)
   z_low, z_high = getattr(env.config, 'z_range', (-np.inf, np.inf))
   scripted = isinstance(env, peg_insertion.PegInsertion)
+  expert = experts.expert_for(env) if _has_expert(env) else None
 
   def act(kind, key, state):
     shape = (batch, env.action_size)
@@ -103,6 +111,8 @@ def rollout_program(env, batch: int, steps: int):
     if scripted:
       script = lambda: env.insertion_action(state.pipeline_state.qpos[:, :3],
                                             state.info['estimate'])
+    elif expert is not None:
+      script = lambda: expert.act_on_obs(state.obs)
     else:
       script = zero
     return jax.lax.switch(kind, (zero, rand, script))
@@ -186,7 +196,7 @@ def raw_speed_program(env, batch: int, unroll: int, key):
   @jax.jit
   def run(data, key):
     def body(d, k):
-      u = jax.random.uniform(k, (batch, env.action_size), minval=low,
+      u = jax.random.uniform(k, (batch, env.mj_model.nu), minval=low,
                              maxval=high)
       d = d.replace(ctrl=u)
       def sub(d, _):

@@ -15,7 +15,8 @@ mass 0.5 kg) is the floor's drag: pushed at the point's top speed of 1 m/s
 it takes 10 N of the actuator's 30 N, and let go it coasts ~5 cm. Contacts
 are frictionless (condim 1), as the mazes' are: the point pushes along the
 face normal. Four walls bound a 4 x 4 m arena, room for the point to get
-behind a block pushed to a corner of the goal square. Every episode starts
+behind a block pushed to a corner of the goal square; the block meets them
+as its joints' limits. Every episode starts
 with the block at the origin and the point at (0, -1).
 
 A goal whose point target lies in the block's footprint (grown by the
@@ -38,6 +39,7 @@ import numpy as np
 from mujoco import mjx
 
 from envs import base
+from envs import tuning as tuning_lib
 
 POINT_RADIUS = 0.1
 BLOCK_HALF = 0.3
@@ -88,6 +90,10 @@ class BlockPusher(base.MjxTaskEnv):
   def goal_eps(self) -> float:
     return self.config.goal_eps
 
+  def mjx_tuning(self) -> tuning_lib.MjxTuning:
+    # MuJoCo C's solver needs at most 2 Newton iterations here.
+    return tuning_lib.MjxTuning(iterations=4, ls_iterations=6)
+
   def mjcf(self) -> str:
     cfg = self.config
     mass = cfg.damping ** 2 / (4 * cfg.kp)  # critical damping
@@ -101,9 +107,16 @@ class BlockPusher(base.MjxTaskEnv):
         for k, (x, y, sx, sy) in enumerate((
             (w + t, 0, t, w + 2 * t), (-w - t, 0, t, w + 2 * t),
             (0, w + t, w, t), (0, -w - t, w, t))))
-    slides = lambda prefix, d: ''.join(  # noqa: E731
-        f'<joint name="{prefix}{a}" type="slide" axis="{axis}" '
-        f'damping="{d:g}"/>' for a, axis in (('x', '1 0 0'), ('y', '0 1 0')))
+    def slides(prefix, d, limit=''):
+      return ''.join(
+          f'<joint name="{prefix}{a}" type="slide" axis="{axis}" '
+          f'damping="{d:g}"{limit}/>'
+          for a, axis in (('x', '1 0 0'), ('y', '0 1 0')))
+
+    # The walls stop the block through its joints' limits (a box-box
+    # contact would be the one pair MJX and MuJoCo C compute differently).
+    reach = ARENA_HALF - h
+    block_limit = f' limited="true" range="{-reach:g} {reach:g}"'
     return f"""
 <mujoco model="block_pusher">
   <option timestep="{cfg.sim_dt}" gravity="0 0 0" integrator="Euler"
@@ -114,11 +127,12 @@ class BlockPusher(base.MjxTaskEnv):
 {walls}
     <body name="point" pos="0 0 {h:g}">{slides('', cfg.damping)}
       <geom name="point" type="sphere" size="{POINT_RADIUS}" mass="{mass:g}"
-            contype="1" conaffinity="1" condim="1" rgba=".2 .4 .9 1"/>
+            contype="1" conaffinity="2" condim="1" rgba=".2 .4 .9 1"/>
     </body>
-    <body name="block" pos="0 0 {h:g}">{slides('block_', cfg.block_damping)}
+    <body name="block" pos="0 0 {h:g}">{slides(
+        'block_', cfg.block_damping, block_limit)}
       <geom name="block" type="box" size="{h:g} {h:g} {h:g}"
-            mass="{cfg.block_mass:g}" contype="1" conaffinity="1" condim="1"
+            mass="{cfg.block_mass:g}" contype="2" conaffinity="1" condim="1"
             rgba=".8 .5 .2 1"/>
     </body>
   </worldbody>
@@ -141,7 +155,7 @@ class BlockPusher(base.MjxTaskEnv):
 
   def sample_start(self, key):
     del key
-    return (jp.asarray(POINT_START + BLOCK_START, jp.float32),
+    return (jp.asarray(POINT_START + BLOCK_START),
             jp.zeros(self.mj_model.nv))
 
   # -- goal space -----------------------------------------------------------

@@ -186,7 +186,12 @@ class FetchTask(base.MjxTaskEnv):
 </mujoco>"""
 
   def mjx_tuning(self) -> tuning_lib.MjxTuning:
-    return tuning_lib.MjxTuning()
+    # MuJoCo C's Newton solver took at most 7 (one block) and 9 (two)
+    # iterations over 8 expert episodes, 3-4 at the 99th percentile. Every
+    # contact can touch at once (a grasp on the table), so no contact cap;
+    # joint damping is explicit-stable (damping dt / mass <= 0.4).
+    return tuning_lib.MjxTuning(iterations=8, ls_iterations=6,
+                                eulerdamp=False)
 
   def _post_init(self) -> None:
     self._grip_low = jp.asarray(WORKSPACE_LOW)

@@ -175,3 +175,27 @@ def test_fetch_expert_succeeds_in_c(name):
 def test_fetch_expert_succeeds_in_mjx(name):
   """The block-finger contacts hold the grasp in MJX too."""
   _fetch_expert(name, 'mjx')
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', sorted(_FETCH_RUNS))
+def test_fetch_expert_episode_agrees_in_float64(name):
+  """The expert's whole episode (grasp, lift, carry, place: box-box finger
+  contacts throughout) in MJX and in MuJoCo C, float64."""
+  prev = jax.config.read('jax_enable_x64')
+  jax.config.update('jax_enable_x64', True)
+  try:
+    runs = {}
+    for physics in ('c', 'mjx'):
+      env = envs.make(name, physics=physics)
+      goals = jp.asarray(env.eval_goals()[:2], jp.float64)
+      runs[physics] = _play_expert(env, goals)
+  finally:
+    jax.config.update('jax_enable_x64', prev)
+  (ever_c, achieved_c), (ever_m, achieved_m) = runs['c'], runs['mjx']
+  assert achieved_c.dtype == np.float64
+  np.testing.assert_array_equal(ever_c, 1.0)
+  np.testing.assert_array_equal(ever_m, 1.0)
+  err = np.abs(achieved_c - achieved_m).max()
+  print(f'{name}: max |block_c - block_mjx| over the episode = {err:.2e}')
+  assert err <= 1e-6
