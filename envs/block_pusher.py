@@ -10,7 +10,8 @@ The point is four rooms' (`point_maze.PointFourRooms`): position actuators
 kp 150 on slide joints of damping 15, mass 0.375 (critically damped), each
 0.2 s step moving the target by at most 0.2 m per axis. The block is a
 square of half-side 0.3 (the original's brick) on two slide joints, so it
-translates and never turns; gravity is off and its joint damping (10 N s/m,
+translates and never turns (it collides through 4 capsules along its edges,
+`mjcf` says why); gravity is off and its joint damping (10 N s/m,
 mass 0.5 kg) is the floor's drag: pushed at the point's top speed of 1 m/s
 it takes 10 N of the actuator's 30 N, and let go it coasts ~5 cm. Contacts
 are frictionless (condim 1), as the mazes' are: the point pushes along the
@@ -43,6 +44,7 @@ from envs import tuning as tuning_lib
 
 POINT_RADIUS = 0.1
 BLOCK_HALF = 0.3
+RIM = 0.05  # radius of the block's collision capsules
 ARENA_HALF = 2.0  # inner faces of the walls
 GOAL_HALF = 1.0
 POINT_START = (0.0, -1.0)
@@ -116,7 +118,21 @@ class BlockPusher(base.MjxTaskEnv):
     # The walls stop the block through its joints' limits (a box-box
     # contact would be the one pair MJX and MuJoCo C compute differently).
     reach = ARENA_HALF - h
+    # The point's targets stop where it would touch a wall: a servo held
+    # into a wall (two at a corner) is not a state a task needs.
+    reach_p = ARENA_HALF - POINT_RADIUS
     block_limit = f' limited="true" range="{-reach:g} {reach:g}"'
+    # The block collides through a rim of 4 capsules whose outline is its
+    # square (corners rounded by RIM): sphere-capsule contacts are closed
+    # forms that MJX and MuJoCo C share, where MJX's general sphere-box
+    # routine departs from C's by ~1e-6.
+    e = h - RIM
+    rim = '\n'.join(
+        f'      <geom name="rim{k}" type="capsule" size="{RIM:g}" '
+        f'fromto="{x0:g} {y0:g} 0 {x1:g} {y1:g} 0" mass="0" contype="2" '
+        f'conaffinity="1" condim="1" rgba=".8 .5 .2 1"/>'
+        for k, (x0, y0, x1, y1) in enumerate((
+            (-e, -e, e, -e), (e, -e, e, e), (e, e, -e, e), (-e, e, -e, -e))))
     return f"""
 <mujoco model="block_pusher">
   <option timestep="{cfg.sim_dt}" gravity="0 0 0" integrator="Euler"
@@ -132,14 +148,15 @@ class BlockPusher(base.MjxTaskEnv):
     <body name="block" pos="0 0 {h:g}">{slides(
         'block_', cfg.block_damping, block_limit)}
       <geom name="block" type="box" size="{h:g} {h:g} {h:g}"
-            mass="{cfg.block_mass:g}" contype="2" conaffinity="1" condim="1"
+            mass="{cfg.block_mass:g}" contype="0" conaffinity="0"
             rgba=".8 .5 .2 1"/>
+{rim}
     </body>
   </worldbody>
   <actuator>
-    <position joint="x" kp="{cfg.kp:g}" ctrlrange="{-w:g} {w:g}"
+    <position joint="x" kp="{cfg.kp:g}" ctrlrange="{-reach_p:g} {reach_p:g}"
               forcerange="{-fmax:g} {fmax:g}"/>
-    <position joint="y" kp="{cfg.kp:g}" ctrlrange="{-w:g} {w:g}"
+    <position joint="y" kp="{cfg.kp:g}" ctrlrange="{-reach_p:g} {reach_p:g}"
               forcerange="{-fmax:g} {fmax:g}"/>
   </actuator>
 </mujoco>"""

@@ -16,26 +16,31 @@ more than the blocks' contacts.
 Model (metres, kg, seconds; the table top is the plane z = 0, the world
 origin under the gripper's start):
   - Gripper: a body on three slide joints (x, y, z) held by position
-    servos (kp 5000 N/m, joint damping 150 N s/m, about critical for its
-    1.1 kg with fingers) under gravity compensation, so it holds still
-    under zero action and sags ~1 mm holding a block. An action moves the
-    servos' targets by 0.05 m per unit (Gym Fetch's scale) and the targets
-    are kept in the workspace |x|, |y| <= 0.3, 0.02 <= z <= 0.55.
+    servos (kp 2000 N/m, joint damping 95 N s/m, critical for its 1.1 kg
+    with fingers) under gravity compensation, so it holds still under zero
+    action and sags 2.5 mm holding a block. An action moves the servos'
+    targets by 0.05 m per unit (Gym Fetch's scale) from where they were
+    (as Gym Fetch's mocap target moves), kept in the workspace |x|, |y| <=
+    0.3, 0.02 <= z <= 0.55. The gain is low enough for a grasp to hold
+    through a full step: a 0.05 m jump of the target accelerates gripper
+    and block (1.6 kg) by at most ~60 m/s^2, which takes ~35 N of
+    friction with the block's weight (with kp 5000, 15 N fingers and no
+    finger equality, blocks slipped out: the expert succeeded on 45 of 64
+    goals in MuJoCo C).
   - Two fingers on slide joints along y (0 to 0.05 m each from the centre
-    line), each a 3 x 1 x 3 cm box driven by a position servo of kp 1000
-    with its force capped at 15 N: closed on a block they squeeze it with
-    15 N each. The action's 4th entry maps [-1, 1] onto a finger target of
-    0 (closed) to 0.05 (open).
+    line), each a 3 x 1 x 3 cm box driven by a position servo of kp 2000
+    with its force capped at 40 N: closed on a block they squeeze it with
+    40 N each, 80 N of friction at most. An equality keeps the fingers
+    symmetric, so a sideways load on a held block is borne by the gripper,
+    not by the (saturated) finger servos. The action's 4th entry maps
+    [-1, 1] onto a finger target of 0 (closed) to 0.05 (open).
   - Blocks: 5 cm cubes of 0.5 kg on free joints, resting at z = 0.025.
   - Contacts: fingers with blocks (friction 1, condim 4: torsional friction
     keeps a grasped block from swinging about the grasp axis), blocks with
-    the table and with each other (friction 1, condim 3). Fingers never
-    touch the table (the workspace keeps them above it) or each other.
-    The fingers' 2 x 15 N squeeze holds up to 30 N of friction against the
-    block's 4.9 N weight. An equality keeps the fingers symmetric, so a
-    sideways load on a held block is borne by the gripper, not by the
-    (saturated) finger servos. Contacts are stiff (solref 2 timesteps,
-    solimp 0.95-0.99): a squeezed finger sinks <0.1 mm into a block.
+    the table and with each other (friction 1, condim 3); stiff (solref 2
+    timesteps, solimp 0.95-0.99: a squeezed finger sinks <0.1 mm into a
+    block, where MuJoCo's default let it sink 12 mm). Fingers never touch
+    the table (the workspace keeps them above it) or each other.
   - Timestep 0.002 s, 20 sub-steps per 0.04 s control step (Gym Fetch's
     n_substeps 20).
 

@@ -26,9 +26,11 @@ import envs
 # point_3d..point_5d differ from point_2d and point_6d only in how many
 # slide joints they have, and the U-maze and four rooms from the G and
 # multi-path mazes (which presets use) only in their wall layout: their
-# compiles, four each, run with `-m slow`.
+# compiles, four each, run with `-m slow`. So do goalGAIL's block pusher
+# and Fetch tasks' (tests/test_envs_manipulation.py runs their experts).
 _SLOW = ('point_3d', 'point_4d', 'point_5d', 'point_u_maze',
-         'point_four_rooms')
+         'point_four_rooms', 'block_pusher', 'fetch_pick_place',
+         'fetch_stack_two')
 
 
 def _slow_marked(names, slow=_SLOW):
