@@ -8,17 +8,18 @@ tolerance, on each pair), over goals uniform in [-1, 1]^4 with a horizon of
 
 The point is four rooms' (`point_maze.PointFourRooms`): position actuators
 kp 150 on slide joints of damping 15, mass 0.375 (critically damped), each
-0.2 s step moving the target by at most 0.2 m per axis. The block is a
-square of half-side 0.3 (the original's brick) on two slide joints, so it
-translates and never turns (it collides through 4 capsules along its edges,
-`mjcf` says why); gravity is off and its joint damping (10 N s/m,
-mass 0.5 kg) is the floor's drag: pushed at the point's top speed of 1 m/s
-it takes 10 N of the actuator's 30 N, and let go it coasts ~5 cm. Contacts
-are frictionless (condim 1), as the mazes' are: the point pushes along the
-face normal. Four walls bound a 4 x 4 m arena, room for the point to get
-behind a block pushed to a corner of the goal square; the block meets them
-as its joints' limits. Every episode starts
-with the block at the origin and the point at (0, -1).
+0.2 s step moving the target by at most 0.2 m per axis, its targets kept
+0.1 m inside the walls. The block is a square of half-side 0.3 (the
+original's brick) on two slide joints, so it translates and never turns
+(and MJX's sphere-box contact at the block's vertical edges, whose normal
+is ~1e-7 off C's in z, moves nothing); gravity is off and its joint
+damping (10 N s/m, mass 0.5 kg) is the floor's drag: pushed at the point's
+top speed of 1 m/s it takes 10 N of the actuator's 30 N, and let go it
+coasts ~5 cm. Contacts are frictionless (condim 1), as the mazes' are: the
+point pushes along the face normal. Four walls bound a 4 x 4 m arena, room
+for the point to get behind a block pushed to a corner of the goal square;
+the block meets them as its joints' limits. Every episode starts with the
+block at the origin and the point at (0, -1).
 
 A goal whose point target lies in the block's footprint (grown by the
 point's radius) cannot be reached: `sample_goals` and `eval_goals` draw
@@ -44,7 +45,6 @@ from envs import tuning as tuning_lib
 
 POINT_RADIUS = 0.1
 BLOCK_HALF = 0.3
-RIM = 0.05  # radius of the block's collision capsules
 ARENA_HALF = 2.0  # inner faces of the walls
 GOAL_HALF = 1.0
 POINT_START = (0.0, -1.0)
@@ -101,6 +101,9 @@ class BlockPusher(base.MjxTaskEnv):
     mass = cfg.damping ** 2 / (4 * cfg.kp)  # critical damping
     fmax = cfg.kp * cfg.max_step
     h = BLOCK_HALF
+    # The walls along x run into the ones along y, so the arena's inner
+    # corners show no wall edge (MJX's sphere-box edge contact is off C's
+    # by ~1e-7 in its normal).
     w, t = ARENA_HALF, 0.1
     walls = '\n'.join(
         f'    <geom name="wall{k}" type="box" pos="{x:g} {y:g} {h:g}" '
@@ -108,7 +111,7 @@ class BlockPusher(base.MjxTaskEnv):
         f'rgba=".6 .6 .7 1"/>'
         for k, (x, y, sx, sy) in enumerate((
             (w + t, 0, t, w + 2 * t), (-w - t, 0, t, w + 2 * t),
-            (0, w + t, w, t), (0, -w - t, w, t))))
+            (0, w + t, w + t, t), (0, -w - t, w + t, t))))
     def slides(prefix, d, limit=''):
       return ''.join(
           f'<joint name="{prefix}{a}" type="slide" axis="{axis}" '
@@ -122,17 +125,6 @@ class BlockPusher(base.MjxTaskEnv):
     # into a wall (two at a corner) is not a state a task needs.
     reach_p = ARENA_HALF - POINT_RADIUS
     block_limit = f' limited="true" range="{-reach:g} {reach:g}"'
-    # The block collides through a rim of 4 capsules whose outline is its
-    # square (corners rounded by RIM): sphere-capsule contacts are closed
-    # forms that MJX and MuJoCo C share, where MJX's general sphere-box
-    # routine departs from C's by ~1e-6.
-    e = h - RIM
-    rim = '\n'.join(
-        f'      <geom name="rim{k}" type="capsule" size="{RIM:g}" '
-        f'fromto="{x0:g} {y0:g} 0 {x1:g} {y1:g} 0" mass="0" contype="2" '
-        f'conaffinity="1" condim="1" rgba=".8 .5 .2 1"/>'
-        for k, (x0, y0, x1, y1) in enumerate((
-            (-e, -e, e, -e), (e, -e, e, e), (e, e, -e, e), (-e, e, -e, -e))))
     return f"""
 <mujoco model="block_pusher">
   <option timestep="{cfg.sim_dt}" gravity="0 0 0" integrator="Euler"
@@ -148,9 +140,8 @@ class BlockPusher(base.MjxTaskEnv):
     <body name="block" pos="0 0 {h:g}">{slides(
         'block_', cfg.block_damping, block_limit)}
       <geom name="block" type="box" size="{h:g} {h:g} {h:g}"
-            mass="{cfg.block_mass:g}" contype="0" conaffinity="0"
+            mass="{cfg.block_mass:g}" contype="2" conaffinity="1" condim="1"
             rgba=".8 .5 .2 1"/>
-{rim}
     </body>
   </worldbody>
   <actuator>
@@ -205,8 +196,10 @@ class BlockPusher(base.MjxTaskEnv):
 
   def eval_goals(self) -> np.ndarray:
     """[num_eval_goals, 4] fixed uniform feasible draws."""
-    return np.asarray(jax.jit(self.sample_goals, static_argnums=1)(
-        jax.random.PRNGKey(0), self.config.num_eval_goals))
+    # Concrete even when called while tracing (then as constants).
+    with jax.ensure_compile_time_eval():
+      return np.asarray(self.sample_goals(jax.random.PRNGKey(0),
+                                          self.config.num_eval_goals))
 
   def default_goal(self) -> jax.Array:
     return jp.asarray(BLOCK_START + POINT_START, jp.float32)

@@ -298,7 +298,10 @@ class FetchTask(base.MjxTaskEnv):
     low = np.concatenate([c - TARGET_RANGE, [HALF]])
     high = np.concatenate([c + TARGET_RANGE, [top]])
     n = self.config.num_blocks
-    return np.tile(low, n), np.tile(high, n)
+    # float32 corners: the goals' own rounding of 0.025 + 0.05 is not above
+    # them.
+    return (np.tile(low, n).astype(np.float32),
+            np.tile(high, n).astype(np.float32))
 
   def goal_reached(self, achieved: jax.Array, goal: jax.Array) -> jax.Array:
     """1.0 where every block is within eps of its target."""
@@ -336,8 +339,10 @@ class FetchTask(base.MjxTaskEnv):
 
   def eval_goals(self) -> np.ndarray:
     """[num_eval_goals, goal_size] fixed draws of the goal distribution."""
-    return np.asarray(jax.jit(self.sample_goals, static_argnums=1)(
-        jax.random.PRNGKey(0), self.config.num_eval_goals))
+    # Concrete even when called while tracing (then as constants).
+    with jax.ensure_compile_time_eval():
+      return np.asarray(self.sample_goals(jax.random.PRNGKey(0),
+                                          self.config.num_eval_goals))
 
   def default_goal(self) -> jax.Array:
     return jp.asarray(self.eval_goals()[0])

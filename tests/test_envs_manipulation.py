@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import envs
-from envs import block_pusher, experts, fetch
-from mjx_scales import demos, rollout
+from envs import experts, fetch
+from mjx_scales import demos
 
 
 @functools.cache
@@ -57,7 +57,7 @@ def _reached(achieved, goals, pieces, eps):
   return np.all(np.linalg.norm(a - g[None], axis=-1) <= eps, axis=-1)
 
 
-# -- block pusher ---------------------------------------------------------------
+# -- block pusher -------------------------------------------------------------
 
 
 def test_block_pusher_goals_are_feasible_and_success_needs_both():
@@ -96,13 +96,14 @@ def test_block_pusher_demonstrations_through_the_rollout_engine():
   env = _env('block_pusher', 'c')
   policy = demos.expert_policy(experts.expert_for(env).act_on_obs)
   goals = env.sample_goals(jax.random.PRNGKey(2), 8)
-  buffer, success = jax.jit(lambda g, k: demos.collect(
-      env, policy, g, k, env.config.episode_length))(goals, jax.random.PRNGKey(3))
+  collect = jax.jit(lambda g, k: demos.collect(
+      env, policy, g, k, env.config.episode_length))
+  buffer, success = collect(goals, jax.random.PRNGKey(3))
   assert float(np.mean(success)) >= 0.85
   assert buffer is not None
 
 
-# -- Fetch ------------------------------------------------------------------------
+# -- Fetch --------------------------------------------------------------------
 
 
 def test_fetch_goal_and_start_distributions():
