@@ -135,8 +135,12 @@ class MjxTaskEnv(brax_base.Env):
     if task is None:
       task = self.sample_task(task_key)
     data = mjx.make_data(self.mjx_model)
-    data = data.replace(qpos=task.qpos, qvel=task.qvel,
-                        ctrl=jp.zeros(self.mjx_model.nu, data.qpos.dtype))
+    # The state takes the model's dtype whatever a task's arrays are (the
+    # arm's s_g is float32): a float64 run must not step float32 state.
+    dtype = data.qpos.dtype
+    data = data.replace(qpos=jp.asarray(task.qpos, dtype),
+                        qvel=jp.asarray(task.qvel, dtype),
+                        ctrl=jp.zeros(self.mjx_model.nu, dtype))
     data = self._forward(self._place(data, task))
     # Brax's wrappers sum metrics per episode and assume scalars, so the
     # achieved goal f(s) (a vector) rides in info.

@@ -306,3 +306,64 @@ def test_every_preset_takes_physics():
   assert resolved.physics == 'mjx'
   resolved = presets.resolve_physics(presets.PRESETS['brownian_gmaze']())
   assert resolved.physics == c_physics.resolve('auto')
+
+
+# -- MJX's segment closest points (envs/mjx_import.py) ------------------------
+
+
+def _capsule_pair_model() -> mujoco.MjModel:
+  return mujoco.MjModel.from_xml_string("""
+<mujoco><worldbody>
+  <body name="a"><freejoint/><geom type="capsule" size="0.5 3"/></body>
+  <body name="b"><freejoint/><geom type="capsule" size="0.5 2"/></body>
+</worldbody></mujoco>""")
+
+
+def test_capsule_contacts_are_mujoco_cs():
+  """Capsule-capsule contact points, normals and depths of MJX (with the
+  unbiased segment points in place) are MuJoCo C's to float64 rounding;
+  MJX's own segment points are 1e-7 off (what the ring's rims showed)."""
+  from mujoco.mjx._src import collision_primitive, math  # pylint: disable=g-import-not-at-top
+  from envs import mjx_import  # pylint: disable=g-import-not-at-top
+  assert math.closest_segment_to_segment_points is (
+      mjx_import._exact_segment_points)  # pylint: disable=protected-access
+  m = _capsule_pair_model()
+  d = mujoco.MjData(m)
+  rng = np.random.default_rng(0)
+  poses, want = [], []
+  while len(want) < 32:
+    quats = rng.normal(size=(2, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    pos = np.concatenate([np.zeros(3), rng.uniform(-2, 2, 3)])
+    d.qpos[:] = np.concatenate([pos[:3], quats[0], pos[3:], quats[1]])
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    if d.ncon != 1:  # none, or C's two-point case of near-parallel axes
+      continue
+    axes = d.geom_xmat.reshape(-1, 3, 3)[:, :, 2]
+    ends = [(d.geom_xpos[g] - axes[g] * m.geom_size[g, 1],
+             d.geom_xpos[g] + axes[g] * m.geom_size[g, 1]) for g in (0, 1)]
+    poses.append(np.concatenate([*ends[0], *ends[1]]))
+    c = d.contact[0]
+    want.append(np.concatenate([[c.dist], c.pos, c.frame[:3]]))
+  poses, want = np.array(poses), np.array(want)
+
+  def contact(points, pose):
+    p1, p2 = points(*pose.reshape(4, 3))
+    dist, pos, normal = collision_primitive._sphere_sphere(  # pylint: disable=protected-access
+        p1, 0.5, p2, 0.5)
+    return jp.concatenate([dist[None], pos, normal])
+
+  prev = jax.config.read('jax_enable_x64')
+  jax.config.update('jax_enable_x64', True)
+  try:
+    got = {name: np.asarray(jax.jit(jax.vmap(
+        lambda p, f=fn: contact(f, p)))(jp.asarray(poses)))
+           for name, fn in (('exact', math.closest_segment_to_segment_points),
+                            ('mjx', mjx_import.MJX_SEGMENT_POINTS))}
+  finally:
+    jax.config.update('jax_enable_x64', prev)
+  errors = {k: np.abs(v - want).max() for k, v in got.items()}
+  print(f'capsule contacts against C: {errors}')
+  assert errors['exact'] < 1e-12
+  assert errors['mjx'] > 1e-8
