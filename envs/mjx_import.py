@@ -37,17 +37,26 @@ def import_mjx():
 import_mjx()
 
 
-# MJX's closest points of two segments (capsule-capsule contacts, and the
-# capsule-box and convex edge cases) divide the line-line parameter by
-# `1 - cos^2 + 1e-6`: a relative error of 1e-6 in where the closest point
-# lies along a segment at any angle, which no choice of length unit removes.
-# On the ring's rim capsules against the peg that moved contact points and
-# normals by ~1e-7 of the ring's size and the arm's joint speeds by 1.5e-6
-# over 100 float64 steps against MuJoCo C; with exact parameters the two
-# agree to 1e-13. The exact parameter is used wherever the segments are not
-# parallel (1 - cos^2 > 1e-12) and not of zero length; there MJX's own
-# guards stay.
-_REGULARISED = 'denom + 1e-6'
+
+# MJX's closest points on segments divide by a biased square: the line-line
+# parameter of two segments (capsule-capsule contacts, capsule-box and
+# convex edges) by `1 - cos^2 + 1e-6`, a relative error of 1e-6 at any
+# angle; a point's parameter on a segment (sphere-capsule, a sphere beyond a
+# box face's edge) by `|b - a|^2 + 1e-6`, 1e-6 of a 1-unit edge. On the
+# ring's rim capsules against the peg this moved contact points and normals
+# by ~1e-7 of the ring's size and the arm's joint speeds by 1.5e-6 over 100
+# float64 steps against MuJoCo C (the key's spheres by a lock box's edge by
+# 3e-6); unbiased, the two agree to 1e-13. MJX's guards stay only where
+# they are needed: parallel segments (1 - cos^2 <= 1e-12) and zero length.
+
+
+def _exact_segment_point(a, b, pt):
+  """MJX's `closest_segment_point` without the 1e-6 bias."""
+  jp = sys.modules['jax.numpy']
+  ab = b - a
+  length2 = jp.dot(ab, ab)
+  t = jp.dot(pt - a, ab) / jp.where(length2 > 0, length2, 1e-6)
+  return a + jp.clip(t, 0.0, 1.0) * ab
 
 
 def _exact_segment_points(a0, a1, b0, b1):
@@ -68,39 +77,35 @@ def _exact_segment_points(a0, a1, b0, b1):
   best_a = mid_a + dir_a * jp.clip(t_a, -half_a, half_a)
   best_b = mid_b + dir_b * jp.clip(t_b, -half_b, half_b)
   # Both clipped to end points: the better of the two one-sided fixes, as
-  # MJX does (whose point-to-segment helper adds 1e-6 to |b - a|^2, in
-  # squared model units: unbiased here too).
-  def to_segment(a, b, pt):
-    ab = b - a
-    length2 = jp.dot(ab, ab)
-    t = jp.dot(pt - a, ab) / jp.where(length2 > 0, length2, 1e-6)
-    closest = a + jp.clip(t, 0.0, 1.0) * ab
-    return closest, (pt - closest).dot(pt - closest)
-
-  new_a, d1 = to_segment(a0, a1, best_b)
-  new_b, d2 = to_segment(b0, b1, best_a)
+  # MJX does.
+  new_a, d1 = math.closest_segment_point_and_dist(a0, a1, best_b)
+  new_b, d2 = math.closest_segment_point_and_dist(b0, b1, best_a)
   return (jp.where(d1 < d2, new_a, best_a), jp.where(d1 < d2, best_b, new_b))
 
 
+_EXACT = {'closest_segment_point': _exact_segment_point,
+          'closest_segment_to_segment_points': _exact_segment_points}
+# MJX's own functions, where they were replaced (tests compare the two).
+MJX_SEGMENT_FUNCTIONS: dict = {}
+
+
 def exact_segment_points() -> bool:
-  """Puts `_exact_segment_points` in MJX's place where MJX still has the
-  bias; True if it is in place."""
+  """Puts the unbiased functions in MJX's place (its colliders look them up
+  in `mujoco.mjx._src.math` at each trace) where MJX still has the bias;
+  True if both are in place."""
   import inspect  # pylint: disable=g-import-not-at-top
   import jax.numpy  # noqa: F401  pylint: disable=g-import-not-at-top,unused-import
   from mujoco.mjx._src import math  # pylint: disable=g-import-not-at-top
-  global MJX_SEGMENT_POINTS
-  current = math.closest_segment_to_segment_points
-  if current is _exact_segment_points:
-    return True
-  if _REGULARISED not in inspect.getsource(current):
-    return False  # a release that computes it otherwise: left as it is
-  MJX_SEGMENT_POINTS = current
-  math.closest_segment_to_segment_points = _exact_segment_points
-  return True
-
-
-# MJX's own function, where it was replaced (tests compare the two).
-MJX_SEGMENT_POINTS = None
+  placed = 0
+  for name, exact in _EXACT.items():
+    current = getattr(math, name)
+    if current is not exact:
+      if '+ 1e-6)' not in inspect.getsource(current):
+        continue  # a release that computes it otherwise: left as it is
+      MJX_SEGMENT_FUNCTIONS[name] = current
+      setattr(math, name, exact)
+    placed += 1
+  return placed == len(_EXACT)
 
 
 exact_segment_points()

@@ -15,6 +15,12 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
 
 import jax
 import jax.numpy as jp
@@ -51,6 +57,7 @@ def _param(name: str):
 
 
 TASKS = [_param(n) for n in envs.ALL_ENVS]
+REPO = pathlib.Path(__file__).resolve().parent.parent
 # Fields MJX's and C's solvers reach to their own tolerance (the constraint
 # force and the accelerations it sets), compared loosely; the rest tightly.
 SOLVER_FIELDS = ('qacc', 'qacc_warmstart', 'qfrc_constraint', 'qfrc_smooth',
@@ -298,6 +305,70 @@ def test_killed_c_run_resumes_bit_identical(tmp_path):
   assert _records(killed) == _records(straight)
 
 
+def _train(*argv: str) -> subprocess.Popen:
+  """`python -m train ...` in a subprocess (the repository on its path)."""
+  path = os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH'))
+                         if p)
+  return subprocess.Popen([sys.executable, '-m', 'train', *argv], cwd=REPO,
+                          env=dict(os.environ, PYTHONPATH=path),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _final_state(run_dir) -> tuple[int, dict]:
+  """(step, {leaf path: array}) of the run's latest checkpoint, read with
+  Orbax directly."""
+  import orbax.checkpoint as ocp  # pylint: disable=g-import-not-at-top
+  step = max(int(p.name) for p in (run_dir / 'checkpoints').iterdir()
+             if p.name.isdigit())
+  tree = ocp.StandardCheckpointer().restore(
+      run_dir / 'checkpoints' / str(step) / 'default')
+  return step, {jax.tree_util.keystr(p): np.asarray(v)
+                for p, v in jax.tree_util.tree_leaves_with_path(tree)}
+
+
+@pytest.mark.slow
+def test_sigkilled_c_launcher_resumes_bit_identical(tmp_path):
+  """`python -m train point_ppo --physics c` SIGKILLed after its first
+  checkpoint past the start, then resumed: its metrics and final checkpoint
+  are an uninterrupted run's, bit for bit (about 3 min on 2 shared cores:
+  each launch compiles the C program again, which JAX does not cache)."""
+  flags = [a for k, v in _TINY_PPO.items() for a in (f'--{k}', str(v))]
+  common = ['point_ppo', *flags, '--iterations', '12', '--checkpoint-every',
+            '2', '--plot-every', '0']
+  straight, killed = tmp_path / 'straight', tmp_path / 'killed'
+  # Both compile at once; the straight run is left alone.
+  straight_proc = _train(*common, '--run-dir', str(straight))
+  proc = _train(*common, '--run-dir', str(killed))
+  first = killed / 'checkpoints' / '2'
+  deadline = time.time() + 600
+  try:
+    while not first.exists() and proc.poll() is None:
+      assert time.time() < deadline, 'no checkpoint 2 in 10 min'
+      time.sleep(0.01)
+    assert proc.poll() is None, proc.stderr.read().decode()
+    proc.send_signal(signal.SIGKILL)
+  finally:
+    proc.wait()
+  assert proc.returncode == -signal.SIGKILL
+  lines = len(_records(killed))
+  assert 2 <= lines < 12, lines  # killed mid-run
+  _, err = straight_proc.communicate(timeout=600)
+  assert straight_proc.returncode == 0, err.decode()
+  resumed = _train('--resume', str(killed))
+  _, err = resumed.communicate(timeout=600)
+  assert resumed.returncode == 0, err.decode()
+  launches = json.loads((killed / 'config.json').read_text())['launches']
+  assert launches[1]['start_iteration'] >= 2
+  assert json.loads((killed / 'config.json').read_text())['config'][
+      'physics'] == 'c'
+  assert _records(killed) == _records(straight)
+  (step_a, state_a), (step_b, state_b) = (_final_state(killed),
+                                          _final_state(straight))
+  assert step_a == step_b == 12 and state_a.keys() == state_b.keys()
+  for name, value in state_a.items():
+    np.testing.assert_array_equal(value, state_b[name], err_msg=name)
+
+
 def test_every_preset_takes_physics():
   for name, cls in presets.PRESETS.items():
     config = configs.apply_overrides(cls(), {'physics': 'c'}, name)
@@ -311,42 +382,56 @@ def test_every_preset_takes_physics():
 # -- MJX's segment closest points (envs/mjx_import.py) ------------------------
 
 
-def _capsule_pair_model() -> mujoco.MjModel:
-  return mujoco.MjModel.from_xml_string("""
+def _c_contacts(first: str, rng, count: int = 32):
+  """Segment ends [count, 12] of random poses of geom `first` against a
+  capsule (half-length 2, radius 0.5) where MuJoCo C finds one contact, and
+  that contact's [count, 7] dist, pos and normal."""
+  m = mujoco.MjModel.from_xml_string(f"""
 <mujoco><worldbody>
-  <body name="a"><freejoint/><geom type="capsule" size="0.5 3"/></body>
-  <body name="b"><freejoint/><geom type="capsule" size="0.5 2"/></body>
+  <body><freejoint/><geom {first}/></body>
+  <body><freejoint/><geom type="capsule" size="0.5 2"/></body>
 </worldbody></mujoco>""")
-
-
-def test_capsule_contacts_are_mujoco_cs():
-  """Capsule-capsule contact points, normals and depths of MJX (with the
-  unbiased segment points in place) are MuJoCo C's to float64 rounding;
-  MJX's own segment points are 1e-7 off (what the ring's rims showed)."""
-  from mujoco.mjx._src import collision_primitive, math  # pylint: disable=g-import-not-at-top
-  from envs import mjx_import  # pylint: disable=g-import-not-at-top
-  assert math.closest_segment_to_segment_points is (
-      mjx_import._exact_segment_points)  # pylint: disable=protected-access
-  m = _capsule_pair_model()
   d = mujoco.MjData(m)
-  rng = np.random.default_rng(0)
-  poses, want = [], []
-  while len(want) < 32:
+  ends, contacts = [], []
+  while len(contacts) < count:
     quats = rng.normal(size=(2, 4))
     quats /= np.linalg.norm(quats, axis=1, keepdims=True)
-    pos = np.concatenate([np.zeros(3), rng.uniform(-2, 2, 3)])
-    d.qpos[:] = np.concatenate([pos[:3], quats[0], pos[3:], quats[1]])
+    d.qpos[:] = np.concatenate([np.zeros(3), quats[0],
+                                rng.uniform(-2, 2, 3), quats[1]])
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)
     if d.ncon != 1:  # none, or C's two-point case of near-parallel axes
       continue
     axes = d.geom_xmat.reshape(-1, 3, 3)[:, :, 2]
-    ends = [(d.geom_xpos[g] - axes[g] * m.geom_size[g, 1],
-             d.geom_xpos[g] + axes[g] * m.geom_size[g, 1]) for g in (0, 1)]
-    poses.append(np.concatenate([*ends[0], *ends[1]]))
+    half = m.geom_size[:, 1] * (m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)
+    ends.append(np.concatenate(
+        [d.geom_xpos[g] + s * axes[g] * half[g] for g in (0, 1)
+         for s in (-1, 1)]))
     c = d.contact[0]
-    want.append(np.concatenate([[c.dist], c.pos, c.frame[:3]]))
-  poses, want = np.array(poses), np.array(want)
+    contacts.append(np.concatenate([[c.dist], c.pos, c.frame[:3]]))
+  return np.array(ends), np.array(contacts)
+
+
+@pytest.mark.parametrize('first', ('capsule', 'sphere'))
+def test_segment_contacts_are_mujoco_cs(first):
+  """Capsule-capsule and sphere-capsule contact points, normals and depths
+  from MJX's segment helpers (unbiased ones in place, envs/mjx_import.py)
+  are MuJoCo C's to float64 rounding; MJX's own are 1e-6 off relative to
+  the geoms' size (what the ring's rims and the key's spheres showed)."""
+  from mujoco.mjx._src import collision_primitive, math  # pylint: disable=g-import-not-at-top
+  from envs import mjx_import  # pylint: disable=g-import-not-at-top
+  assert mjx_import.exact_segment_points()
+  geom = ('type="capsule" size="0.5 3"' if first == 'capsule'
+          else 'type="sphere" size="0.5"')
+  ends, want = _c_contacts(geom, np.random.default_rng(0))
+  own = mjx_import.MJX_SEGMENT_FUNCTIONS
+  if first == 'capsule':
+    points = {'exact': math.closest_segment_to_segment_points,
+              'mjx': own['closest_segment_to_segment_points']}
+  else:
+    points = {name: lambda a0, a1, b0, b1, f=f: (a0, f(b0, b1, a0))
+              for name, f in (('exact', math.closest_segment_point),
+                              ('mjx', own['closest_segment_point']))}
 
   def contact(points, pose):
     p1, p2 = points(*pose.reshape(4, 3))
@@ -358,12 +443,11 @@ def test_capsule_contacts_are_mujoco_cs():
   jax.config.update('jax_enable_x64', True)
   try:
     got = {name: np.asarray(jax.jit(jax.vmap(
-        lambda p, f=fn: contact(f, p)))(jp.asarray(poses)))
-           for name, fn in (('exact', math.closest_segment_to_segment_points),
-                            ('mjx', mjx_import.MJX_SEGMENT_POINTS))}
+        lambda p, f=fn: contact(f, p)))(jp.asarray(ends)))
+           for name, fn in points.items()}
   finally:
     jax.config.update('jax_enable_x64', prev)
   errors = {k: np.abs(v - want).max() for k, v in got.items()}
-  print(f'capsule contacts against C: {errors}')
+  print(f'{first}-capsule contacts against C: {errors}')
   assert errors['exact'] < 1e-12
   assert errors['mjx'] > 1e-8
