@@ -112,14 +112,18 @@ def step_rows(tasks, batches, rows=None, save=lambda: None) -> list[dict]:
     c_env = envs.make(task, physics='c')
     mjx_env = envs.make(task, physics='mjx')
     for batch in batches:
+      # The host's 1-minute load before and after the row: on a shared
+      # host, a row timed beside other jobs shows it.
       row = {'task': task, 'batch': batch,
-             'substeps': c_env.config.n_substeps}
+             'substeps': c_env.config.n_substeps,
+             'load_before': os.getloadavg()[0]}
       for name, fn, env in (('c', bench_env, c_env),
                             ('mjx', bench_env, mjx_env),
                             ('raw_mjx', bench_raw, mjx_env)):
         result = fn(env, batch, key)
         row[name] = result['steps_per_s']
         row[f'{name}_first_call_s'] = result['first_call_s']
+      row['load_after'] = os.getloadavg()[0]
       row['c_over_mjx'] = row['c'] / row['mjx']
       row['c_over_raw_mjx'] = row['c'] / row['raw_mjx']
       rows.append(row)
@@ -136,8 +140,10 @@ def preset_rows(names, backends=('c', 'mjx'), rows=None,
       settings = dict(PRESET_SETTINGS.get(name, {}), physics=physics)
       config = outer_iteration._configured(  # pylint: disable=protected-access
           name, [f'{k}={v}' for k, v in settings.items()])
+      load = os.getloadavg()[0]
       row = outer_iteration.bench_preset(name, config, seeds=1, repeats=1)
       row = {'preset': name, 'physics': physics, 'settings': settings,
+             'load_before': load, 'load_after': os.getloadavg()[0],
              **{k: v for k, v in row.items() if k != 'preset'}}
       rows.append(row)
       print(json.dumps(row), flush=True)
@@ -153,20 +159,26 @@ def preset_rows(names, backends=('c', 'mjx'), rows=None,
 
 def markdown(step, outer, header: str) -> str:
   lines = [header, '',
-           '| task | batch | physics=c | physics=mjx | raw mjx.step | c / mjx |',
-           '|---|---|---|---|---|---|']
+           '| task | batch | physics=c | physics=mjx | raw mjx.step | c / mjx '
+           '| first call s (c / mjx / raw) | load |',
+           '|---|---|---|---|---|---|---|---|']
   for r in step:
     lines.append(f"| {r['task']} | {r['batch']} | {r['c']:,.0f} | "
                  f"{r['mjx']:,.0f} | {r['raw_mjx']:,.0f} | "
-                 f"{r['c_over_mjx']:.1f}x |")
+                 f"{r['c_over_mjx']:.1f}x | {r['c_first_call_s']:.0f} / "
+                 f"{r['mjx_first_call_s']:.0f} / {r['raw_mjx_first_call_s']:.0f}"
+                 f" | {r.get('load_before', 0):.1f}-{r.get('load_after', 0):.1f}"
+                 " |")
   if outer:
     lines += ['', '| preset (reduced) | physics | init compile s | first '
-              'iteration s | iteration s | env steps/s |',
-              '|---|---|---|---|---|---|']
+              'iteration s | iteration s | env steps/s | load |',
+              '|---|---|---|---|---|---|---|']
     for r in outer:
       lines.append(f"| {r['preset']} | {r['physics']} | "
                    f"{r['init_compile_s']:.1f} | {r['first_iteration_s']:.1f}"
-                   f" | {r['iteration_s']:.1f} | {r['env_steps_per_s']:,.0f} |")
+                   f" | {r['iteration_s']:.1f} | {r['env_steps_per_s']:,.0f} |"
+                   f" {r.get('load_before', 0):.1f}-"
+                   f"{r.get('load_after', 0):.1f} |")
   return '\n'.join(lines)
 
 

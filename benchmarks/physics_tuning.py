@@ -221,6 +221,7 @@ def model_settings(env) -> dict:
   return {
       'iterations': int(m.opt.iterations),
       'ls_iterations': int(m.opt.ls_iterations),
+      'tolerance': float(m.opt.tolerance),
       'eulerdamp': not bool(m.opt.disableflags & 32768),
       'max_contact_points': tuning.numeric(m, 'max_contact_points'),
       'contact_slots': int(data._impl.contact.dist.shape[0]),  # pylint: disable=protected-access
@@ -247,7 +248,10 @@ def compare(before: dict, after: dict, seeds: int) -> dict:
 
 def run_task(name: str, args) -> dict:
   row = {'task': name}
-  models = {tag: envs.make(name, mjx_tuning=tag == 'after')
+  # MJX by default: its contact caps are the settings C does not apply, and
+  # the contact counts are read from MJX's own data.
+  models = {tag: envs.make(name, mjx_tuning=tag == 'after',
+                           physics=args.physics)
             for tag in ('before', 'after')}
   programs = []
   for tag, env in models.items():
@@ -326,6 +330,9 @@ def main(argv=None) -> int:
   parser.add_argument('--fast-compile', type=int, default=1,
                       help='1: behaviour programs compile without XLA\'s '
                       'slow optimisations (timed programs always use them)')
+  parser.add_argument('--physics', default='mjx', choices=('mjx', 'c'),
+                      help="who steps the behaviour runs ('c' ignores the "
+                      'contact caps and counts no contacts)')
   parser.add_argument('--json', default='')
   args = parser.parse_args(argv)
   if args.speed_batch < 0:

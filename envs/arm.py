@@ -41,7 +41,8 @@ torque ~0.25 m, at most ~1.5 m/s.
 Contacts. Only the tool (ring or key) collides, and only with the task
 object (no arm link collides). Every candidate contact pairs a moving sphere
 or capsule with a static box, capsule or plane: those MuJoCo C and MJX
-compute with the same closed forms (MJX's box-box and capsule-box use other
+compute with the same closed forms (once MJX's segment helpers lose their
+1e-6 bias, envs/mjx_import.py; MJX's box-box and capsule-box use other
 algorithms than C and disagree by 1e-4..1e-2; MJX collides cylinders with
 few types). Contacts are frictionless (condim 1): gravity is off, the tasks
 are quasi-static and friction would add 2 solver rows per contact. MuJoCo's

@@ -95,8 +95,15 @@ class Swimmer(locomotion.CoMSpeedTask):
     frictionless wall contacts: Newton converges in 1-3 iterations, and
     MJX's vmapped line search runs every one of its `ls_iterations` steps,
     50 times per control step at the 1 ms timestep.
+
+    Newton stops at a tolerance of 1e-10 (MuJoCo's default 1e-8): when a
+    joint limit becomes active inside an iteration, MuJoCo C and MJX stop
+    at 1e-8 on different sides of the exact solution (limit forces 1e-3
+    apart), and the Snake's joints parted by 1.4e-6 over 100 float64 steps;
+    at 1e-10 they agree to 5e-14. The 4-iteration cap bounds what it costs.
     """
-    return tuning.MjxTuning(iterations=4, ls_iterations=6, eulerdamp=False)
+    return tuning.MjxTuning(iterations=4, ls_iterations=6, tolerance=1e-10,
+                            eulerdamp=False)
 
   def mjcf(self) -> str:
     return self._arena_mjcf()

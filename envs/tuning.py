@@ -32,6 +32,7 @@ class MjxTuning:
   Attributes:
     iterations: Newton iteration cap (`opt.iterations`).
     ls_iterations: line-search steps (`opt.ls_iterations`).
+    tolerance: Newton's stopping tolerance (`opt.tolerance`).
     eulerdamp: False disables implicit joint damping in the Euler step
       (`mjDSBL_EULERDAMP`).
     no_contact: geoms that collide with nothing (contype and conaffinity 0).
@@ -41,6 +42,7 @@ class MjxTuning:
 
   iterations: int | None = None
   ls_iterations: int | None = None
+  tolerance: float | None = None
   eulerdamp: bool = True
   no_contact: tuple[str, ...] = ()
   max_contact_points: int | None = None
@@ -51,6 +53,8 @@ class MjxTuning:
       spec.option.iterations = self.iterations
     if self.ls_iterations is not None:
       spec.option.ls_iterations = self.ls_iterations
+    if self.tolerance is not None:
+      spec.option.tolerance = self.tolerance
     if not self.eulerdamp:
       spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     for name in self.no_contact:

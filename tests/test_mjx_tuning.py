@@ -47,6 +47,14 @@ def test_tuned_settings_are_in_the_model(name, tuned, untuned):
   assert _settings(envs.make(name, mjx_tuning=False).mj_model) == untuned
 
 
+@pytest.mark.parametrize('name', ('swimmer', 'snake', 'snake_gather',
+                                  'snake_maze0'))
+def test_link_chains_stop_newton_at_1e_10(name):
+  # MuJoCo C and MJX part at 1e-8 when a joint limit engages mid-iteration.
+  assert envs.make(name).mj_model.opt.tolerance == 1e-10
+  assert envs.make(name, mjx_tuning=False).mj_model.opt.tolerance == 1e-8
+
+
 def _geom_ids(m, prefix):
   return [g for g in range(m.ngeom)
           if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or '')
