@@ -330,8 +330,9 @@ def _final_state(run_dir) -> tuple[int, dict]:
 def test_sigkilled_c_launcher_resumes_bit_identical(tmp_path):
   """`python -m train point_ppo --physics c` SIGKILLed after its first
   checkpoint past the start, then resumed: its metrics and final checkpoint
-  are an uninterrupted run's, bit for bit (about 3 min on 2 shared cores:
-  each launch compiles the C program again, which JAX does not cache)."""
+  are an uninterrupted run's, bit for bit (6.5 min on 2 cores shared with
+  other jobs, 2026-12-21: each launch compiles the C program again, which
+  JAX does not cache)."""
   flags = [a for k, v in _TINY_PPO.items() for a in (f'--{k}', str(v))]
   common = ['point_ppo', *flags, '--iterations', '12', '--checkpoint-every',
             '2', '--plot-every', '0']
