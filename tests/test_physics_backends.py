@@ -7,7 +7,9 @@ subtree_com, ...). The MJX side compiles a float64 reset-plus-steps program
 per task, 10-40 s each on 2 CPU cores: the default suite checks one task per
 robot and scene for `FEW_STEPS` steps, and `-m slow` every task for 100.
 Also: C results do not depend on the thread count, the default follows the
-device, and C stepping works under `vmap` over seeds inside one program.
+device, C stepping works under `vmap` over seeds inside one program, MJX's
+segment contacts (with envs/mjx_import.py's unbiased helpers) are MuJoCo
+C's, and a SIGKILLed `physics=c` launcher resumes bit-identically (slow).
 """
 
 from __future__ import annotations
