@@ -184,8 +184,8 @@ def test_c_step_is_mj_step(name):
     d.ctrl[:] = ctrl[t]
     for _ in range(env.config.n_substeps):
       mujoco.mj_step(m, d)
-    # qpos: _post_step hooks may change qvel (the N-d points clip it). A
-    # float32 start (the arm's) keeps float32 state: C's result is rounded.
+    # qpos: _post_step hooks may change qvel (the N-d points clip it). The
+    # reset casts a float32 start (the arm's) to the model's dtype.
     eps = 1e-12 if qpos.dtype == np.float64 else 1e-6
     np.testing.assert_allclose(d.qpos, qpos[t], rtol=0,
                                atol=eps * (1 + np.abs(qpos[t]).max()))
