@@ -7,7 +7,9 @@ subtree_com, ...). The MJX side compiles a float64 reset-plus-steps program
 per task, 10-40 s each on 2 CPU cores: the default suite checks one task per
 robot and scene for `FEW_STEPS` steps, and `-m slow` every task for 100.
 Also: C results do not depend on the thread count, the default follows the
-device, and C stepping works under `vmap` over seeds inside one program.
+device, C stepping works under `vmap` over seeds inside one program, MJX's
+segment contacts (with envs/mjx_import.py's unbiased helpers) are MuJoCo
+C's, and a SIGKILLed `physics=c` launcher resumes bit-identically (slow).
 """
 
 from __future__ import annotations
@@ -15,6 +17,12 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
 
 import jax
 import jax.numpy as jp
@@ -24,6 +32,7 @@ import pytest
 
 import envs
 from envs import c_physics
+from envs import mjx_import
 from train import cli, configs, metrics_log, presets, runner
 
 NUM_STEPS = 100
@@ -51,6 +60,7 @@ def _param(name: str):
 
 
 TASKS = [_param(n) for n in envs.ALL_ENVS]
+REPO = pathlib.Path(__file__).resolve().parent.parent
 # Fields MJX's and C's solvers reach to their own tolerance (the constraint
 # force and the accelerations it sets), compared loosely; the rest tightly.
 SOLVER_FIELDS = ('qacc', 'qacc_warmstart', 'qfrc_constraint', 'qfrc_smooth',
@@ -88,11 +98,16 @@ def _run(env, steps: int):
 
 
 def _compare(name: str, steps: int) -> None:
+  """C against MJX with MJX's closest points on segments unbiased
+  (envs/mjx_import.py): released MJX adds 1e-6 to their denominators, which
+  parts the arm's capsule and sphere contacts from C's by 1.5e-6 (ring) to
+  3e-6 (key) in joint speeds over 100 steps, more than this check allows."""
   prev = jax.config.read('jax_enable_x64')
   jax.config.update('jax_enable_x64', True)
   try:
-    (c, c_data), (m, m_data) = [_run(envs.make(name, physics=p), steps)
-                                for p in ('c', 'mjx')]
+    with mjx_import.unbiased_segment_points():
+      (c, c_data), (m, m_data) = [_run(envs.make(name, physics=p), steps)
+                                  for p in ('c', 'mjx')]
   finally:
     jax.config.update('jax_enable_x64', prev)
   qpos_c, obs_c, reward_c, success_c, done_c = c
@@ -175,8 +190,8 @@ def test_c_step_is_mj_step(name):
     d.ctrl[:] = ctrl[t]
     for _ in range(env.config.n_substeps):
       mujoco.mj_step(m, d)
-    # qpos: _post_step hooks may change qvel (the N-d points clip it). A
-    # float32 start (the arm's) keeps float32 state: C's result is rounded.
+    # qpos: _post_step hooks may change qvel (the N-d points clip it). The
+    # reset casts a float32 start (the arm's) to the model's dtype.
     eps = 1e-12 if qpos.dtype == np.float64 else 1e-6
     np.testing.assert_allclose(d.qpos, qpos[t], rtol=0,
                                atol=eps * (1 + np.abs(qpos[t]).max()))
@@ -298,6 +313,71 @@ def test_killed_c_run_resumes_bit_identical(tmp_path):
   assert _records(killed) == _records(straight)
 
 
+def _train(*argv: str) -> subprocess.Popen:
+  """`python -m train ...` in a subprocess (the repository on its path)."""
+  path = os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH'))
+                         if p)
+  return subprocess.Popen([sys.executable, '-m', 'train', *argv], cwd=REPO,
+                          env=dict(os.environ, PYTHONPATH=path),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _final_state(run_dir) -> tuple[int, dict]:
+  """(step, {leaf path: array}) of the run's latest checkpoint, read with
+  Orbax directly."""
+  import orbax.checkpoint as ocp  # pylint: disable=g-import-not-at-top
+  step = max(int(p.name) for p in (run_dir / 'checkpoints').iterdir()
+             if p.name.isdigit())
+  tree = ocp.StandardCheckpointer().restore(
+      run_dir / 'checkpoints' / str(step) / 'default')
+  return step, {jax.tree_util.keystr(p): np.asarray(v)
+                for p, v in jax.tree_util.tree_leaves_with_path(tree)}
+
+
+@pytest.mark.slow
+def test_sigkilled_c_launcher_resumes_bit_identical(tmp_path):
+  """`python -m train point_ppo --physics c` SIGKILLed after its first
+  checkpoint past the start, then resumed: its metrics and final checkpoint
+  are an uninterrupted run's, bit for bit (6.5 min on 2 cores shared with
+  other jobs, 2026-12-21: each launch compiles the C program again, which
+  JAX does not cache)."""
+  flags = [a for k, v in _TINY_PPO.items() for a in (f'--{k}', str(v))]
+  common = ['point_ppo', *flags, '--iterations', '12', '--checkpoint-every',
+            '2', '--plot-every', '0']
+  straight, killed = tmp_path / 'straight', tmp_path / 'killed'
+  # Both compile at once; the straight run is left alone.
+  straight_proc = _train(*common, '--run-dir', str(straight))
+  proc = _train(*common, '--run-dir', str(killed))
+  first = killed / 'checkpoints' / '2'
+  deadline = time.time() + 600
+  try:
+    while not first.exists() and proc.poll() is None:
+      assert time.time() < deadline, 'no checkpoint 2 in 10 min'
+      time.sleep(0.01)
+    assert proc.poll() is None, proc.stderr.read().decode()
+    proc.send_signal(signal.SIGKILL)
+  finally:
+    proc.wait()
+  assert proc.returncode == -signal.SIGKILL
+  lines = len(_records(killed))
+  assert 2 <= lines < 12, lines  # killed mid-run
+  _, err = straight_proc.communicate(timeout=600)
+  assert straight_proc.returncode == 0, err.decode()
+  resumed = _train('--resume', str(killed))
+  _, err = resumed.communicate(timeout=600)
+  assert resumed.returncode == 0, err.decode()
+  launches = json.loads((killed / 'config.json').read_text())['launches']
+  assert launches[1]['start_iteration'] >= 2
+  assert json.loads((killed / 'config.json').read_text())['config'][
+      'physics'] == 'c'
+  assert _records(killed) == _records(straight)
+  (step_a, state_a), (step_b, state_b) = (_final_state(killed),
+                                          _final_state(straight))
+  assert step_a == step_b == 12 and state_a.keys() == state_b.keys()
+  for name, value in state_a.items():
+    np.testing.assert_array_equal(value, state_b[name], err_msg=name)
+
+
 def test_every_preset_takes_physics():
   for name, cls in presets.PRESETS.items():
     config = configs.apply_overrides(cls(), {'physics': 'c'}, name)
@@ -306,3 +386,79 @@ def test_every_preset_takes_physics():
   assert resolved.physics == 'mjx'
   resolved = presets.resolve_physics(presets.PRESETS['brownian_gmaze']())
   assert resolved.physics == c_physics.resolve('auto')
+
+
+# -- MJX's segment closest points (envs/mjx_import.py) ------------------------
+
+
+def _c_contacts(first: str, rng, count: int = 32):
+  """Segment ends [count, 12] of random poses of geom `first` against a
+  capsule (half-length 2, radius 0.5) where MuJoCo C finds one contact, and
+  that contact's [count, 7] dist, pos and normal."""
+  m = mujoco.MjModel.from_xml_string(f"""
+<mujoco><worldbody>
+  <body><freejoint/><geom {first}/></body>
+  <body><freejoint/><geom type="capsule" size="0.5 2"/></body>
+</worldbody></mujoco>""")
+  d = mujoco.MjData(m)
+  ends, contacts = [], []
+  while len(contacts) < count:
+    quats = rng.normal(size=(2, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    d.qpos[:] = np.concatenate([np.zeros(3), quats[0],
+                                rng.uniform(-2, 2, 3), quats[1]])
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    if d.ncon != 1:  # none, or C's two-point case of near-parallel axes
+      continue
+    axes = d.geom_xmat.reshape(-1, 3, 3)[:, :, 2]
+    half = m.geom_size[:, 1] * (m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)
+    ends.append(np.concatenate(
+        [d.geom_xpos[g] + s * axes[g] * half[g] for g in (0, 1)
+         for s in (-1, 1)]))
+    c = d.contact[0]
+    contacts.append(np.concatenate([[c.dist], c.pos, c.frame[:3]]))
+  return np.array(ends), np.array(contacts)
+
+
+@pytest.mark.parametrize('first', ('capsule', 'sphere'))
+def test_segment_contacts_are_mujoco_cs(first):
+  """Capsule-capsule and sphere-capsule contact points, normals and depths
+  from MJX's segment helpers (unbiased ones in place, envs/mjx_import.py)
+  are MuJoCo C's to float64 rounding; MJX's own are 1e-6 off relative to
+  the geoms' size (what the ring's rims and the key's spheres showed)."""
+  from mujoco.mjx._src import collision_primitive, math  # pylint: disable=g-import-not-at-top
+  geom = ('type="capsule" size="0.5 3"' if first == 'capsule'
+          else 'type="sphere" size="0.5"')
+  ends, want = _c_contacts(geom, np.random.default_rng(0))
+  name = ('closest_segment_to_segment_points' if first == 'capsule'
+          else 'closest_segment_point')
+
+  def contact(pose):
+    a0, a1, b0, b1 = pose.reshape(4, 3)
+    if first == 'capsule':
+      p1, p2 = getattr(math, name)(a0, a1, b0, b1)
+    else:
+      p1, p2 = a0, getattr(math, name)(b0, b1, a0)
+    dist, pos, normal = collision_primitive._sphere_sphere(  # pylint: disable=protected-access
+        p1, 0.5, p2, 0.5)
+    return jp.concatenate([dist[None], pos, normal])
+
+  released = getattr(math, name)
+  prev = jax.config.read('jax_enable_x64')
+  jax.config.update('jax_enable_x64', True)
+  try:
+    # Traced inside the context, the helpers (and those they call) are the
+    # unbiased ones; outside, MJX's own.
+    with mjx_import.unbiased_segment_points() as unbiased:
+      assert unbiased
+      exact = np.asarray(jax.jit(jax.vmap(contact))(jp.asarray(ends)))
+    assert getattr(math, name) is released  # the context puts MJX back
+    own = np.asarray(jax.jit(jax.vmap(contact))(jp.asarray(ends)))
+  finally:
+    jax.config.update('jax_enable_x64', prev)
+  got = {'exact': exact, 'mjx': own}
+  errors = {k: np.abs(v - want).max() for k, v in got.items()}
+  print(f'{first}-capsule contacts against C: {errors}')
+  assert errors['exact'] < 1e-12
+  assert errors['mjx'] > 1e-8
