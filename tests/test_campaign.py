@@ -124,3 +124,23 @@ def test_a_bad_plan_is_one_line(tmp_path):
                         figure='', colour='red')])
   with pytest.raises(UsageError, match='must be an object'):
     campaign.read_plan(tmp_path)
+
+
+def test_a_stored_run_checkpoints_every_few_minutes_of_its_last_launch(
+    tmp_path):
+  def timed(seconds):
+    (tmp_path / 'timing.jsonl').write_text(json.dumps(
+        dict(compile_s=90.0, steady_iter_s=seconds)) + '\n')
+    return campaign.checkpoint_every(tmp_path)
+
+  assert campaign.checkpoint_every(tmp_path) == 10  # never launched
+  assert timed(70.0) == 4  # the Ant U-maze on 2 CPU cores: under 5 min lost
+  assert timed(400.0) == 1
+  assert timed(0.5) == 10
+  run = campaign.PlannedRun(experiment='fig_0_0_toy', figure='Fig. 0.0',
+                            preset='toy', seeds=1, iterations=5, thesis=0.9,
+                            departures='', args=(), after=())
+  timed(70.0)
+  state = campaign.RunStatus(run, tmp_path, 2, [], None)
+  command = campaign.launch_command(state, 60.0, launcher=('train',))
+  assert command[command.index('--checkpoint-every') + 1] == '4'

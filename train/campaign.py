@@ -187,11 +187,28 @@ def launch_cost_s(folder: pathlib.Path) -> float:
   return 0.0
 
 
+# A host may stop without warning (a lent machine is taken back): a stored
+# run checkpoints often enough to lose at most about this much work.
+MAX_LOST_S = 300.0
+
+
+def checkpoint_every(folder: pathlib.Path) -> int:
+  """Iterations between checkpoints: about MAX_LOST_S of the last launch's.
+
+  10 (the launcher's default) when no launch has been timed yet.
+  """
+  for timing in reversed(_read_jsonl(folder / 'timing.jsonl')):
+    if timing.get('steady_iter_s'):
+      return int(max(1, min(10, MAX_LOST_S // float(timing['steady_iter_s']))))
+  return 10
+
+
 def launch_command(state: RunStatus, budget_s: float,
                    launcher: Sequence[str] = LAUNCHER) -> list[str]:
   """The `python -m train` command that starts or resumes one run."""
   run = state.run
   common = ['--iterations', str(run.iterations), '--keep-checkpoints', '1',
+            '--checkpoint-every', str(checkpoint_every(state.folder)),
             '--time-budget', f'{budget_s:.0f}']
   if state.iteration > 0:
     return [*launcher, '--resume', str(state.folder), *common]
