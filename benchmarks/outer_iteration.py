@@ -29,6 +29,7 @@ import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
 from train import configs  # noqa: E402
+from train import goal_presets  # noqa: E402
 from train import presets  # noqa: E402
 from train import runner  # noqa: E402
 from train.errors import UsageError  # noqa: E402
@@ -73,7 +74,7 @@ def bench_preset(name: str, config, seeds: int, repeats: int):
     state, metrics = jax.block_until_ready(step(state))
     times.append(time.perf_counter() - start)
   iter_s = sorted(times)[len(times) // 2]
-  env = presets.make_env(config)
+  env = goal_presets.make_env(config)
   horizon = config.horizon or env.config.episode_length
   raw = throughput.bench_raw(env, config.num_envs * seeds, horizon,
                              jax.random.PRNGKey(0))

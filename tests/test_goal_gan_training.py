@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mjx_scales import sweep
-from train import on_policy, presets
+from train import goal_presets, on_policy, presets
 
 _TINY = dict(iterations=3, num_envs=16, num_goals=48, num_new_goals=32,
              gan_iterations=5, gan_pretrain_iterations=5, eval_every=1,
@@ -37,7 +37,7 @@ def test_goal_gan_sweep_compiles_once_and_keeps_state_fixed():
   assert np.asarray(state.iteration).tolist() == [3, 3]
   goals = np.asarray(metrics['goals'])
   assert goals.shape == (2, 48, 2)
-  low, high = presets.make_env(config).goal_bounds()
+  low, high = goal_presets.make_env(config).goal_bounds()
   assert (goals >= low - 1e-6).all() and (goals <= high + 1e-6).all()
   # Seeds are independent programs' worth of randomness.
   assert not np.allclose(goals[0], goals[1])
@@ -75,7 +75,7 @@ def test_queued_episodes_give_fast_goals_more_tries():
   from mjx_scales import curricula, goal_training
   config = presets.PRESETS['uniform_point2d'](num_envs=8, horizon=10,
                                              policy_iterations=2)
-  env = presets.make_env(config)
+  env = goal_presets.make_env(config)
   # Four goals on the start (reached at step 0), four out of reach.
   goals = np.array([[0.0, 0.0]] * 4 + [[4.0, 0.5]] * 4, np.float32)
   curriculum = curricula.make_uniform(lambda key, num: jax.numpy.asarray(goals),
@@ -83,7 +83,7 @@ def test_queued_episodes_give_fast_goals_more_tries():
   training = goal_training.GoalTrainingConfig(
       num_envs=8, horizon=10, policy_iterations=2, episodes_per_env=4,
       eval_every=100, bootstrap_points=8)
-  nets = presets.make_nets(config, env)
+  nets = goal_presets.make_nets(config, env)
   init, step, _ = goal_training.make_goal_trainer(
       env, nets, on_policy.make_optimizer(config, nets), curriculum, training)
   state, metrics = jax.jit(step)(jax.jit(init)(jax.random.PRNGKey(0)))

@@ -24,7 +24,7 @@ import pytest
 
 import envs
 from envs import c_physics
-from train import cli, configs, metrics_log, presets, runner
+from train import cli, configs, metrics_log, presets, registry, runner
 
 NUM_STEPS = 100
 FEW_STEPS = 10
@@ -302,7 +302,7 @@ def test_every_preset_takes_physics():
   for name, cls in presets.PRESETS.items():
     config = configs.apply_overrides(cls(), {'physics': 'c'}, name)
     assert config.physics == 'c', name
-  resolved = presets.resolve_physics(presets.PRESETS['point_ppo']())
+  resolved = registry.resolve_physics(presets.PRESETS['point_ppo']())
   assert resolved.physics == 'mjx'
-  resolved = presets.resolve_physics(presets.PRESETS['brownian_gmaze']())
+  resolved = registry.resolve_physics(presets.PRESETS['brownian_gmaze']())
   assert resolved.physics == c_physics.resolve('auto')

@@ -8,7 +8,7 @@ import pytest
 
 import envs
 from mjx_scales.curricula import goal_gan, lsgan
-from train import presets
+from train import goal_presets, presets
 from train import start_presets
 
 
@@ -100,15 +100,15 @@ def test_generator_target_reaches_the_gan(target):
   # Eq. 3.5's c is 0 by default; the original code trained G towards 1.
   config = presets.PRESETS['goalgan_point2d'](gan_generator_target=target,
                                                 gan_pretrain_iterations=1)
-  env = presets.make_env(config)
-  curriculum, _, _ = presets.make_curriculum(config, env)
+  env = goal_presets.make_env(config)
+  curriculum, _, _ = goal_presets.make_curriculum(config, env)
   state = curriculum.init(jax.random.PRNGKey(0), np.zeros((8, 2), np.float32))
   assert state.gan.config.c == target
 
 
 def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
   for name, cls in presets.PRESETS.items():
-    if not issubclass(cls, presets.PolicyTraining):
+    if not issubclass(cls, goal_presets.PolicyTraining):
       continue  # off-policy presets have no Gaussian mean to bound
     want = 1.0 if issubclass(cls, start_presets.StartReach) else 0.0
     assert cls().mean_bound_coef == want, name
@@ -123,5 +123,5 @@ def test_a_tasks_gan_settings_reach_only_the_methods_with_a_gan():
     if not name.endswith('_point4d'):
       continue
     config = cls()
-    want = 1.0 if config.curriculum in presets.GAN_CURRICULA else 0.0
+    want = 1.0 if config.curriculum in goal_presets.GAN_CURRICULA else 0.0
     assert config.gan_generator_target == want, name

@@ -12,7 +12,7 @@ import envs
 from envs import point_maze
 from mjx_scales import sweep
 from mjx_scales.curricula import brownian
-from train import presets, runner, start_plots
+from train import goal_presets, presets, runner, start_plots
 
 import tiny
 
@@ -195,7 +195,7 @@ def test_start_sweep_compiles_once_and_plots(tmp_path):
   np.testing.assert_array_equal(stats.count, 1.0)
   starts = np.asarray(metrics['starts'])
   assert starts.shape == (2, 24, 2)
-  env = presets.make_env(config)
+  env = goal_presets.make_env(config)
   assert np.asarray(env.maze.is_free(starts.reshape(-1, 2), 0.09)).all()
   for key in ('success_rho0', 'curriculum/frac_good_new',
               'curriculum/replay_size'):
@@ -220,7 +220,7 @@ def test_start_baselines_step(method):
   state = jax.jit(exp.init)(jax.random.PRNGKey(1))
   state, metrics = jax.jit(exp.step)(state)
   starts = np.asarray(metrics['starts'])
-  assert np.asarray(presets.make_env(config).maze.is_free(starts, 0.09)).all()
+  assert np.asarray(goal_presets.make_env(config).maze.is_free(starts, 0.09)).all()
   assert np.isfinite(float(metrics['success_rho0']))
 
 

@@ -39,7 +39,7 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
        python -m train report STORE
        python -m train video RUN_DIR --out FILE.mp4 [--checkpoint N]
                                       [--episodes K] [--task-from eval|goals|starts]
-                                      [--seed-index S]   (train/video.py)
+                                      [--seed-index S]   (train/video_command.py)
        python -m train pictures RUN_DIR [--out DIR] [--checkpoint N]
                                          (train/pictures.py)
 
@@ -165,16 +165,9 @@ def load_registry() -> Any:
 
 
 def preset_class(registry: Any, name: str) -> type:
-  presets = registry.PRESETS
-  if name not in presets:
-    close = difflib.get_close_matches(name, list(presets), n=1)
-    hint = f'; did you mean {close[0]!r}?' if close else ''
-    # Name them all only while the list is short enough to read in a line.
-    known = (f'known: {", ".join(sorted(presets))}; ' if len(presets) <= 8
-             else f'{len(presets)} presets; ')
-    raise UsageError(f'unknown preset {name!r}{hint} ({known}see '
-                     '`python -m train list`)')
-  return presets[name]
+  # Deferred: train/registry.py's own imports stay off --help's path.
+  from train import registry as registry_lib  # pylint: disable=g-import-not-at-top
+  return registry_lib.preset_class(registry, name)
 
 
 def _tasks() -> tuple[str, ...] | None:
@@ -296,9 +289,9 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     from train import campaign  # pylint: disable=g-import-not-at-top
     return campaign.main(list(argv[1:]), argv[0])
   if argv and argv[0] in ('video', 'pictures'):
-    from train import video, pictures  # pylint: disable=g-import-not-at-top
-    return {'video': video, 'pictures': pictures}[argv[0]].main(argv[1:],
-                                                                registry)
+    from train import pictures, video_command  # pylint: disable=g-import-not-at-top
+    return {'video': video_command, 'pictures': pictures}[argv[0]].main(
+        argv[1:], registry)
   cmd = _split(argv)
   if cmd.help and not cmd.positional:
     print(USAGE, end='')

@@ -94,8 +94,8 @@ def _introduced_default(key):
   so the base class's value is used, not the preset's.
   """
   import dataclasses  # pylint: disable=import-outside-toplevel
-  from train import presets, start_presets  # pylint: disable=import-outside-toplevel
-  for base in (presets.GoalReach, start_presets.StartReach):
+  from train import goal_presets, start_presets  # pylint: disable=import-outside-toplevel
+  for base in (goal_presets.GoalReach, start_presets.StartReach):
     for field in dataclasses.fields(base):
       if field.name == key:
         return field.default

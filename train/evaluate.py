@@ -13,6 +13,7 @@ transfer, Table 2.1); a change to what the state holds fails the restore.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import json
@@ -22,10 +23,10 @@ import sys
 from typing import Any, Sequence
 
 from train import arguments
-from train import configs
 from train import metrics_log
 from train import run_folder
-from train.errors import NonFiniteError, UsageError
+from train import run_state
+from train.errors import UsageError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -88,85 +89,50 @@ def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
   return out
 
 
+def _registry(registry: Any) -> Any:
+  """`registry`, else every preset (train/presets.py)."""
+  if registry is not None:
+    return registry
+  # The presets import envs, whose dependencies print import chatter on
+  # stdout; keep it off the table and the one-line errors.
+  with contextlib.redirect_stdout(io.StringIO()):
+    from train import presets  # pylint: disable=import-outside-toplevel
+  return presets
+
+
 def load_run_experiment(run_dir: pathlib.Path, registry: Any = None,
                         verb: str = 'evaluate',
                         overrides: dict[str, str] | None = None):
-  """(record, config, exp): config.json's record, the preset's config (with
-  `overrides`, FIELD -> text, applied and validated) and its Experiment,
-  built without touching the checkpoints.
-
-  Raises:
-    UsageError: not a run folder (the message starts with 'cannot {verb}').
-  """
-  from train import cli  # pylint: disable=import-outside-toplevel
-  record = run_folder.read_config(run_dir, verb)
-  registry = registry if registry is not None else cli.load_registry()
-  cls = cli.preset_class(registry, record['preset'])
-  config = configs.from_json(cls, record.get('config', {}))
-  if overrides:
-    config = configs.apply_overrides(config, overrides, record['preset'])
-    try:
-      config.validate()
-    except ValueError as e:
-      raise UsageError(f'cannot {verb} {run_dir} with --set: {e}') from None
-  with contextlib.redirect_stdout(io.StringIO()):
-    exp = registry.build_experiment(config)
-  return record, config, exp
+  """`run_state.load_run_experiment`, by default over every preset."""
+  return run_state.load_run_experiment(run_dir, _registry(registry), verb,
+                                       overrides)
 
 
 def load_run_state(run_dir: pathlib.Path, checkpoint: int | None,
                    registry: Any = None, verb: str = 'evaluate',
                    loaded=None):
-  """Restores a run's checkpoint (default: its latest).
+  """`run_state.load_run_state`, by default over every preset."""
+  return run_state.load_run_state(run_dir, checkpoint, _registry(registry),
+                                  verb, loaded)
 
-  Args:
-    loaded: `load_run_experiment`'s result, if the caller has it already.
 
-  Returns:
-    (record, config, exp, step, state, options): config.json's record, the
-    preset's config and Experiment, the checkpoint's iteration, the train
-    state (leading seed axis for a sweep) and the run's RunOptions.
-
-  Raises:
-    UsageError: not a run folder or no such checkpoint (messages start with
-      'cannot {verb}').
-  """
-  record, config, exp = loaded or load_run_experiment(run_dir, registry, verb)
-  # Deferred: JAX is not needed for the checks above.
+def load_acting(run_dir: pathlib.Path, checkpoint: int | None,
+                seed_index: int, verb: str, registry: Any = None):
+  """(record, exp, step, one seed's train state) of a run folder."""
   import jax  # pylint: disable=import-outside-toplevel
-  from train import checkpoints as checkpoints_lib  # pylint: disable=import-outside-toplevel
-  from train import runner  # pylint: disable=import-outside-toplevel
-  runner.enable_compilation_cache()
-  options = runner.RunOptions(iterations=int(record.get('iterations', 1)),
-                              seeds=int(record.get('seeds', 1)),
-                              base_seed=int(record.get('seed', 0)))
-  directory = run_dir / run_folder.CHECKPOINTS
-  if not directory.is_dir():
-    raise UsageError(f'cannot {verb} {run_dir}: it has no checkpoints')
-  # Never saves, so the preservation policy never deletes anything.
-  ckpts = checkpoints_lib.Checkpoints(directory, create=False)
-  try:
-    steps = ckpts.all_steps()
-    if not steps:
-      raise UsageError(f'cannot {verb} {run_dir}: no complete checkpoint')
-    step = steps[-1] if checkpoint is None else checkpoint
-    if step not in steps:
-      raise UsageError(f'cannot {verb} {run_dir}: no checkpoint at '
-                       f'iteration {step} (there are '
-                       f'{", ".join(map(str, steps))})')
-    init, _ = runner.programs(exp, options.seeds)
-    abstract = jax.eval_shape(init, runner.seed_keys(options))
-    try:
-      state = ckpts.restore(step, abstract)
-    except (UsageError, NonFiniteError) as e:
-      # The restore's messages are written for a resume; a state with NaN
-      # or Inf is refused as well (it would measure 0 without a word).
-      raise type(e)(str(e).replace('cannot resume', f'cannot {verb}', 1)
-                    .replace(' to resume from it', f' to {verb} it')
-                    ) from None
-  finally:
-    ckpts.close()
-  return record, config, exp, step, state, options
+  loaded = load_run_experiment(run_dir, registry, verb)
+  record, _, exp = loaded
+  if exp.acting is None:
+    raise UsageError(f'preset {record["preset"]!r} has no acting policy to '
+                     f'{verb}')
+  record, _, exp, step, state, options = load_run_state(
+      run_dir, checkpoint, registry, verb, loaded=loaded)
+  if not 0 <= seed_index < options.seeds:
+    raise UsageError(f'--seed-index {seed_index} is not in the run\'s '
+                     f'{options.seeds} seeds')
+  if options.seeds > 1:
+    state = jax.tree.map(lambda x: x[seed_index], state)
+  return record, exp, step, state
 
 
 def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,

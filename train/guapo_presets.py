@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 import envs  # noqa: E402
 from envs import c_physics  # noqa: E402
 from mjx_scales import guapo, networks, sac  # noqa: E402
-from train import learning_curve  # noqa: E402
+from train import learning_curve, registry  # noqa: E402
 from train.experiment import Acting, Experiment, cycled  # noqa: E402
 
 
@@ -124,7 +124,7 @@ class PegInsertionTask:
 
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.presets._derived_preset`)."""
+  (`train.registry.derive_preset`)."""
   # The scripted baselines learn nothing: two iterations of 2 trials per
   # robot are Table 4.1's 30 trials (32), twice.
   scripted = dict(method='model_based', iterations=2, eval_episodes=2)
@@ -238,3 +238,7 @@ def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
           test_tasks=lambda key, num: env.make_tasks(key, cycled(
               jp.asarray(env.eval_goals(), jp.float32), num)),
           horizon=horizon))
+
+
+FAMILY = registry.Family(base=PegInsertionTask, build=build_experiment,
+                         presets=presets(registry.derive_preset))

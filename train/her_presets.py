@@ -21,7 +21,7 @@ from envs import planner
 from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
 from mjx_scales import sac
-from train import goal_plots
+from train import goal_plots, registry
 from train.experiment import Acting, Experiment, cycled
 
 
@@ -167,7 +167,7 @@ class HERGoalReach:
 
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.presets._derived_preset`)."""
+  (`train.registry.derive_preset`)."""
   return {
       # Fig. 4.3a's 'her' curve: four rooms, 300 steps, eps 1.
       'her_four_rooms': derive(
@@ -340,3 +340,7 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
       plot=goal_plots.goal_plotter(env, her_training.test_goals(
           env, config.num_eval_goals)),
       evaluate=evaluate_state, acting=acting)
+
+
+FAMILY = registry.Family(base=HERGoalReach, build=build_experiment,
+                         presets=presets(registry.derive_preset))

@@ -19,11 +19,13 @@ import jax
 import envs
 from envs import c_physics
 from mjx_scales import agent, distributions, hierarchy, networks, task_training
-from train import on_policy, skill_plots, skill_presets
+from train import on_policy, registry, run_folder, run_state, skill_plots
+from train import skill_presets
 from train.errors import UsageError
 from train.experiment import Acting, Experiment, own_tasks
 
 SKILL_KINDS = ('snn', 'multi_policy')
+_SKILL_REGISTRY = registry.Registry((skill_presets.FAMILY,))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +84,7 @@ class HierarchicalTask(on_policy.OnPolicyFields):
 
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.presets._derived_preset`)."""
+  (`train.registry.derive_preset`)."""
   # A.1's table: Gather batch 100k, paths of 5k, T = 10; mazes batch 1M,
   # paths of 10k, T = 500. The Snake (A.1, docs/reference-facts.md): Gather of
   # size 10 with paths in proportion; Maze 0 at s = 7, T = 500.
@@ -115,10 +117,16 @@ def load_skills(config: HierarchicalTask):
   """(skill, num_skills, skill config, checkpoint, robot) from the
   pretraining run folder; checkpoint is the iteration whose skills were
   loaded, robot the env they were trained in."""
-  from train import evaluate  # pylint: disable=import-outside-toplevel
   checkpoint = None if config.skill_checkpoint < 0 else config.skill_checkpoint
-  _, skill_config, _, step, state, options = evaluate.load_run_state(
-      pathlib.Path(config.skill_run), checkpoint, verb='load skills from')
+  run_dir = pathlib.Path(config.skill_run)
+  verb = 'load skills from'
+  # Only a skill-pretraining run holds skills: the registry to read it
+  # with is the skill family's.
+  if (run_folder.read_config(run_dir, verb).get('preset')
+      not in skill_presets.FAMILY.presets):
+    raise UsageError(f'{config.skill_run} is not a skill-pretraining run')
+  _, skill_config, _, step, state, options = run_state.load_run_state(
+      run_dir, checkpoint, _SKILL_REGISTRY, verb)
   if not isinstance(skill_config, skill_presets.SNNPretrain):
     raise UsageError(f'{config.skill_run} is not a skill-pretraining run')
   robot = skill_presets.make_env(skill_config)
@@ -187,3 +195,7 @@ def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:
           params=lambda state, num: state.params,
           test_tasks=own_tasks(task_env),
           horizon=horizon * config.switch_time))
+
+
+FAMILY = registry.Family(base=HierarchicalTask, build=build_experiment,
+                         presets=presets(registry.derive_preset))

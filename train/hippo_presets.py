@@ -19,7 +19,7 @@ import envs
 from envs import c_physics
 from envs import locomotion
 from mjx_scales import agent, hippo, networks, task_training
-from train import on_policy, skill_plots
+from train import on_policy, registry, skill_plots
 from train.experiment import Acting, Experiment, own_tasks
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
@@ -119,7 +119,7 @@ class HiPPOTask(on_policy.OnPolicyFields):
 
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.presets._derived_preset`)."""
+  (`train.registry.derive_preset`)."""
   rows = {
       'hippo_snake_gather': ({}, 'ch. 2.7 Figs. 2.9-2.11, A.2',
                              'HiPPO, p ~ U{5..15}, Snake Gather'),
@@ -219,3 +219,7 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
       plot=lambda out, history, arrays: skill_plots.plot_curves(
           os.path.join(out, 'return.png'), history,
           ('return', 'episode_steps')))
+
+
+FAMILY = registry.Family(base=HiPPOTask, build=build_experiment,
+                         presets=presets(registry.derive_preset))

@@ -36,7 +36,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from train import learning_curve, run_folder, skill_plots, video  # noqa: E402
+from train import evaluate, learning_curve, run_folder, skill_plots  # noqa: E402
+from train import video  # noqa: E402
 from train.errors import UsageError  # noqa: E402
 
 
@@ -183,7 +184,7 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
          registry: Any = None) -> list[pathlib.Path]:
   """Draws the pictures that apply to the run; returns their paths."""
   from train import her_presets, hier_presets, hippo_presets, skill_presets  # pylint: disable=import-outside-toplevel
-  record, exp, step, state = video.load_acting(
+  record, exp, step, state = evaluate.load_acting(
       run_dir, args.checkpoint, args.seed_index, 'draw pictures of',
       registry)
   config, acting = exp.config, exp.acting

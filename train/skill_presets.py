@@ -15,7 +15,7 @@ from typing import ClassVar
 import envs
 from envs import c_physics
 from mjx_scales import networks, skill_training, skills
-from train import on_policy, skill_plots
+from train import on_policy, registry, skill_plots
 from train.experiment import Acting, Experiment, own_tasks
 
 
@@ -81,7 +81,7 @@ class SNNPretrain(on_policy.OnPolicyFields):
 
 def presets(derive) -> dict[str, type]:
   """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.presets._derived_preset`)."""
+  (`train.registry.derive_preset`)."""
   rows = {
       # Fig. 2.5d: bilinear SNN with the MI bonus (the released scripts'
       # alpha_H 0.05, 5 cells per metre).
@@ -155,3 +155,7 @@ def build_experiment(config: SNNPretrain, name: str = '') -> Experiment:
           nets, config.num_skills, d, assign='cycle'),
                     params=lambda state, num: state.params,
                     test_tasks=own_tasks(env), horizon=horizon))
+
+
+FAMILY = registry.Family(base=SNNPretrain, build=build_experiment,
+                         presets=presets(registry.derive_preset))

@@ -18,8 +18,8 @@ import numpy as np
 
 from mjx_scales import curricula, goal_training, task_spaces
 from mjx_scales.curricula import brownian
-from train import presets as presets_lib
-from train import on_policy, start_plots
+from train import goal_presets as presets_lib
+from train import on_policy, registry, start_plots
 from train.experiment import Experiment
 
 START_CURRICULA = ('brownian', 'brownian_all', 'uniform', 'rejection',
@@ -231,3 +231,7 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
       plot=start_plots.start_plotter(env, space),
       evaluate=goal_training.evaluate_state(evaluate),
       acting=presets_lib.flat_acting(env, nets, space, horizon))
+
+
+FAMILY = registry.Family(base=StartReach, build=build_experiment,
+                         presets=presets(registry.derive_preset))

@@ -1,6 +1,8 @@
-"""`python -m train video RUN_DIR`: an mp4 of the trained policy, rendered headless.
+"""An mp4 of a trained policy, rendered headless (`python -m train video RUN_DIR`,
+train/video_command.py, and `--video-every` during training).
 
-Restores a checkpoint (train/evaluate.py's `load_run_state`), plays
+From one seed's train state (the command restores a checkpoint with
+train/run_state.py's `load_acting`) it plays
 `--episodes` episodes of the preset's acting policy (`Experiment.acting`)
 in one jitted rollout of the shared engine (mjx_scales/rollout.py), then,
 on the host, copies each step's MJX state into MjData and draws it with
@@ -14,14 +16,11 @@ Headless OpenGL: EGL, else OSMesa (train/gl_backend.py).
 
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
-import sys
 import warnings
 from typing import Any, Sequence
 
-from train import arguments
 from train import gl_backend
 
 gl_backend.choose()  # before MuJoCo is imported
@@ -463,92 +462,6 @@ def render_video(acting, state, out: pathlib.Path, key: jax.Array,
   write_contact_sheet(out.with_suffix('.png'), frames)
   return {'out': str(out), 'frames': len(frames), 'fps': fps,
           'stride': stride, 'episodes': summary}
-
-
-# -- the command ---------------------------------------------------------------
-
-
-def _parser() -> argparse.ArgumentParser:
-  parser = arguments.OneLineParser(
-      prog='python -m train video',
-      description='An mp4 (and a contact-sheet PNG beside it) of episodes '
-      'of a run\'s trained policy, rendered headless.')
-  parser.add_argument('run_dir', help='a run folder')
-  parser.add_argument('--out', required=True, help='the .mp4 to write')
-  parser.add_argument('--checkpoint', type=int, default=None,
-                      help='the iteration to restore (default: the latest)')
-  parser.add_argument('--episodes', type=int, default=1)
-  parser.add_argument('--task-from', choices=TASK_SOURCES, default='eval',
-                      help="the episodes' tasks: the preset's test points "
-                      "(eval, default), uniform feasible goals, or starts "
-                      'from rho_0')
-  parser.add_argument('--seed-index', type=int, default=0,
-                      help='which seed of a sweep (0: the first)')
-  parser.add_argument('--deterministic', action='store_true',
-                      help='act with the policy mean (default: sample)')
-  parser.add_argument('--key', type=int, default=0,
-                      help='PRNG seed of the episodes')
-  parser.add_argument('--width', type=int, default=320)
-  parser.add_argument('--height', type=int, default=240)
-  parser.add_argument('--stride', type=int, default=0,
-                      help='draw every N-th step (default: at most 400 '
-                      'frames an episode)')
-  parser.add_argument('--horizon', type=int, default=0,
-                      help='steps per episode (default: the preset\'s)')
-  return parser
-
-
-def load_acting(run_dir: pathlib.Path, checkpoint: int | None,
-                seed_index: int, verb: str, registry: Any = None):
-  """(record, exp, step, one seed's train state) of a run folder."""
-  from train import evaluate  # pylint: disable=import-outside-toplevel
-  loaded = evaluate.load_run_experiment(run_dir, registry, verb)
-  record, _, exp = loaded
-  if exp.acting is None:
-    raise UsageError(f'preset {record["preset"]!r} has no acting policy to '
-                     f'{verb}')
-  record, _, exp, step, state, options = evaluate.load_run_state(
-      run_dir, checkpoint, registry, verb, loaded=loaded)
-  if not 0 <= seed_index < options.seeds:
-    raise UsageError(f'--seed-index {seed_index} is not in the run\'s '
-                     f'{options.seeds} seeds')
-  if options.seeds > 1:
-    state = jax.tree.map(lambda x: x[seed_index], state)
-  return record, exp, step, state
-
-
-def _check_size(width: int, height: int) -> None:
-  if width < 16 or height < 16 or width % 16 or height % 16:
-    raise UsageError(f'--width and --height must be multiples of 16 (the '
-                     f'video codec\'s blocks), got {width}x{height}')
-
-
-def main(argv: Sequence[str], registry: Any = None) -> int:
-  args = _parser().parse_args(list(argv))
-  if args.episodes < 1:
-    raise UsageError(f'--episodes must be at least 1, got {args.episodes}')
-  _check_size(args.width, args.height)
-  out = pathlib.Path(args.out)
-  if out.suffix != '.mp4':
-    raise UsageError(f'--out must end in .mp4, got {out}')
-  reason = gl_backend.unavailable()
-  if reason:
-    raise UsageError(f'cannot render: {reason}')
-  _, exp, step, state = load_acting(pathlib.Path(args.run_dir),
-                                    args.checkpoint, args.seed_index,
-                                    'video', registry)
-  summary = render_video(
-      exp.acting, state, out, jax.random.PRNGKey(args.key), args.episodes,
-      args.task_from, args.deterministic, args.width, args.height,
-      args.stride, args.horizon or None)
-  for k, row in enumerate(summary['episodes']):
-    print(f'episode {k + 1}: return {row["return"]:.3f}, '
-          f'{"success" if row["success"] else "no success"}, '
-          f'{row["steps"]} steps')
-  print(f'wrote {out} ({summary["frames"]} frames at {summary["fps"]:.1f} '
-        f'fps, checkpoint {step}) and {out.with_suffix(".png")}')
-  sys.stdout.flush()
-  return 0
 
 
 # -- during training -----------------------------------------------------------

@@ -1,0 +1,366 @@
+"""Goal-reaching presets: the point-mass quick start and the Goal GAN
+experiments of ch. 3.3-3.5, each citing the thesis section it reproduces.
+
+A preset is a frozen dataclass whose defaults are the experiment; command-line
+overrides replace fields (`--num_envs 128`). `build_experiment(config)` turns
+one into the launcher's `Experiment`. `PolicyTraining` and the helpers below
+it are shared with the reverse-curriculum presets (train/start_presets.py);
+train/presets.py gathers every family into the registry.
+"""
+
+import dataclasses
+from typing import ClassVar
+
+import numpy as np
+
+import envs
+from envs import c_physics
+from mjx_scales import agent, goal_training, networks, task_spaces
+from mjx_scales import curricula
+from train import goal_plots, on_policy, registry
+from train.experiment import Acting, Experiment, cycled
+
+# 'uniform_feasible' samples the feasible goals directly (a sanity baseline,
+# not in the thesis); the rest are ch. 3.5 / A.3's methods.
+CURRICULA = ('uniform_feasible', 'uniform', 'goal_gan', 'gan_fit_all',
+             'learning_progress', 'rejection', 'sagg_riac', 'self_play')
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyTraining(on_policy.OnPolicyFields):
+  """What every curriculum experiment shares: the task, rollouts, networks
+  and the policy optimiser (TRPO, the thesis's, or PPO)."""
+
+  thesis_ref: ClassVar[str] = 'ch. 3.3'
+  description: ClassVar[str] = 'policy training'
+
+  task: str = 'point_2d'
+  reward: str = 'indicator'
+  seed: int = 0
+  # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
+  # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
+  physics: str = 'auto'
+  iterations: int = 40
+  # Rollouts: episodes per policy iteration and policy iterations per outer
+  # iteration (A.3: 5). 64 episodes x 400 steps is close to rllab's 20k batch.
+  num_envs: int = 64
+  horizon: int = 0  # 0: the task's own episode length.
+  # Episodes queued per env: one that ends early starts the next, as in
+  # rllab's batch of env steps. 1: exactly num_envs episodes per iteration.
+  episodes_per_env: int = 1
+  policy_iterations: int = 5
+  # Networks (A.3: policy 32x32 tanh).
+  hidden: tuple[int, ...] = (32, 32)
+  value_hidden: tuple[int, ...] = (64, 64)
+  init_std: float = 0.5
+  learn_std: bool = True
+  normalize_obs: bool = True
+  gae_lambda: float = 0.95
+  eval_every: int = 5
+  # PPO: without the entropy bonus PPO shrinks its std before the sparse
+  # reward is found and stalls near 0.3 coverage (measured on point_2d).
+  learning_rate: float = 1e-3
+  entropy_coef: float = 0.005
+  # Good / GOID bounds on the success rate (ch. 3.4, 3.6: 0.1 and 0.9).
+  r_min: float = 0.1
+  r_max: float = 0.9
+
+  def validate(self) -> None:
+    _check_choice('task', self.task, envs.ALL_ENVS)
+    _check_choice('reward', self.reward, ('indicator', 'l2'))
+    c_physics.check(self.physics)
+    self.validate_optimizer()
+    for name in ('iterations', 'num_envs', 'episodes_per_env',
+                 'policy_iterations', 'eval_every'):
+      _check_positive(name, getattr(self, name))
+    if self.horizon < 0:
+      raise ValueError(f'horizon must be >= 0 (0: task default), got '
+                       f'{self.horizon}')
+    if not self.hidden or any(w <= 0 for w in self.hidden):
+      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
+    if not self.init_std > 0.0:
+      raise ValueError(f'init_std must be > 0, got {self.init_std}')
+    if self.ppo_minibatches > self.num_envs * max(self.horizon, 1):
+      raise ValueError('ppo_minibatches exceeds the samples per iteration')
+    if not 0.0 <= self.r_min < self.r_max <= 1.0:
+      raise ValueError(f'need 0 <= r_min < r_max <= 1, got {self.r_min}, '
+                       f'{self.r_max}')
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalReach(PolicyTraining):
+  """Goal-conditioned reaching with a sparse indicator reward (ch. 3.3)."""
+
+  thesis_ref: ClassVar[str] = 'ch. 3.3, Eq. 3.1-3.3'
+  description: ClassVar[str] = 'goal reaching, uniform feasible goals'
+
+  curriculum: str = 'uniform_feasible'
+  num_goals: int = 300  # A.3: 200 generated + 100 replayed.
+  # Goal GAN (ch. 3.4, A.3).
+  num_new_goals: int = 200  # generated; num_goals - num_new_goals replayed.
+  goal_noise: float = 1.0  # A.3: unit-variance noise on generated goals.
+  gan_iterations: int = 200  # A.3.
+  gan_pretrain_iterations: int = 500
+  gan_generator_target: float = 0.0  # c of Eq. 3.5 (a = -1, b = 1).
+  replay_eps: float = 0.0  # 0: the task's success radius (A.3).
+  # 'training' (the thesis's approximation) or 'fresh' (A.3's true labels).
+  label_source: str = 'training'
+  label_episodes: int = 3
+  # Asymmetric self-play: Alice's step budget (the thesis gives none; the
+  # task's horizon halved leaves Bob room to be slower than her).
+  alice_horizon: int = 200
+
+  def validate(self) -> None:
+    super().validate()
+    _check_positive('alice_horizon', self.alice_horizon)
+    _check_choice('curriculum', self.curriculum, CURRICULA)
+    _check_positive('num_goals', self.num_goals)
+    _check_choice('label_source', self.label_source, ('training', 'fresh'))
+    if self.num_envs * self.policy_iterations < self.num_goals:
+      raise ValueError(
+          f'num_envs * policy_iterations = {self.num_envs} * '
+          f'{self.policy_iterations} must be >= num_goals = {self.num_goals} '
+          'so that every proposed goal gets an episode')
+    if not 0 < self.num_new_goals <= self.num_goals:
+      raise ValueError('num_new_goals must be in 1..num_goals')
+    if self.goal_noise < 0 or self.replay_eps < 0:
+      raise ValueError('goal_noise and replay_eps must be >= 0')
+    _check_positive('gan_iterations', self.gan_iterations)
+    _check_positive('label_episodes', self.label_episodes)
+
+
+@dataclasses.dataclass(frozen=True)
+class PointMassPPO(GoalReach):
+  thesis_ref: ClassVar[str] = 'ch. 3.3 (Eq. 3.3 coverage), A.3 point mass'
+  description: ClassVar[str] = ('PPO, 2-D point mass, goals uniform over the '
+                                'feasible strip: the quick-start run')
+  algo: str = 'ppo'
+  # Seed 0 reached 0.98 at 40 on one CPU kind and 0.58 at 40 (0.90 at 50,
+  # 1.0 at 60) on another, whose float rounding differs; seeds 1-3 there
+  # reached 1.0 by 30. 60 leaves margin on both.
+  iterations: int = 60
+
+
+@dataclasses.dataclass(frozen=True)
+class PointMassTRPO(GoalReach):
+  thesis_ref: ClassVar[str] = 'ch. 3.3-3.4 (TRPO+GAE), A.3 point mass'
+  description: ClassVar[str] = ('TRPO (KL 0.01, CG, line search), 2-D point '
+                                'mass, goals uniform over the feasible strip')
+  algo: str = 'trpo'
+
+
+# Goal GAN experiments of ch. 3.5: one config per task (values from A.3, or
+# docs/reference-facts.md where the thesis is silent), crossed with every
+# method.
+_GOAL_TASKS = {
+    # Fig. 3.7: N-dim point mass; A.3: horizon 400, 100 episodes per policy
+    # iteration, policy 32x32 tanh, discount 0.998, GAE lambda 0.995.
+    # 4 queued episodes per env give each goal A.3's "at most four attempts"
+    # (with one, a goal's 1-2 episodes can only read 0, 0.5 or 1). Measured
+    # on CPU, seeds 0-4, coverage at 200: N = 2 0.987 +- 0.010, N = 3
+    # 0.977 +- 0.021, never below 0.92 after 50; with one episode 0.939 and
+    # 0.949, with dips to 0.66-0.72.
+    # N = 4 keeps A.3's unit goal noise too: on the current code 5 seeds read
+    # 0.986 +- 0.015 at 200 against 0.961 +- 0.042 over 10 seeds with 0.1,
+    # and under 0.1 the GAN fit all ablation matched Goal GAN, unlike
+    # Fig. 3.7 (CPU, 2026-12-16). Its GAN methods train G towards c = 1
+    # (the original code's generator loss, docs/reference-facts.md) instead
+    # of Eq. 3.5's c = 0: with noise 0.1, 5 seeds read 0.953 +- 0.030 at 200
+    # with it and 0.898 +- 0.113 without (H200, 2026-12-16); c = 0 with unit
+    # noise is not measured.
+    **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
+                          episodes_per_env=4,
+                          **({'gan': dict(gan_generator_target=1.0)}
+                             if n == 4 else {}),
+                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3, 4)},
+    # N = 5 and 6 depart from A.3's unit goal noise (docs/experiment_log.md): on
+    # older code it threw most generated goals off the N - 2 +-0.3 slabs
+    # (N = 6: 99.5 %, 0.53 coverage at 200), and 0.1 left 19 % of them GOID,
+    # the thesis's ~20 %; 5 seeds at 200 read N = 5 0.971, N = 6 0.893
+    # (H200, 2026-12-16). Unit noise on the current code, 3 seeds at 200:
+    # N = 5 0.803, N = 6 0.681 (CPU, 2026-12-16 and 2026-12-18).
+    **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
+                          goal_noise=0.1, episodes_per_env=4,
+                          ref='ch. 3.5 Fig. 3.7, A.3') for n in (5, 6)},
+    # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (horizon 500, batch
+    # 20k, fixed std: docs/reference-facts.md). 4 queued episodes per env give
+    # A.3's "at most four attempts" per goal; measured on CPU, seeds 0 and 1:
+    # coverage 0.977 +- 0.020 at 100 against 0.887 +- 0.061 with one.
+    'multipath': dict(task='point_multi_path_maze', iterations=100,
+                      num_envs=100, learn_std=False, episodes_per_env=4,
+                      ref='ch. 3.5 Figs. 3.5, 3.6, A.13'),
+    # Figs. 3.2a, A.11, A.12: Free Ant; 3.2b, 3.3, 3.4: Ant U-maze
+    # (docs/reference-facts.md: horizon 500, batch 100k = 200 episodes,
+    # policy 64x64).
+    'free_ant': dict(task='ant_free', iterations=300, num_envs=200,
+                     hidden=(64, 64), goal_noise=0.3,
+                     ref='ch. 3.5 Figs. 3.2a, A.11, A.12'),
+    'ant_maze': dict(task='ant_u_maze', iterations=300, num_envs=200,
+                     hidden=(64, 64), goal_noise=0.5,
+                     ref='ch. 3.5 Figs. 3.2b, 3.3, 3.4'),
+}
+_GOAL_METHODS = {
+    'goalgan': dict(curriculum='goal_gan', what='Goal GAN (Algorithm 4)'),
+    'goalgan_true_labels': dict(curriculum='goal_gan', label_source='fresh',
+                                what='Goal GAN, labels from fresh rollouts'),
+    'gan_fit_all': dict(curriculum='gan_fit_all', what='GAN fit all ablation'),
+    'learning_progress': dict(curriculum='learning_progress',
+                              what='Goal GAN, learning-progress labels'),
+    'rejection': dict(curriculum='rejection',
+                      what='Rejection Sampling oracle'),
+    'uniform': dict(curriculum='uniform', what='Uniform Sampling'),
+    'uniform_l2': dict(curriculum='uniform', reward='l2',
+                       what='Uniform Sampling with L2 reward'),
+    'sagg_riac': dict(curriculum='sagg_riac', what='SAGG-RIAC (Algorithm 9)'),
+    'self_play': dict(curriculum='self_play',
+                      what='Asymmetric Self-play (Alice proposes, Bob learns)'),
+}
+# rllab's GaussianMLPPolicy starts at std 1 (docs/reference-facts.md, Goal
+# GAN);
+# measured on point_4d, seed 0: coverage 0.91 at iteration 40 against 0.57
+# with the base config's 0.5.
+_THESIS_GOAL_DEFAULTS = dict(algo='trpo', gamma=0.998, gae_lambda=0.995,
+                             init_std=1.0)
+
+
+# The curricula that train a Goal GAN, and the label each trains it on.
+_GAN_LABEL_MODES = {'goal_gan': 'goid', 'gan_fit_all': 'fit_all',
+                    'learning_progress': 'learning_progress'}
+GAN_CURRICULA = tuple(_GAN_LABEL_MODES)
+
+
+def _goal_preset(task_name, method_name):
+  spec = dict(_THESIS_GOAL_DEFAULTS, **_GOAL_TASKS[task_name],
+              **_GOAL_METHODS[method_name])
+  ref, what = spec.pop('ref'), spec.pop('what')
+  # A task's GAN settings reach only the methods that have a GAN.
+  gan_settings = spec.pop('gan', {})
+  if spec['curriculum'] in GAN_CURRICULA:
+    spec.update(gan_settings)
+  return registry.derive_preset(GoalReach, f'{method_name}_{task_name}', spec, ref,
+                         f'{what}, {spec["task"]}')
+
+
+def _check_choice(name, value, choices):
+  if value not in choices:
+    raise ValueError(f'unknown {name} {value!r}; choose from '
+                     f'{", ".join(choices)}')
+
+
+def _check_positive(name, value):
+  if value <= 0:
+    raise ValueError(f'{name} must be a positive integer, got {value}')
+
+
+def make_env(config):
+  """The task env of any preset's config (its reward and physics step, if
+  the config sets them)."""
+  overrides = {}
+  if hasattr(config, 'physics'):
+    overrides['physics'] = config.physics
+  if hasattr(config, 'reward'):
+    overrides['reward'] = config.reward
+  if getattr(config, 'sim_dt', 0.0):
+    overrides['sim_dt'] = config.sim_dt
+  return envs.make(config.task, **overrides)
+
+
+def make_curriculum(config: GoalReach, env):
+  """The curriculum and the extra inputs its update/propose take."""
+  num = config.num_goals
+  low, high = env.goal_bounds()
+  if config.curriculum == 'uniform_feasible':
+    return curricula.make_uniform(env.sample_goals, num), (), ()
+  if config.curriculum == 'uniform':
+    return curricula.make_uniform(env.sample_goal_space, num), (), ()
+  if config.curriculum == 'rejection':
+    return curricula.make_rejection_oracle(env.sample_goals, num), (), (
+        'estimate_returns',)
+  if config.curriculum == 'self_play':
+    # Alice starts where Bob does and proposes where she stops (A.3).
+    from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
+    horizon = config.horizon or env.config.episode_length
+    return alice.make_alice(env, task_spaces.goal_space(env), num_points=num,
+                            alice_horizon=config.alice_horizon,
+                            reward_scale=1.0 / horizon), (
+                                'episode_steps',), ()
+  if config.curriculum == 'sagg_riac':
+    start = np.asarray(env.achieved_goal_of_start())
+    return curricula.make_sagg_riac(
+        low, high, num_goals=num, start=start,
+        reach_eps=env.goal_eps), ('achieved',), ()
+  label_mode = _GAN_LABEL_MODES[config.curriculum]
+  gan = curricula.make_goal_gan(
+      low, high, num_new=config.num_new_goals,
+      num_replay=num - config.num_new_goals, r_min=config.r_min,
+      r_max=config.r_max, goal_noise=config.goal_noise,
+      gan_iterations=config.gan_iterations,
+      pretrain_iterations=config.gan_pretrain_iterations,
+      generator_target=config.gan_generator_target,
+      replay_eps=config.replay_eps or env.goal_eps, label_mode=label_mode)
+  update_inputs = ('returns_before',) if label_mode == 'learning_progress' \
+      else ()
+  return gan, update_inputs, ()
+
+
+def make_nets(config: PolicyTraining, env) -> networks.ActorCritic:
+  return networks.ActorCritic(
+      networks.gaussian_policy(env.observation_size, env.action_size,
+                               config.hidden, config.activation,
+                               config.init_std, config.learn_std),
+      networks.value_net(env.observation_size, config.value_hidden,
+                         config.activation))
+
+
+def training_config(config: PolicyTraining, horizon: int,
+                    update_inputs: tuple[str, ...],
+                    propose_inputs: tuple[str, ...],
+                    **extra) -> goal_training.GoalTrainingConfig:
+  """The curriculum trainer's settings from a goal or start preset."""
+  return goal_training.GoalTrainingConfig(
+      num_envs=config.num_envs, horizon=horizon,
+      episodes_per_env=config.episodes_per_env,
+      policy_iterations=config.policy_iterations, gamma=config.gamma,
+      gae_lambda=config.gae_lambda, eval_every=config.eval_every,
+      label_episodes=config.label_episodes,
+      normalize_observations=config.normalize_obs,
+      update_inputs=update_inputs, propose_inputs=propose_inputs, **extra)
+
+
+def build_experiment(config: GoalReach, name: str = '') -> Experiment:
+  """The launcher's Experiment for a goal (Goal GAN) preset."""
+  config.validate()
+  env = make_env(config)
+  horizon = config.horizon or env.config.episode_length
+  nets = make_nets(config, env)
+  curriculum, update_inputs, propose_inputs = make_curriculum(config, env)
+  training = training_config(config, horizon, update_inputs, propose_inputs,
+                             label_source=config.label_source)
+  init, step, evaluate = goal_training.make_goal_trainer(
+      env, nets, on_policy.make_optimizer(config, nets), curriculum, training)
+  return Experiment(
+      name=name or config.__class__.__name__, config=config, init=init,
+      step=step, num_iterations=config.iterations,
+      env_steps_per_iteration=goal_training.steps_per_iteration(
+          training, curriculum, env),
+      task_metric='coverage',
+      plot=goal_plots.goal_plotter(env),
+      evaluate=goal_training.evaluate_state(evaluate),
+      acting=flat_acting(env, nets, task_spaces.goal_space(env), horizon))
+
+
+def flat_acting(env, nets, space, horizon: int) -> Acting:
+  """The Acting of a flat policy trained on a task space's points."""
+  eval_points = space.eval_points
+  return Acting(
+      env=env, policy=lambda d: agent.make_policy(nets, d),
+      params=lambda state, num: state.params,
+      test_tasks=lambda key, num: space.to_tasks(
+          key, cycled(eval_points, num)), horizon=horizon)
+
+
+FAMILY = registry.Family(
+    base=GoalReach, build=build_experiment,
+    presets={'point_ppo': PointMassPPO, 'point_trpo': PointMassTRPO,
+             **{f'{method}_{task}': _goal_preset(task, method)
+                for task in _GOAL_TASKS for method in _GOAL_METHODS}})

@@ -1,0 +1,96 @@
+"""The preset registry: named configs, and which family builds each one.
+
+Below every method family: a family (train/*_presets.py) declares its
+presets and its builder as a `Family`; train/presets.py gathers the families
+into the launcher's `Registry`. Nothing here imports a family.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
+
+from train.errors import UsageError
+
+if TYPE_CHECKING:
+  from train.experiment import Experiment
+
+# Where the derived preset classes say they live: the module whose PRESETS
+# names them (config.json's config_class).
+PRESETS_MODULE = 'train.presets'
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+  """One method family: every preset's config is an instance of `base`, and
+  `build(config, name)` turns it into an Experiment."""
+
+  base: type
+  build: Callable[[Any, str], Experiment]
+  presets: Mapping[str, type]
+
+
+class Registry:
+  """The launcher's registry (what `train.cli.main` takes): `PRESETS`, name
+  -> config class, and `build_experiment`."""
+
+  def __init__(self, families: Iterable[Family]):
+    self.families = tuple(families)
+    self.PRESETS: dict[str, type] = {}  # pylint: disable=invalid-name
+    for family in self.families:
+      for name, cls in family.presets.items():
+        if name in self.PRESETS:
+          raise ValueError(f'preset {name!r} is defined twice')
+        self.PRESETS[name] = cls
+
+  def build_experiment(self, config: Any, name: str = '') -> Experiment:
+    """The Experiment of a preset's config, built by the family whose base
+    it is an instance of, with physics 'auto' resolved for this host."""
+    config = resolve_physics(config)
+    for family in self.families:
+      if isinstance(config, family.base):
+        return family.build(config, name)
+    raise TypeError(f'{type(config).__name__} is in no preset family')
+
+
+def derive_preset(base: type, name: str, spec: Mapping[str, Any], ref: str,
+                  what: str) -> type:
+  """A frozen subclass of `base` whose defaults are `spec`."""
+  fields = {k: (type(getattr(base, k)), v) for k, v in spec.items()}
+  namespace = {'__annotations__': {k: t for k, (t, _) in fields.items()},
+               **{k: v for k, (_, v) in fields.items()},
+               'thesis_ref': ref, 'description': what,
+               '__module__': PRESETS_MODULE}
+  return dataclasses.dataclass(frozen=True)(type(name, (base,), namespace))
+
+
+def preset_class(registry: Any, name: str) -> type:
+  """`registry.PRESETS[name]`, or a one-line UsageError naming the closest."""
+  presets = registry.PRESETS
+  if name not in presets:
+    close = difflib.get_close_matches(name, list(presets), n=1)
+    hint = f'; did you mean {close[0]!r}?' if close else ''
+    # Name them all only while the list is short enough to read in a line.
+    known = (f'known: {", ".join(sorted(presets))}; ' if len(presets) <= 8
+             else f'{len(presets)} presets; ')
+    raise UsageError(f'unknown preset {name!r}{hint} ({known}see '
+                     '`python -m train list`)')
+  return presets[name]
+
+
+def resolve_physics(config):
+  """`config` with physics 'auto' replaced by the backend it means here, so
+  that the experiment, and the run's config.json, name the one that ran."""
+  physics = getattr(config, 'physics', None)
+  if physics is None:
+    return config
+  # Deferred: the launcher's --help and its one-line errors need no JAX.
+  import envs  # pylint: disable=import-outside-toplevel
+  from envs import c_physics  # pylint: disable=import-outside-toplevel
+  task = getattr(config, 'task', None) or getattr(config, 'env', None)
+  faster = (task in envs.ALL_ENVS
+            and envs.registry.env_class(task).mjx_faster_on_cpu)
+  resolved = c_physics.resolve(physics, faster)
+  return config if resolved == physics else dataclasses.replace(
+      config, physics=resolved)
