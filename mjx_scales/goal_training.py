@@ -26,7 +26,9 @@ from mjx_scales.ppo import PolicyOptimizer
 
 @dataclasses.dataclass(frozen=True)
 class GoalTrainingConfig:
-  num_envs: int = 256  # envs per policy iteration, each `horizon` steps.
+  # Envs per policy iteration, each `horizon` steps: 64 x 400 is close to
+  # rllab's 20k-step batch (A.3), the goal presets' default.
+  num_envs: int = 64
   horizon: int = 400
   # Tasks queued per env: an env whose episode ends early starts the next
   # (rllab's batch of steps, not of episodes). 1: one episode per env.

@@ -19,7 +19,9 @@ class PPOConfig:
   value_learning_rate: float = 1e-3
   clip_eps: float = 0.2
   entropy_coef: float = 0.0
-  epochs: int = 10
+  # 4 epochs of 4 minibatches, the on-policy presets' PPO (point_ppo);
+  # HiPPO's A.2 full-batch 10 is hippo.HiPPOConfig's.
+  epochs: int = 4
   num_minibatches: int = 4
   max_grad_norm: float = 0.5
   # Penalty on Gaussian means beyond the action box (agent.mean_excess).

@@ -180,7 +180,7 @@ def test_alice_learns_against_synthetic_bob():
   space = task_spaces.goal_space(env)
   cur = alice_lib.make_alice(
       env, space, num_points=num, alice_horizon=horizon, hidden=(32, 32),
-      ppo_config=ppo.PPOConfig(learning_rate=3e-3),
+      ppo_config=ppo.PPOConfig(learning_rate=3e-3, epochs=10),
       reward_scale=1.0 / max_time, stop_threshold=1.5,
       obs_fn=lambda s: jnp.concatenate([s.data.qpos, s.data.qvel]))
   goal = jnp.asarray(jax.jit(env.achieved_goal_of_start)())

@@ -40,6 +40,10 @@ from mjx_scales.curricula import labels as labels_lib
 from mjx_scales.curricula.base import Curriculum
 from mjx_scales.curricula.self_play import alice_reward
 
+# Alice's PPO (the thesis gives none): 10 epochs of 4 minibatches, the
+# settings the self-play presets were measured with.
+ALICE_PPO = ppo.PPOConfig(epochs=10)
+
 
 @struct.dataclass
 class AliceEpisodes:
@@ -124,7 +128,7 @@ def make_alice(env, space, *, num_points: int, alice_horizon: int,
     num_points: Alice episodes (= proposed points) per outer iteration.
     alice_horizon: T_A, her step budget.
     hidden: her policy and value MLPs.
-    ppo_config: her PPO settings (default `ppo.PPOConfig()`).
+    ppo_config: her PPO settings (default `ALICE_PPO`).
     reward_scale: gamma of Eq. 2 (e.g. 1 / Bob's horizon keeps R_A in [0, 1],
       which the value net fits faster).
     stop_threshold: STOP fires where the stop coordinate exceeds it; with
@@ -141,7 +145,7 @@ def make_alice(env, space, *, num_points: int, alice_horizon: int,
     key, **unused) -> (points [num_points, d], state); update(state, key,
     points, returns, *, episode_steps [num_points]) -> (state, metrics).
   """
-  ppo_config = ppo_config or ppo.PPOConfig()
+  ppo_config = ppo_config or ALICE_PPO
   obs_fn = obs_fn or (lambda state: state.obs)
   action_size = env.action_size + 1
   d = space.point_size
