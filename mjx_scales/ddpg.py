@@ -19,7 +19,7 @@ from flax import struct
 
 from mjx_scales import normalizer, replay
 from mjx_scales.networks import Network
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,7 +21,7 @@ from flax import struct
 from mjx_scales import agent, networks, normalizer, rollout, sweep
 from mjx_scales import task_spaces
 from mjx_scales.curricula.base import Curriculum
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 
 @dataclasses.dataclass(frozen=True)

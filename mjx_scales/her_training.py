@@ -28,7 +28,7 @@ from flax import struct
 from mjx_scales import ddpg, normalizer, replay, rollout, sac, sweep
 from mjx_scales import discriminator as discriminator_lib
 from mjx_scales.goal_training import last_eval_iteration
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,7 +21,8 @@ import jax.numpy as jp
 import optax
 from flax import struct
 
-from mjx_scales import agent, distributions, gae, networks, normalizer, ppo
+from mjx_scales import agent, distributions, gae, networks, normalizer
+from mjx_scales import optimizers, ppo
 from mjx_scales import rollout, skills, task_training
 
 
@@ -312,7 +313,7 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
     metrics['skill_overlap'] = overlap
     return params, HiPPOState(opt), metrics
 
-  return ppo.PolicyOptimizer(init, update)
+  return optimizers.PolicyOptimizer(init, update)
 
 
 def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jp
 import optax
 from flax import struct
 
-from mjx_scales import agent, networks, normalizer
+from mjx_scales import agent, networks, normalizer, optimizers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,14 +32,6 @@ class PPOConfig:
 class PPOState:
   policy_opt: Any
   value_opt: Any
-
-
-class PolicyOptimizer(NamedTuple):
-  """init(params) -> opt_state; update(params, opt_state, batch, key) ->
-  (params, opt_state, metrics). Shared by PPO and TRPO."""
-
-  init: Any
-  update: Any
 
 
 def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
@@ -64,7 +56,7 @@ def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
                 'approx_kl': approx_kl, 'clip_fraction': clip_frac}
 
 
-def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> PolicyOptimizer:
+def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> optimizers.PolicyOptimizer:
   policy_tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
                           optax.adam(config.learning_rate))
   value_tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
@@ -104,4 +96,4 @@ def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> PolicyOptimizer:
     return (params, PPOState(policy_opt, value_opt),
             jax.tree.map(jp.mean, metrics))
 
-  return PolicyOptimizer(init, update)
+  return optimizers.PolicyOptimizer(init, update)

@@ -20,7 +20,7 @@ from flax import struct
 
 from mjx_scales import ddpg, distributions, normalizer, replay
 from mjx_scales.networks import Network, activation
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 _LOG_STD_RANGE = (-5.0, 2.0)
 

@@ -17,7 +17,7 @@ import jax.numpy as jp
 
 from mjx_scales import agent, networks, normalizer, rollout, skills
 from mjx_scales import task_training
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,7 @@ import jax.numpy as jp
 from flax import struct
 
 from mjx_scales import agent, networks, normalizer, rollout
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 # transform(traj, final_obs) -> (traj, final_obs, metrics): rewrites the
 # batch before advantages (e.g. adds a reward bonus, appends a latent).

@@ -13,7 +13,7 @@ from flax import struct
 from jax.flatten_util import ravel_pytree
 
 from mjx_scales import agent, networks, normalizer
-from mjx_scales.ppo import PolicyOptimizer
+from mjx_scales.optimizers import PolicyOptimizer
 
 
 @dataclasses.dataclass(frozen=True)
