@@ -112,7 +112,6 @@ def test_importing_any_module_starts_no_backend():
       import importlib, pkgutil
       import jax._src.xla_bridge as xla_bridge
       import benchmarks, envs, mjx_scales, train
-      import train.presets  # before start_presets, which it imports
       for package in (mjx_scales, envs, train, benchmarks):
         for module in pkgutil.walk_packages(package.__path__,
                                             package.__name__ + '.'):
