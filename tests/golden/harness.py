@@ -196,15 +196,21 @@ def host() -> dict[str, str]:
   """What bit-identical metrics depend on besides the code: the CPU and the
   compiler."""
   import importlib.metadata  # pylint: disable=import-outside-toplevel
-  model = platform.processor()
+  model, flags = platform.processor(), set()
   try:
     for line in pathlib.Path('/proc/cpuinfo').read_text().splitlines():
-      if line.startswith('model name'):
-        model = line.partition(':')[2].strip()
+      key, _, value = line.partition(':')
+      if key.strip() == 'model name' and not flags:
+        model = value.strip()
+      if key.strip() == 'flags':
+        flags = set(value.split())
         break
   except OSError:
     pass
+  # XLA compiles for the host's vector units: these change the floats.
+  vector = [f for f in ('avx', 'avx2', 'fma', 'avx512f') if f in flags]
   return {'machine': platform.machine(), 'cpu': model,
+          'vector': ' '.join(vector),
           **{p: importlib.metadata.version(p)
              for p in ('jax', 'jaxlib', 'mujoco', 'mujoco-mjx')}}
 

@@ -96,12 +96,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.configs:
       return 0
   golden = harness.read(harness.FIRST_ITERATION)
-  if golden and golden.get('host') != harness.host():
-    print(f'note: the records were made on {golden.get("host")}; this host '
-          f'is {harness.host()}', flush=True)
   todo = args.only or names
   if args.missing:
     todo = [n for n in todo if n not in golden.get('presets', {})]
+  if golden.get('presets') and golden.get('host') != harness.host():
+    if set(todo) != set(names):
+      parser.error(f'the records were made on {golden.get("host")}, this '
+                   f'host is {harness.host()}: one file holds one host\'s '
+                   'records, so regenerate every preset here (no --only, '
+                   'no --missing)')
+    harness.write(harness.FIRST_ITERATION, {})
   with tempfile.TemporaryDirectory(prefix='golden_jax_cache_') as cache:
     failed = _first_iterations(todo, args.timeout, cache)
   return 1 if failed else 0
