@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jp
 import optax
 from flax import struct
 
-from mjx_scales import agent, networks, normalizer
+from mjx_scales import agent, networks, normalizer, optimizers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,7 +19,9 @@ class PPOConfig:
   value_learning_rate: float = 1e-3
   clip_eps: float = 0.2
   entropy_coef: float = 0.0
-  epochs: int = 10
+  # 4 epochs of 4 minibatches, the on-policy presets' PPO (point_ppo);
+  # HiPPO's A.2 full-batch 10 is hippo.HiPPOConfig's.
+  epochs: int = 4
   num_minibatches: int = 4
   max_grad_norm: float = 0.5
   # Penalty on Gaussian means beyond the action box (agent.mean_excess).
@@ -30,14 +32,6 @@ class PPOConfig:
 class PPOState:
   policy_opt: Any
   value_opt: Any
-
-
-class PolicyOptimizer(NamedTuple):
-  """init(params) -> opt_state; update(params, opt_state, batch, key) ->
-  (params, opt_state, metrics). Shared by PPO and TRPO."""
-
-  init: Any
-  update: Any
 
 
 def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
@@ -62,7 +56,7 @@ def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
                 'approx_kl': approx_kl, 'clip_fraction': clip_frac}
 
 
-def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> PolicyOptimizer:
+def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> optimizers.PolicyOptimizer:
   policy_tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
                           optax.adam(config.learning_rate))
   value_tx = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
@@ -102,4 +96,4 @@ def make_ppo(nets: networks.ActorCritic, config: PPOConfig) -> PolicyOptimizer:
     return (params, PPOState(policy_opt, value_opt),
             jax.tree.map(jp.mean, metrics))
 
-  return PolicyOptimizer(init, update)
+  return optimizers.PolicyOptimizer(init, update)

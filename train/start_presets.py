@@ -18,8 +18,8 @@ import numpy as np
 
 from mjx_scales import curricula, goal_training, task_spaces
 from mjx_scales.curricula import brownian
-from train import presets as presets_lib
-from train import on_policy, start_plots
+from train import goal_presets as presets_lib
+from train import on_policy, registry, start_plots
 from train.experiment import Experiment
 
 START_CURRICULA = ('brownian', 'brownian_all', 'uniform', 'rejection',
@@ -126,7 +126,7 @@ _START_METHODS = {
     # suffers, the ring barely changes).
     'brownian_distance': dict(
         curriculum='brownian', reward='indicator_l2', tasks=('ring', 'key'),
-        ref='Appendix A.4, Fig. A.17',
+        ref='ch. 3.7 and Appendix A.4, Fig. A.17',
         what='Brownian on good starts, indicator minus distance (Fig. A.17)'),
     'oracle': dict(curriculum='rejection', what='rejection-sampling oracle',
                    tasks=('gmaze',)),
@@ -238,3 +238,7 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
       plot=start_plots.start_plotter(env, space),
       evaluate=goal_training.evaluate_state(evaluate),
       acting=presets_lib.flat_acting(env, nets, space, horizon))
+
+
+FAMILY = registry.Family(base=StartReach, build=build_experiment,
+                         presets=presets(registry.derive_preset))
