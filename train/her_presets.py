@@ -11,6 +11,7 @@ that is silent the comment says whose default is used.
 from __future__ import annotations
 
 import dataclasses
+import re
 from typing import ClassVar
 
 import jax
@@ -165,60 +166,101 @@ class HERGoalReach:
       raise ValueError('need demo_noise >= 0 and demo_random_eps in [0, 1]')
 
 
+# Each method once: (preset prefix, spec, thesis section, description), the
+# description naming the task after a comma. 20 demonstrations for every
+# task: "All the results use 20 demonstrations reaching uniformly sampled
+# goals" (ch. 4.5).
+_DEMOS = 20
+METHODS = (
+    # Fig. 4.3's 'her' curve.
+    ('her', {}, 'ch. 4.5 Fig. 4.3 (HER)',
+     'DDPG+HER (the goalGAIL baseline)'),
+    # Fig. 4.4's BC + HER with expert relabelling.
+    ('bc_her', dict(num_demos=_DEMOS, bc_weight=1.0, bc_anneal=0.95),
+     'ch. 4.4-4.5 Eq. 4.1, Fig. 4.4',
+     f'DDPG+HER with behavioural cloning on {_DEMOS} relabelled demos'),
+    # ch. 4.4's other way to let the agent outgrow the expert: a constant
+    # BC weight behind Nair et al.'s Q-filter instead of annealing.
+    ('bc_her_q_filter', dict(num_demos=_DEMOS, bc_weight=1.0, q_filter=True),
+     'ch. 4.4 (BC with a Q-filter, Nair et al.)',
+     f'DDPG+HER with Q-filtered behavioural cloning on {_DEMOS} relabelled '
+     'demos'),
+    # Fig. 4.1 and Fig. 4.4's dotted line: pure BC on the same
+    # demonstrations, with expert relabelling (bottom row) and without (top
+    # row); no env steps, 10 x 10k Adam steps.
+    ('bc', dict(learner='bc', num_demos=_DEMOS, iterations=10,
+                updates_per_cycle=200),
+     'ch. 4.4-4.5 Eq. 4.1, Figs. 4.1 and 4.4 (BC)',
+     f'pure behavioural cloning on {_DEMOS} relabelled demos'),
+    ('bc_no_relabel', dict(learner='bc', num_demos=_DEMOS, iterations=10,
+                           updates_per_cycle=200, expert_relabel=False),
+     'ch. 4.4 Figs. 4.1 (top row) and 4.4 (BC without relabelling)',
+     f'pure behavioural cloning on {_DEMOS} demos, no expert relabelling'),
+    # Fig. 4.3: goalGAIL ('gail_her': HER relabelling for the policy plus
+    # 0.1 log D) and GAIL alone ('gail': goal reward weight 0, no
+    # relabelling for the policy), both on relabelled demos.
+    ('goalgail', dict(num_demos=_DEMOS, gail_weight=0.1, gail_anneal=0.95),
+     'ch. 4.4-4.5 Algorithm 7, Fig. 4.3',
+     'goalGAIL: HER + state-only discriminator reward'),
+    ('gail', dict(num_demos=_DEMOS, gail_weight=1.0, future_p=0.0),
+     'ch. 4.5 Fig. 4.3 (GAIL)',
+     'goal-conditioned GAIL without hindsight for the policy'),
+)
+
+# The tasks of Fig. 4.2: (preset suffix, the task's settings, figure panel,
+# the description's task). The thesis gives no learner values for any of
+# them (ch. 4.5 names the tasks, 20 demos and 5 seeds); where they differ
+# from HERGoalReach's four-rooms values, the comment says whose they are.
+# Horizons are the tasks' own episode lengths (envs/block_pusher.py,
+# envs/fetch.py: 100, 100 and 150 steps).
+# The original code's Fetch Pick & Place runs (docs/reference-facts.md)
+# take 40 gradient steps and 20 discriminator batches per cycle; we use
+# them for the block pusher and Stack Two too, whose settings our reference
+# lacks. The replay holds baselines' 1e6 transitions. Iterations: the
+# thesis's text gives none (Fig. 4.3's axes are not in it); the original
+# Fetch Pick & Place logs reach a goalGAIL success of 1.0 by iteration 81
+# and 176 (two seeds) and HER 0.61 at 200, so 200 covers that figure; the
+# block pusher takes the same; Stack Two, a two-block sequence, the
+# original configuration's 1000.
+_ROBOT = dict(updates_per_cycle=40, discriminator_updates=20)
+TASKS = (
+    ('four_rooms', {}, 'a', 'four rooms'),
+    ('block_pusher', dict(task='block_pusher', iterations=200,
+                          replay_episodes=10_000, **_ROBOT),
+     'b', 'block pusher'),
+    ('fetch_pick_place', dict(task='fetch_pick_place', iterations=200,
+                              replay_episodes=10_000, **_ROBOT),
+     'c', 'Fetch Pick & Place'),
+    ('fetch_stack_two', dict(task='fetch_stack_two', iterations=1000,
+                             replay_episodes=6_667, **_ROBOT),
+     'd', 'Fetch Stack Two'),
+)
+# The four rooms alone has the Q-filter variant (ch. 4.4 shows no curve of
+# it).
+_FOUR_ROOMS_ONLY = ('bc_her_q_filter',)
+
+
+def _panel(ref: str, panel: str) -> str:
+  """'Fig. 4.3' -> 'Fig. 4.3b', the task's panel of Figs. 4.2-4.5; Fig. 4.1
+  shows the four rooms only."""
+  if panel != 'a':
+    ref = re.sub(r'Figs\. 4\.1 (\(top row\) )?and ', 'Fig. ', ref)
+  return re.sub(r'(Figs?\. (?:[^,]*? and )?4\.[2-5])(?![0-9a-z])',
+                rf'\g<1>{panel}', ref)
+
+
 def presets(derive) -> dict[str, type]:
-  """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.registry.derive_preset`)."""
-  return {
-      # Fig. 4.3a's 'her' curve: four rooms, 300 steps, eps 1.
-      'her_four_rooms': derive(
-          HERGoalReach, 'her_four_rooms', {}, 'ch. 4.5 Fig. 4.3a (HER)',
-          'DDPG+HER, four rooms (the goalGAIL baseline)'),
-      # Fig. 4.4's BC + HER with expert relabelling: 20 planner
-      # demonstrations (docs/reference-facts.md).
-      'bc_her_four_rooms': derive(
-          HERGoalReach, 'bc_her_four_rooms',
-          dict(num_demos=20, bc_weight=1.0, bc_anneal=0.95),
-          'ch. 4.4-4.5 Eq. 4.1, Fig. 4.4',
-          'DDPG+HER with behavioural cloning on 20 relabelled demos, four '
-          'rooms'),
-      # ch. 4.4's other way to let the agent outgrow the expert: a constant
-      # BC weight behind Nair et al.'s Q-filter instead of annealing.
-      'bc_her_q_filter_four_rooms': derive(
-          HERGoalReach, 'bc_her_q_filter_four_rooms',
-          dict(num_demos=20, bc_weight=1.0, q_filter=True),
-          'ch. 4.4 (BC with a Q-filter, Nair et al.)',
-          'DDPG+HER with Q-filtered behavioural cloning on 20 relabelled '
-          'demos, four rooms'),
-      # Fig. 4.1 and Fig. 4.4's dotted line: pure BC on the same 20
-      # demonstrations, with expert relabelling (bottom row) and without
-      # (top row); no env steps, 10 x 10k Adam steps.
-      'bc_four_rooms': derive(
-          HERGoalReach, 'bc_four_rooms',
-          dict(learner='bc', num_demos=20, iterations=10),
-          'ch. 4.4-4.5 Eq. 4.1, Figs. 4.1 and 4.4 (BC)',
-          'pure behavioural cloning on 20 relabelled demos, four rooms'),
-      'bc_no_relabel_four_rooms': derive(
-          HERGoalReach, 'bc_no_relabel_four_rooms',
-          dict(learner='bc', num_demos=20, iterations=10,
-               expert_relabel=False),
-          'ch. 4.4 Fig. 4.1 (top row)',
-          'pure behavioural cloning on 20 demos, no expert relabelling, '
-          'four rooms'),
-      # Fig. 4.3a: goalGAIL ('gail_her': HER relabelling for the policy plus
-      # 0.1 log D) and GAIL alone ('gail': goal reward weight 0, no
-      # relabelling for the policy), both on 20 relabelled demos.
-      'goalgail_four_rooms': derive(
-          HERGoalReach, 'goalgail_four_rooms',
-          dict(num_demos=20, gail_weight=0.1, gail_anneal=0.95),
-          'ch. 4.4-4.5 Algorithm 7, Fig. 4.3a',
-          'goalGAIL: HER + state-only discriminator reward, four rooms'),
-      'gail_four_rooms': derive(
-          HERGoalReach, 'gail_four_rooms',
-          dict(num_demos=20, gail_weight=1.0, future_p=0.0),
-          'ch. 4.5 Fig. 4.3a (GAIL)',
-          'goal-conditioned GAIL without hindsight for the policy, four '
-          'rooms'),
-  }
+  """The presets, METHODS x TASKS, each `derive(base, name, spec, ref,
+  what)` (`train.registry.derive_preset`)."""
+  out = {}
+  for suffix, task_spec, panel, task_name in TASKS:
+    for prefix, spec, ref, what in METHODS:
+      if prefix in _FOUR_ROOMS_ONLY and suffix != 'four_rooms':
+        continue
+      name = f'{prefix}_{suffix}'
+      out[name] = derive(HERGoalReach, name, dict(task_spec, **spec),
+                         _panel(ref, panel), f'{what}, {task_name}')
+  return out
 
 
 def training_config(config: HERGoalReach,
