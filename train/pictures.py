@@ -11,14 +11,17 @@ What is drawn depends on the run's preset:
     where the manager chose (switches.png), and each episode's CoM path
     coloured by the active skill (skill_path_K.png);
   goalGAIL (HER presets with a discriminator): Fig. 4.6's map of the
-    state-only discriminator D(s, g) over the maze for one goal
-    (discriminator.png).
+    state-only discriminator D(s, g) over the (x, y) plane for one goal
+    (discriminator.png): the point's over a maze; the point's and the
+    block's for the block pusher (the other body held at its start); block
+    0's over the table for the Fetch tasks.
 Files go into --out (default RUN_DIR/plots), named after the checkpoint.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import pathlib
 import sys
 from typing import Any, Sequence
@@ -62,7 +65,8 @@ def _parser() -> argparse.ArgumentParser:
   parser.add_argument('--switch-time', type=int, default=500,
                       help="Fig. 2.6's random manager's commitment")
   parser.add_argument('--goal', default='',
-                      help='Fig. 4.6\'s goal "x,y" (default: the first test '
+                      help='Fig. 4.6\'s goal, comma-separated (a maze: "x,y"; '
+                      'the block pusher: "x,y,a,b"; default: the first test '
                       'goal)')
   parser.add_argument('--key', type=int, default=0,
                       help='PRNG seed of the episodes')
@@ -118,54 +122,126 @@ def plot_switch_timeline(path, latent, decision, valid, num_skills: int,
   plt.close(fig)
 
 
-def plot_discriminator_map(path, env, xs, ys, log_d, goal, start,
+@dataclasses.dataclass(frozen=True)
+class Plane:
+  """A slice of state space Fig. 4.6's map sweeps: one body's (x, y).
+
+  Attributes:
+    label: what moves, for the panel's title.
+    qpos_index: qpos[i], qpos[i + 1] are that body's x, y.
+    goal_index: goal[j], goal[j + 1] are its target's x, y (None: it has
+      none; the map then marks no goal).
+    low, high: the swept box's corners (x, y).
+    other_index: qpos of a body that stays at its start, drawn as a square
+      of half-side `clearance`; the body cannot be within `clearance` of it
+      (per axis), so such cells are left blank.
+  """
+
+  label: str
+  qpos_index: int
+  goal_index: int | None
+  low: tuple[float, float]
+  high: tuple[float, float]
+  other_index: int | None = None
+  clearance: float = 0.0
+
+
+def discriminator_planes(env) -> list[Plane]:
+  """The (x, y) planes Fig. 4.6's map is drawn over for `env`'s task."""
+  from envs import block_pusher, fetch  # pylint: disable=import-outside-toplevel
+  if hasattr(env, 'maze'):
+    low, high = env.goal_bounds()
+    return [Plane('the point', 0, 0, tuple(low[:2]), tuple(high[:2]))]
+  if isinstance(env, block_pusher.BlockPusher):
+    # qpos: point xy, block xy; goal: block xy, point xy.
+    reach = block_pusher.ARENA_HALF - block_pusher.POINT_RADIUS
+    block = block_pusher.ARENA_HALF - block_pusher.BLOCK_HALF
+    gap = block_pusher.BLOCK_HALF + block_pusher.POINT_RADIUS
+    return [Plane('the point, block at its start', 0, 2, (-reach, -reach),
+                  (reach, reach), other_index=2, clearance=gap),
+            Plane('the block, point at its start', 2, 0, (-block, -block),
+                  (block, block), other_index=0, clearance=gap)]
+  if isinstance(env, fetch.FetchTask):
+    # qpos: gripper xyz, fingers, then each block's free joint (xyz first).
+    low, high = env.goal_bounds()
+    return [Plane('block 0 on the table, the gripper at its start', 5, 0,
+                  tuple(low[:2]), tuple(high[:2]))]
+  raise UsageError(f'no (x, y) plane is known for {type(env).__name__}\'s '
+                   'discriminator map (point mazes, the block pusher and '
+                   'the Fetch tasks have one)')
+
+
+def plot_discriminator_map(path, env, planes, maps, goal, starts,
                            title: str) -> None:
-  """Fig. 4.6: D(s, g) = exp(log D) over the grid [len(ys), len(xs)], the
-  goal a white dot, the start a white cross, the maze's walls."""
-  fig, ax = plt.subplots(figsize=(5, 4.4))
-  mesh = ax.pcolormesh(xs, ys, np.exp(np.asarray(log_d)), shading='auto',
-                       cmap='viridis', vmin=0.0, vmax=1.0)
-  fig.colorbar(mesh, ax=ax, label='D(s, g)')
-  # Over the map: no state lies inside a wall.
-  for (cx, cy, hx, hy) in env.maze.wall_boxes:
-    ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy,
-                               color='0.3', zorder=2))
-  ax.plot(goal[0], goal[1], 'o', color='white', ms=8, mec='k')
-  ax.plot(start[0], start[1], 'x', color='white', ms=8, mew=2)
-  ax.set_aspect('equal')
-  ax.set_xlim(xs[0], xs[-1])
-  ax.set_ylim(ys[0], ys[-1])
-  ax.set_title(title, fontsize=9)
+  """Fig. 4.6: D(s, g) = exp(log D) over each plane's grid (`maps`: one
+  (xs, ys, log D [len(ys), len(xs)]) per plane; NaN cells blank), the goal
+  a white dot, the start a white cross, a maze's walls or the body that
+  stays put."""
+  fig, axes = plt.subplots(1, len(planes), figsize=(5 * len(planes), 4.4),
+                           squeeze=False)
+  for ax, plane, (xs, ys, log_d), start in zip(axes[0], planes, maps,
+                                               starts):
+    mesh = ax.pcolormesh(xs, ys, np.exp(np.asarray(log_d)), shading='auto',
+                         cmap='viridis', vmin=0.0, vmax=1.0)
+    fig.colorbar(mesh, ax=ax, label='D(s, g)')
+    # Over the map: no state lies inside a wall.
+    maze = getattr(env, 'maze', None)
+    for (cx, cy, hx, hy) in (maze.wall_boxes if maze is not None else ()):
+      ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy,
+                                 color='0.3', zorder=2))
+    if plane.other_index is not None:
+      ox, oy = start[1]
+      c = plane.clearance
+      ax.add_patch(plt.Rectangle((ox - c, oy - c), 2 * c, 2 * c, fill=False,
+                                 ec='white', lw=1.5, zorder=2))
+    if plane.goal_index is not None:
+      j = plane.goal_index
+      ax.plot(goal[j], goal[j + 1], 'o', color='white', ms=8, mec='k')
+    ax.plot(start[0][0], start[0][1], 'x', color='white', ms=8, mew=2)
+    ax.set_aspect('equal')
+    ax.set_xlim(xs[0], xs[-1])
+    ax.set_ylim(ys[0], ys[-1])
+    ax.set_title(plane.label, fontsize=9)
+  fig.suptitle(title, fontsize=9)
+  fig.tight_layout()
   learning_curve.save_figure(fig, path)
   plt.close(fig)
 
 
-def discriminator_map(env, config, state, goal, resolution: int = 60):
-  """(xs, ys, log D [ny, nx]) of goalGAIL's discriminator at rest states
-  s = s' on a grid over the goal space (the point's position), for `goal`.
+def discriminator_map(env, config, state, goal, plane: Plane | None = None,
+                      resolution: int = 60, key=None):
+  """(xs, ys, log D [ny, nx], start qpos) of goalGAIL's discriminator at rest
+  states s = s' on a grid over `plane` (default: the task's first), for
+  `goal`.
 
-  The features are what training feeds D: the learner's normalised
-  observations (s, s') with s' = s, or (s, a) with a = 0 for the action
-  variant.
+  Every other coordinate is the start of the test task for `goal`
+  (`env.make_tasks`), velocities zero. The features are what training
+  feeds D: the learner's normalised observations (s, s') with s' = s, or
+  (s, a) with a = 0 for the action variant. Cells where the moving body
+  would overlap the one that stays put are NaN.
   """
   from mjx_scales import discriminator as discriminator_lib  # pylint: disable=import-outside-toplevel
   from mjx_scales import normalizer  # pylint: disable=import-outside-toplevel
   from train import her_presets  # pylint: disable=import-outside-toplevel
+  plane = plane or discriminator_planes(env)[0]
   disc_config = her_presets.discriminator_config(config)
   _, _, log_d = discriminator_lib.make_discriminator(
       discriminator_lib.feature_size(env.observation_size, env.action_size,
                                      disc_config.use_next_state),
       disc_config)
-  low, high = env.goal_bounds()
-  xs = np.linspace(low[0], high[0], resolution)
-  ys = np.linspace(low[1], high[1], resolution)
+  xs = np.linspace(plane.low[0], plane.high[0], resolution)
+  ys = np.linspace(plane.low[1], plane.high[1], resolution)
   grid = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+  goal = jp.asarray(goal, jp.float32)
+  key = jax.random.PRNGKey(0) if key is None else key
+  start = jax.device_get(env.make_tasks(key, goal[None]).qpos[0])
+  i = plane.qpos_index
 
   @jax.jit
   def run(state, points):
-    qpos = jp.broadcast_to(jp.asarray(env.mj_model.qpos0, jp.float32),
-                           (points.shape[0], env.mj_model.nq))
-    qpos = qpos.at[:, :2].set(points)
+    qpos = jp.broadcast_to(jp.asarray(start, jp.float32),
+                           (points.shape[0], start.shape[0]))
+    qpos = qpos.at[:, i:i + 2].set(points)
     tasks = env.make_start_tasks(qpos, goal=jp.broadcast_to(
         goal, (points.shape[0], env.goal_size)))
     keys = jax.random.split(jax.random.PRNGKey(0), points.shape[0])
@@ -176,8 +252,13 @@ def discriminator_map(env, config, state, goal, resolution: int = 60):
     return log_d(state.discriminator.params, jp.concatenate([obs, second],
                                                            -1))
 
-  values = jax.device_get(run(state, jp.asarray(grid, jp.float32)))
-  return xs, ys, np.asarray(values).reshape(resolution, resolution)
+  values = np.asarray(jax.device_get(run(state, jp.asarray(grid,
+                                                           jp.float32))),
+                      np.float64)
+  if plane.other_index is not None:
+    other = start[plane.other_index:plane.other_index + 2]
+    values[np.max(np.abs(grid - other), -1) < plane.clearance] = np.nan
+  return xs, ys, values.reshape(resolution, resolution), np.asarray(start)
 
 
 def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
@@ -233,18 +314,27 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
   elif (isinstance(config, her_presets.HERGoalReach)
         and her_presets.discriminator_config(config) is not None):
     env = acting.env
-    if not hasattr(env, 'maze'):
-      raise UsageError('the discriminator map is drawn over a point maze; '
-                       f'{config.task} is not one')
     if args.goal:
       goal = np.array([float(v) for v in args.goal.split(',')], np.float32)
+      if goal.shape != (env.goal_size,):
+        raise UsageError(f'--goal needs {env.goal_size} numbers for '
+                         f'{config.task}, got {args.goal!r}')
     else:
       goal = np.asarray(acting.test_tasks(key, 1).goal[0])
-    xs, ys, log_d = discriminator_map(env, config, state, jp.asarray(goal))
-    start = np.asarray(env.achieved_goal_of_start())
+    planes = discriminator_planes(env)
+    maps, starts = [], []
+    for plane in planes:
+      xs, ys, log_d, start = discriminator_map(env, config, state, goal,
+                                               plane, key=key)
+      maps.append((xs, ys, log_d))
+      i, o = plane.qpos_index, plane.other_index
+      starts.append((start[i:i + 2],
+                     None if o is None else start[o:o + 2]))
     path = out / f'discriminator_{step:05d}.png'
-    plot_discriminator_map(path, env, xs, ys, log_d, goal, start,
-                           f'{preset}: D(s, g), checkpoint {step}')
+    goal_text = ', '.join(f'{v:.2f}' for v in goal)
+    plot_discriminator_map(path, env, planes, maps, goal, starts,
+                           f'{preset}: D(s, g), g = ({goal_text}), '
+                           f'checkpoint {step}')
     written.append(path)
   else:
     raise UsageError(f'preset {preset!r} has no hierarchy pictures (they '
