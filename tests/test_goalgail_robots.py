@@ -7,11 +7,12 @@ from __future__ import annotations
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import envs
-from mjx_scales import replay
+from mjx_scales import discriminator, normalizer, replay
 from train import her_presets, presets
 
 TASKS = {'block_pusher': 'b', 'fetch_pick_place': 'c', 'fetch_stack_two': 'd'}
@@ -130,6 +131,24 @@ def test_goalgail_block_pusher_first_iteration_and_discriminator_map(
     assert inside.any() and np.all(np.isnan(log_d[inside]))
     assert np.all(np.isfinite(log_d[~inside]))
     assert np.std(log_d[~inside]) > 0
+    # One cell by hand: that body at (xs[c], ys[r]), the rest at the start,
+    # at rest, under `goal`; D reads (s, s' = s) normalised as in training.
+    r, c = np.argwhere(~inside)[len(np.argwhere(~inside)) // 3]
+    qpos = start.copy()
+    qpos[plane.qpos_index:plane.qpos_index + 2] = xs[c], ys[r]
+    task = env.make_start_tasks(jnp.asarray(qpos[None], jnp.float32),
+                                goal=jnp.asarray(goal[None]))
+    obs = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 1),
+                              task).obs
+    obs = normalizer.normalize(state.params.obs_stats, obs)
+    disc_config = her_presets.discriminator_config(exp.config)
+    _, _, log_d_fn = discriminator.make_discriminator(
+        discriminator.feature_size(env.observation_size, env.action_size,
+                                   True), disc_config)
+    by_hand = log_d_fn(state.discriminator.params,
+                       jnp.concatenate([obs, obs], -1))
+    np.testing.assert_allclose(log_d[r, c], float(by_hand[0]), rtol=1e-5,
+                               atol=1e-6)
   # The sweep moves the body it names: point at qpos 0-1, block at 2-3.
   assert (point.qpos_index, block.qpos_index) == (0, 2)
   assert (point.goal_index, block.goal_index) == (2, 0)
