@@ -171,6 +171,10 @@ class HERGoalReach:
 # task: "All the results use 20 demonstrations reaching uniformly sampled
 # goals" (ch. 4.5).
 _DEMOS = 20
+# Pure BC: 10 iterations of 50 x 200 Adam steps on every task (the robot
+# tasks' 40 updates per cycle are DDPG's).
+_BC = dict(learner='bc', num_demos=_DEMOS, iterations=10,
+           updates_per_cycle=200)
 METHODS = (
     # Fig. 4.3's 'her' curve.
     ('her', {}, 'ch. 4.5 Fig. 4.3 (HER)',
@@ -188,12 +192,10 @@ METHODS = (
     # Fig. 4.1 and Fig. 4.4's dotted line: pure BC on the same
     # demonstrations, with expert relabelling (bottom row) and without (top
     # row); no env steps, 10 x 10k Adam steps.
-    ('bc', dict(learner='bc', num_demos=_DEMOS, iterations=10,
-                updates_per_cycle=200),
+    ('bc', _BC,
      'ch. 4.4-4.5 Eq. 4.1, Figs. 4.1 and 4.4 (BC)',
      f'pure behavioural cloning on {_DEMOS} relabelled demos'),
-    ('bc_no_relabel', dict(learner='bc', num_demos=_DEMOS, iterations=10,
-                           updates_per_cycle=200, expert_relabel=False),
+    ('bc_no_relabel', dict(_BC, expert_relabel=False),
      'ch. 4.4 Figs. 4.1 (top row) and 4.4 (BC without relabelling)',
      f'pure behavioural cloning on {_DEMOS} demos, no expert relabelling'),
     # Fig. 4.3: goalGAIL ('gail_her': HER relabelling for the policy plus
@@ -220,8 +222,8 @@ METHODS = (
 # thesis's text gives none (Fig. 4.3's axes are not in it); the original
 # Fetch Pick & Place logs reach a goalGAIL success of 1.0 by iteration 81
 # and 176 (two seeds) and HER 0.61 at 200, so 200 covers that figure; the
-# block pusher takes the same; Stack Two, a two-block sequence, the
-# original configuration's 1000.
+# block pusher takes the same; Stack Two, a two-block sequence, the 1000
+# outer iterations those Pick & Place runs were configured for.
 _ROBOT = dict(updates_per_cycle=40, discriminator_updates=20)
 TASKS = (
     ('four_rooms', {}, 'a', 'four rooms'),
