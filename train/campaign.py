@@ -18,7 +18,12 @@ steps, wall time and the preset's departures from the thesis.
 A stored run keeps one checkpoint (`--keep-checkpoints 1`), and the store's
 .gitignore leaves TensorBoard events out of git (metrics.jsonl holds the
 same numbers), so a committed run folder is its config, metrics, plots and
-one state: tens of kB to a few MB for these networks and buffers.
+one state: tens of kB to a few MB for on-policy methods. An off-policy run
+(HER, goalGAIL, SAC) checkpoints its replay buffer with the rest of the
+state, as exact resume needs: a few hundred kB per iteration until the
+buffer is full, 10-100 MB at the thesis's 1e6 transitions, more than a git
+store should hold, so those runs belong in a store kept outside git (or
+with fewer `--replay_episodes`, named in the run's departures).
 
 Plan entries (plan.json, a list under "runs"):
   experiment   the thesis result, e.g. "fig_3_2b_ant_u_maze" (a folder name)
