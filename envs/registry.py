@@ -7,7 +7,7 @@ import functools
 import math
 from typing import Any, Callable
 
-from envs import ant, arm, base, block_pusher, ego_ant, fetch, gather
+from envs import ant, arm, base, block_pusher, blocks, ego_ant, fetch, gather
 from envs import peg_insertion, point_maze
 from envs import point_nd
 from envs import swimmer
@@ -97,6 +97,10 @@ register('snake_gather_10', functools.partial(
     episode_length=round(5000 * 10 / 6)))
 # HiPPO's Ant Gather (Fig. 2.8d, A.2): R 6, 5k steps.
 register('ant_gather', gather.AntGather)
+# HiPPO's Block tasks (Fig. 2.8a-b, A.2): walls of random heights, +1 per
+# wall cleared, 1000 steps.
+register('block_hopper', blocks.BlockHopper)
+register('block_half_cheetah', blocks.BlockHalfCheetah)
 # SNN4HRL's mazes (ch. 2.5, Fig. 2.4a-c, A.1): rllab's maze ids 0, 8, 9, 10
 # (Mazes 0-3) for the Swimmer at s = 4 (envs/swimmer_maze.py says why), 10k
 # low-level steps; the Snake's Maze 0 at s = 7, span 2 pi, with the horizon

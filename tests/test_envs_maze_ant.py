@@ -43,11 +43,13 @@ def _slow_marked(names, slow=_SLOW):
 # SNN4HRL's mazes see their goal only through a rangefinder, not as xy in
 # the observation (tests/test_swimmer_maze.py covers their goal API).
 # GUAPO's peg sees only a noisy estimate of its goal and plays on after
-# reaching it (tests/test_guapo.py).
+# reaching it (tests/test_guapo.py). HiPPO's Block tasks have walls, not
+# goals (tests/test_block_tasks.py).
 _GOALLESS = ('swimmer', 'snake', 'swimmer_gather', 'snake_gather',
              'snake_gather_10', 'swimmer_maze0', 'swimmer_maze1',
              'swimmer_maze2', 'swimmer_maze3', 'snake_maze0', 'peg_insertion',
-             'low_gear_ant', 'ant_gather')
+             'low_gear_ant', 'ant_gather', 'block_hopper',
+             'block_half_cheetah')
 NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
@@ -55,11 +57,13 @@ NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # GUAPO's peg has its own check against C, through the hole's contacts
 # (tests/test_guapo.py); its float64 compile here runs with `-m slow`, as do
 # HiPPO's low-gear Ant's and its Gather's (tests/test_ant_gather.py checks
-# the Gather's walls against C with `-m slow`).
+# the Gather's walls against C with `-m slow`), as do HiPPO's Block tasks'
+# (tests/test_block_tasks.py checks them at a wall with `-m slow`).
 # The Snake and its Gathers differ from the Swimmer's in link count only.
 # Mazes 1-3 differ from Maze 0 only in their walls.
 C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + (
-    'ant_free', 'peg_insertion', 'low_gear_ant', 'ant_gather', 'snake',
+    'ant_free', 'peg_insertion', 'low_gear_ant', 'ant_gather',
+    'block_hopper', 'block_half_cheetah', 'snake',
     'snake_gather', 'snake_gather_10', 'snake_maze0', 'swimmer_maze1',
     'swimmer_maze2', 'swimmer_maze3'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
