@@ -1,10 +1,12 @@
-"""HiPPO presets and the flat baselines on Gather (thesis ch. 2.5-2.7, A.1-A.2).
+"""HiPPO presets and the flat baselines on Gather and the Block tasks (thesis ch. 2.5-2.7, A.1-A.2).
 
 Snake and Ant Gather from scratch (Figs. 2.9-2.11): HiPPO with a random time-commitment
 p ~ U{5..15}, with a fixed p = 10 (Fig. 2.9), without the skill-conditioned
 baseline (Fig. 2.10), and flat PPO. Appendix A.2 gives every value for
 both PPO and HiPPO: learning rate 3e-3, clip 0.1, 10 updates per
-iteration, discount 0.999, batch 100,000 steps; docs/reference-facts.md
+iteration, discount 0.999, batch 100,000 steps (Gather) and 50,000 with
+a horizon of 1000 (Block Hopper and Block Half-Cheetah, Fig. 2.8a-b, which
+have HiPPO, its fixed-p ablation and flat PPO); docs/reference-facts.md
 the networks and the period bounds. SNN4HRL's flat baseline, TRPO on Gather
 with the pretraining CoM reward added (Fig. 2.7), is here too.
 """
@@ -153,6 +155,18 @@ def presets(derive) -> dict[str, type]:
       'ppo_swimmer_gather': (dict(task='swimmer_gather', num_envs=20,
                                   method='flat'), 'ch. 2.7, A.2',
                              'flat PPO, Swimmer Gather'),
+      # The Block tasks (Fig. 2.8a-b): 1000 steps, batch 50k (A.2), 50
+      # episodes.
+      **{f'{prefix}_{task}': (dict(task=task, num_envs=50, **spec), ref,
+                              f'{what}, {title}')
+         for task, title in (('block_hopper', 'Block Hopper'),
+                             ('block_half_cheetah', 'Block Half-Cheetah'))
+         for prefix, spec, ref, what in (
+             ('hippo', {}, 'ch. 2.7 Fig. 2.9, A.2', 'HiPPO, p ~ U{5..15}'),
+             ('hippo_fixed_p', dict(p_min=10, p_max=10), 'ch. 2.7 Fig. 2.9',
+              'HiPPO, fixed p = 10'),
+             ('ppo', dict(method='flat'), 'ch. 2.7 Fig. 2.9, A.2',
+              'flat PPO'))},
       # SNN4HRL's baseline (Fig. 2.7d): a flat TRPO policy on Gather with
       # the pretraining CoM reward added, at the manager's A.1 batch, with
       # rllab's baseline step size.
