@@ -42,12 +42,13 @@ positions) is shared by the batch, so a per-env wall cannot be a resized
 or moved model geom; mocap bodies' poses (`mocap_pos`) live in the Data,
 which is per env. Each wall is therefore a box of the full height H (the
 range's top) on a mocap body whose z puts its top at h_k: the rest of the
-box is pushed into the floor, with which a mocap body never collides (both
-are welded to the world). Only two mocap walls exist: the previous wall
+box is pushed into the floor, which it never collides with (the floor and
+the walls carry no contype bits; only the robot's spheres do). Only two mocap walls exist: the previous wall
 (the last one the torso has passed) and the next one sit on slots k mod 2,
 and after each step the slot of the wall two behind moves to the wall
 after next. A wall is only re-placed once the torso is a full spacing
-past it, beyond the robot's reach (checked at construction), so the
+past it, beyond the robot's reach (`reach`, which construction checks
+the spacing against and tests/test_block_tasks.py measures), so the
 robot meets exactly the walls of the task with two boxes' contacts,
 however many walls there are. Indices outside 0 .. num_walls - 1 (the
 "previous" wall at the start, the "next" one after the last) are walls of
@@ -57,7 +58,9 @@ Reward and termination. The torso's x (qpos[0]) passing x_k clears wall
 k: n = #{k : x_k <= x} walls are behind the torso, and a step earns the
 increase of max(n) over the episode, so each wall pays +1 once however
 often the robot goes back and forth (the walls are solid, so passing x_k
-means going over wall k). The Hopper's episode ends when it is unhealthy
+means going over wall k). The running max rides in the Data
+(`userdata[0]`, `walls_cleared`), so that a restored state (Brax's
+auto-reset) restores it too. The Hopper's episode ends when it is unhealthy
 as in Gym's Hopper (torso z <= 0.7 or |pitch| >= 0.2 rad, or |qpos[2:],
 qvel| reaching 100); the Cheetah, like Gym's, never ends early. The
 horizon is 1000 steps (A.2).
@@ -140,8 +143,8 @@ class BlockHopperConfig(BlockConfig):
 
 @dataclasses.dataclass(frozen=True)
 class BlockHalfCheetahConfig(BlockConfig):
-  """Gym's Half-Cheetah rates: 5 x 0.01 s per control step; its ~10 m/s
-  gait covers 100 walls at 4 m in 40 s of the 50 s episode."""
+  """Gym's Half-Cheetah rates: 5 x 0.01 s per control step; 100 walls at
+  4 m make 400 m of track for the 50 s episode."""
 
   ctrl_dt: float = 0.05
   sim_dt: float = 0.01
@@ -230,6 +233,7 @@ class BlockTaskEnv(base.MjxTaskEnv):
 <mujoco model="{self.model_name}">
   <compiler angle="radian" inertiafromgeom="true"/>
   <option timestep="{cfg.sim_dt}"/>
+  <size nuserdata="1"/>
   <default>{_indent(defaults, 4)}
   </default>
   <worldbody>
@@ -297,35 +301,42 @@ class BlockTaskEnv(base.MjxTaskEnv):
 
   # -- the env contract ----------------------------------------------------
 
+  def walls_cleared(self, data: mjx.Data) -> jax.Array:
+    """[] int32: the most walls the torso has had behind it this episode.
+
+    Kept in the Data (`userdata[0]`), beside the state it follows from, so
+    that restoring a state (Brax's auto-reset copies the first one back)
+    restores the count with it."""
+    return data.userdata[0].astype(jp.int32)
+
   def _place(self, data: mjx.Data, task: BlockTask) -> mjx.Data:
     passed = self.walls_behind(data.qpos[0])
-    return data.replace(mocap_pos=self.wall_mocap(task, passed).astype(
-        data.mocap_pos.dtype))
+    return data.replace(
+        mocap_pos=self.wall_mocap(task, passed).astype(data.mocap_pos.dtype),
+        userdata=data.userdata.at[0].set(passed))
 
   def _reset(self, rng: jax.Array, task: BlockTask | None) -> base.State:
     state = super()._reset(rng, task)
-    passed = self.walls_behind(state.data.qpos[0])
-    info = dict(state.info, walls_cleared=passed)
     zero = jp.zeros((), jp.float32)
     metrics = dict(state.metrics, walls=zero, x=state.data.qpos[0].astype(
         jp.float32))
-    return state.replace(obs=self._get_obs(state.data, info), info=info,
-                         metrics=metrics)
+    return state.replace(metrics=metrics)
 
   def _step(self, state: base.State, action: jax.Array) -> base.State:
+    before = self.walls_cleared(state.data)
     state = super()._step(state, action)
     data, task = state.data, state.info['task']
     passed = self.walls_behind(data.qpos[0])
-    before = state.info['walls_cleared']
     cleared = jp.maximum(before, passed)
     reward = (cleared - before).astype(jp.float32)
-    data = data.replace(mocap_pos=self.wall_mocap(task, passed).astype(
-        data.mocap_pos.dtype))
-    info = dict(state.info, walls_cleared=cleared)
+    data = data.replace(
+        mocap_pos=self.wall_mocap(task, passed).astype(data.mocap_pos.dtype),
+        userdata=data.userdata.at[0].set(cleared))
     metrics = dict(state.metrics, walls=reward,
                    x=data.qpos[0].astype(jp.float32))
-    return state.replace(pipeline_state=data, obs=self._get_obs(data, info),
-                         reward=reward, metrics=metrics, info=info)
+    return state.replace(pipeline_state=data,
+                         obs=self._get_obs(data, state.info), reward=reward,
+                         metrics=metrics)
 
   def proprioception(self, data: mjx.Data) -> jax.Array:
     """The robot's own observation (`agent_obs_size`)."""
@@ -384,8 +395,8 @@ class BlockHopper(BlockTaskEnv):
 
   config_class = BlockHopperConfig
   model_name = 'block_hopper'
-  # The leg's 1.34 m below the torso's origin (thigh, shin, toe) lying flat,
-  # plus the foot's radius.
+  # Bounds how far along x a collision sphere gets from the torso's origin:
+  # the leg lying flat, 1.41 m (tests/test_block_tasks.py).
   reach = 1.5
 
   def _robot_mjcf(self):
@@ -474,9 +485,9 @@ class BlockHalfCheetah(BlockTaskEnv):
 
   config_class = BlockHalfCheetahConfig
   model_name = 'block_half_cheetah'
-  # The head's tip is 0.79 m ahead of the torso's origin; a leg stretched
-  # out behind reaches no farther than the 0.55 m torso tail plus ~1 m leg.
-  reach = 1.6
+  # Bounds how far along x a collision sphere gets from the torso's origin
+  # (1.22 m over random poses and pitches, tests/test_block_tasks.py).
+  reach = 1.3
 
   def _robot_mjcf(self):
     defaults = f"""

@@ -15,6 +15,7 @@ import jax.numpy as jp
 import mujoco
 import numpy as np
 import pytest
+from brax.envs.wrappers import training as brax_training
 
 import envs
 from envs import blocks
@@ -170,7 +171,8 @@ def _teleported(env, task, xs):
           qpos=data.qpos.at[0].set(x), qvel=jp.zeros_like(data.qvel)))
       s = env.step(s, jp.zeros(env.action_size))
       return s, (s.reward, s.obs, s.pipeline_state.qpos[0],
-                 s.pipeline_state.mocap_pos, s.info['walls_cleared'],
+                 s.pipeline_state.mocap_pos,
+                 env.walls_cleared(s.pipeline_state),
                  s.metrics['walls'])
 
     return jax.lax.scan(body, state, xs)[1]
@@ -325,3 +327,74 @@ def test_mjx_matches_mujoco_c_at_a_wall(name, x64):
   assert err <= 1e-6
   np.testing.assert_allclose(obs_c, obs_m, rtol=1e-6, atol=1e-6)
   np.testing.assert_array_equal(reward_c, reward_m)
+
+
+def test_brax_auto_reset_restores_the_count():
+  """Under Brax's wrappers a finished episode restarts from its first
+  state, walls cleared included: wall 0 pays again."""
+  env = _env('block_hopper')
+  f = env.config.first_wall
+  wrapped = brax_training.wrap(env, episode_length=env.config.episode_length)
+  task = _stack([_task(env, np.full(env.config.num_walls, 0.2), f - 0.1,
+                       z_lift=1.0)])
+
+  def run(keys, tasks):
+    # The wrappers' reset draws its own task; start from the chosen one.
+    state = wrapped.reset(keys)
+    first = jax.vmap(env.reset)(keys, tasks)
+    info = dict(state.info, task=first.info['task'],
+                first_pipeline_state=first.pipeline_state,
+                first_obs=first.obs)
+    state = state.replace(pipeline_state=first.pipeline_state,
+                          obs=first.obs, info=info)
+
+    def step(s, x, pitch):
+      data = s.pipeline_state
+      qpos = data.qpos.at[:, 0].set(x).at[:, 2].set(pitch)
+      s = s.replace(pipeline_state=data.replace(
+          qpos=qpos, qvel=jp.zeros_like(data.qvel)))
+      s = wrapped.step(s, jp.zeros((1, env.action_size)))
+      return s, (s.reward[0], s.done[0],
+                 env.walls_cleared(jax.tree.map(lambda a: a[0],
+                                                s.pipeline_state)))
+
+    out = []
+    # Over wall 0; then pitched over (unhealthy: the episode ends and the
+    # first state comes back); then over wall 0 again.
+    for x, pitch in ((f + 0.1, 0.0), (f + 0.1, 1.0), (f + 0.1, 0.0)):
+      state, o = step(state, x, pitch)
+      out.append(o)
+    return out
+
+  keys = jax.random.split(jax.random.PRNGKey(0), 1)
+  (r0, d0, c0), (r1, d1, c1), (r2, d2, c2) = jax.device_get(
+      jax.jit(run)(keys, task))
+  assert (r0, d0, c0) == (1.0, 0.0, 1)
+  assert d1 == 1.0 and c1 == 0  # restored with the first state
+  assert (r2, d2, c2) == (1.0, 0.0, 1)
+
+
+@pytest.mark.parametrize('name', NAMES)
+def test_walls_are_placed_beyond_the_robots_reach(name):
+  """No collision sphere gets `reach` from the torso along x, in any pose
+  within the joint ranges and any pitch: the walls re-placed a spacing
+  away are out of reach."""
+  env = _env(name)
+  m = env.mj_model
+  d = mujoco.MjData(m)
+  rng = np.random.default_rng(0)
+  spheres = np.array([g for g in range(m.ngeom) if m.geom_contype[g] & 2])
+  low, high = m.jnt_range[3:].T
+  far = 0.0
+  for _ in range(2000):
+    d.qpos[:] = 0.0
+    d.qpos[2] = rng.uniform(-np.pi, np.pi)
+    # Joints at random, often at their limits (the longest reach).
+    d.qpos[3:] = np.clip(rng.uniform(low - 0.3 * (high - low),
+                                     high + 0.3 * (high - low)), low, high)
+    mujoco.mj_kinematics(m, d)
+    far = max(far, np.max(np.abs(d.geom_xpos[spheres, 0])
+                          + m.geom_size[spheres, 0]))
+  assert far < env.reach
+  assert far > 0.8 * env.reach  # the bound is not loose
+  print(f'{name}: reach {far:.3f} m, bound {env.reach} m')
