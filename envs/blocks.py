@@ -30,7 +30,7 @@ frictionless (condim 1, priority 1), as the mazes' walls are. The Hopper
 drops Gym's 1 mm contact margin: with it, MJX and MuJoCo C parted by
 1.2e-2 in qpos within 100 float64 steps of the Hopper running into a wall;
 without it they agree to 1e-15 there (tests/test_block_tasks.py; the
-Cheetah, without a margin in Gym, to 7e-12).
+Cheetah, without a margin in Gym, to 1e-11).
 
 Walls. Wall k (k = 0 .. `num_walls` - 1) is a box `wall_length` thick
 along x, centred at x_k = `first_wall` + k `wall_spacing`, of height h_k ~
@@ -43,8 +43,9 @@ or moved model geom; mocap bodies' poses (`mocap_pos`) live in the Data,
 which is per env. Each wall is therefore a box of the full height H (the
 range's top) on a mocap body whose z puts its top at h_k: the rest of the
 box is pushed into the floor, which it never collides with (the floor and
-the walls carry no contype bits; only the robot's spheres do). Only two mocap walls exist: the previous wall
-(the last one the torso has passed) and the next one sit on slots k mod 2,
+the walls carry no contype bits; only the robot's spheres do). Only two
+mocap walls exist: the previous wall (the last one the torso has passed)
+and the next one sit on slots k mod 2,
 and after each step the slot of the wall two behind moves to the wall
 after next. A wall is only re-placed once the torso is a full spacing
 past it, beyond the robot's reach (`reach`, which construction checks
@@ -67,12 +68,13 @@ horizon is 1000 steps (A.2).
 
 Observation (A.2): the robot's own state, then the next wall's height,
 length, x position and signed distance x_k - x from the torso, then the
-same four for the previous wall (which the robot can still touch). The
-robot's state is Gym's observation plus the CoM (rllab's `get_body_com`
-of the torso, the root: `subtree_com`), the 14 dimensions A.2 gives the
-Hopper (qpos[1:] 5, qvel clipped to +-10 as Gym does 6, CoM 3) and the 20
-of the Cheetah (qpos[1:] 8, qvel 9, CoM 3); `agent_obs_size` is that
-size, what a skill reads. Walls add 8: 22 and 28 in all.
+same four for the previous wall (which the robot can still touch). A.2
+gives the robots' own states 14 (Hopper) and 20 (Cheetah) dimensions;
+Gym's observations (11 and 17) plus the CoM (rllab's `get_body_com` of the
+torso, the root: `subtree_com`, 3) add up to them, and are what is
+observed here: Hopper qpos[1:] 5, qvel clipped to +-10 as Gym does 6, CoM
+3; Cheetah qpos[1:] 8, qvel 9, CoM 3. `agent_obs_size` is that size, what
+a skill reads. Walls add 8: 22 and 28 in all.
 
 MJX settings: none (`mjx_tuning` returns None); the models step with
 MuJoCo's default solver settings.
