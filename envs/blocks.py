@@ -45,9 +45,8 @@ range's top) on a mocap body whose z puts its top at h_k: the rest of the
 box is pushed into the floor, which it never collides with (the floor and
 the walls carry no contype bits; only the robot's spheres do). Only two
 mocap walls exist: the previous wall (the last one the torso has passed)
-and the next one sit on slots k mod 2,
-and after each step the slot of the wall two behind moves to the wall
-after next. A wall is only re-placed once the torso is a full spacing
+and the next one sit on slots k mod 2, and after each step the slot of
+the wall two behind moves to the wall after next. A wall is only re-placed once the torso is a full spacing
 past it, beyond the robot's reach (`reach`, which construction checks
 the spacing against and tests/test_block_tasks.py measures), so the
 robot meets exactly the walls of the task with two boxes' contacts,
