@@ -22,6 +22,7 @@ from mjx_scales import ddpg, normalizer, replay, rollout, sweep
 from mjx_scales.goal_training import last_eval_iteration
 from mjx_scales.her_training import coverage_evaluator
 from mjx_scales.networks import Network
+from mjx_scales.trainer import Trainer, on_params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,8 +57,10 @@ class BCTrainState:
 
 
 def make_bc_trainer(env, actor: Network, config: BCConfig,
-                    make_demos: Callable[[jax.Array], replay.EpisodeReplay]):
-  """Returns (init, step, evaluate), as `her_training.make_her_trainer`.
+                    make_demos: Callable[[jax.Array], replay.EpisodeReplay]
+                    ) -> Trainer:
+  """The `Trainer` of cloning, as `her_training.make_her_trainer`'s; it
+  simulates no training steps (env_steps_per_iteration 0).
 
   actor: obs -> action in [-1, 1] (`networks.deterministic_policy`);
   make_demos(key) -> the expert's episodes, built once inside init.
@@ -128,4 +131,6 @@ def make_bc_trainer(env, actor: Network, config: BCConfig,
     return BCTrainState(params, opt_state, state.demos, key, iteration,
                         eval_success), metrics
 
-  return init, step, evaluate
+  return Trainer(init=init, step=step,
+                 evaluate=on_params(evaluate, greedy_only=True),
+                 env_steps_per_iteration=0, task_metric='coverage')

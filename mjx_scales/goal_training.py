@@ -22,6 +22,8 @@ from mjx_scales import agent, networks, normalizer, rollout, sweep
 from mjx_scales import task_spaces
 from mjx_scales.curricula.base import Curriculum
 from mjx_scales.optimizers import PolicyOptimizer
+from mjx_scales import trainer as trainer_lib
+from mjx_scales.trainer import Trainer
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,14 +141,17 @@ def steps_per_iteration(config: GoalTrainingConfig, curriculum: Curriculum,
 def make_goal_trainer(env, nets: networks.ActorCritic,
                       optimizer: PolicyOptimizer, curriculum: Curriculum,
                       config: GoalTrainingConfig,
-                      space: task_spaces.TaskSpace | None = None):
-  """Returns (init, step, evaluate) for curriculum training.
+                      space: task_spaces.TaskSpace | None = None
+                      ) -> Trainer:
+  """The `Trainer` of curriculum training.
 
   init(key) -> GoalTrainState
   step(state) -> (state, metrics): one outer iteration, jittable.
-  evaluate(params, key[, episodes, deterministic]) -> [K] per-point success
-    on space.eval_points, the mean over `episodes` episodes per point
-    (defaults: the config's; both static under jit).
+  evaluate(state, key, episodes, deterministic) -> [K] per-point success on
+    space.eval_points, the mean over `episodes` episodes per point.
+  env_steps_per_iteration: `steps_per_iteration`.
+  task_metric: the space's ('coverage' for goals, 'success_rho0' for
+    starts).
 
   `space` says what the curriculum's points are (default: goals).
   """
@@ -311,12 +316,6 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                     names[2]: total_tries, 'eval_success': eval_success})
     return new_state, metrics
 
-  return init, step, evaluate
-
-
-def evaluate_state(evaluate):
-  """The trainer's `evaluate` on a whole GoalTrainState (Experiment.evaluate)."""
-  def on_state(state: GoalTrainState, key: jax.Array, episodes: int,
-               deterministic: bool) -> jax.Array:
-    return evaluate(state.params, key, episodes, deterministic)
-  return on_state
+  return Trainer(init=init, step=step,
+                 evaluate=trainer_lib.on_params(evaluate),
+                 env_steps_per_iteration=steps, task_metric=space.metric)

@@ -27,6 +27,7 @@ from flax import struct
 
 from mjx_scales import normalizer, replay, rollout, sac, sweep
 from mjx_scales.goal_training import last_eval_iteration
+from mjx_scales.trainer import Trainer, on_params
 
 METHODS = ('guapo', 'sac', 'residual', 'model_based')
 
@@ -276,14 +277,17 @@ def steps_per_iteration(config: GUAPOConfig) -> int:
 
 
 def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
-                       sac_config: sac.SACConfig, config: GUAPOConfig):
-  """Returns (init, step, evaluate), as the other trainers.
+                       sac_config: sac.SACConfig, config: GUAPOConfig
+                       ) -> Trainer:
+  """The `Trainer` of GUAPO, as the other trainers'.
 
   init(key) -> GUAPOTrainState (goals drawn, empty replay, first trials);
   step(state) -> (state, metrics): one iteration (episodes, belief update,
     SAC updates, greedy trials every eval_every), jittable;
-  evaluate(params, key, episodes) -> [K] greedy success on the env's
-    eval_goals(), each a hole never localized.
+  evaluate(state, key, episodes, deterministic) -> [K] greedy success on
+    the env's eval_goals(), each a hole never localized (the trials are
+    greedy: `deterministic` is ignored);
+  env_steps_per_iteration: `steps_per_iteration`; task_metric: success.
   """
   validate(config)
   explore, rl_input = make_policy(task, nets, config, deterministic=False)
@@ -392,4 +396,7 @@ def make_guapo_trainer(env, task: GUAPOTask, nets: sac.SACNets,
     outcomes = trial_outcomes(params, belief, goals, key, episodes_per_goal)
     return jp.mean(outcomes['success'], 0)
 
-  return init, step, evaluate
+  return Trainer(init=init, step=step,
+                 evaluate=on_params(evaluate, greedy_only=True),
+                 env_steps_per_iteration=steps_per_iteration(config),
+                 task_metric='success')

@@ -29,6 +29,7 @@ from mjx_scales import ddpg, normalizer, replay, rollout, sac, sweep
 from mjx_scales import discriminator as discriminator_lib
 from mjx_scales.goal_training import last_eval_iteration
 from mjx_scales.optimizers import PolicyOptimizer
+from mjx_scales.trainer import Trainer, on_params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,12 +187,14 @@ def make_her_trainer(env, learner: OffPolicyLearner,
                      make_demos: Callable[[jax.Array], replay.EpisodeReplay]
                      | None = None,
                      discriminator: discriminator_lib.DiscriminatorConfig
-                     | None = None):
-  """Returns (init, step, evaluate), as `goal_training.make_goal_trainer`.
+                     | None = None) -> Trainer:
+  """The `Trainer` of HER, as `goal_training.make_goal_trainer`'s.
 
   init(key) -> HERTrainState (empty replay, first evaluation done);
   step(state) -> (state, metrics): one epoch, jittable;
-  evaluate(params, key[, episodes]) -> [K] success on the test goals.
+  evaluate(state, key, episodes, deterministic) -> [K] the greedy policy's
+    success on the test goals (it ignores `deterministic`);
+  env_steps_per_iteration: `steps_per_iteration`; task_metric: coverage.
 
   make_demos(key) -> the expert's episodes (`demos.collect`), built inside
   init and kept in the state; the learner's update then takes an expert
@@ -345,4 +348,7 @@ def make_her_trainer(env, learner: OffPolicyLearner,
         'eval_success': eval_success})
     return new_state, metrics
 
-  return init, step, evaluate
+  return Trainer(init=init, step=step,
+                 evaluate=on_params(evaluate, greedy_only=True),
+                 env_steps_per_iteration=steps_per_iteration(config),
+                 task_metric='coverage')

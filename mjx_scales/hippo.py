@@ -24,6 +24,7 @@ from flax import struct
 from mjx_scales import agent, distributions, gae, networks, normalizer
 from mjx_scales import optimizers, ppo
 from mjx_scales import rollout, skills, task_training
+from mjx_scales.trainer import Trainer
 
 
 @dataclasses.dataclass(frozen=True)
@@ -399,9 +400,11 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
 
 
 def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
-                       training, agent_obs_size: int | None = None):
-  """(init, step) of HiPPO (Algorithm 3) on the env's own tasks: the loop
-  of `task_training` with the hierarchical policy, batch and optimiser.
+                       training, agent_obs_size: int | None = None
+                       ) -> Trainer:
+  """The `Trainer` of HiPPO (Algorithm 3) on the env's own tasks: the loop
+  of `task_training` with the hierarchical policy, batch and optimiser;
+  evaluate acts with every level sampled, or with every level's mode.
 
   training: a `task_training.TaskTrainingConfig` (its normalisation off).
   """
@@ -422,4 +425,6 @@ def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
       policy=hippo_policy(nets, config, agent_obs_size), transform=transform,
       init_params=lambda key: init_params(nets, obs_size, agent_obs_size,
                                           config.num_skills, key),
-      make_batch=batch)
+      make_batch=batch,
+      eval_policies={d: hippo_policy(nets, config, agent_obs_size,
+                                     deterministic=d) for d in (False, True)})

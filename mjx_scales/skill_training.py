@@ -18,6 +18,7 @@ import jax.numpy as jp
 from mjx_scales import agent, networks, normalizer, rollout, skills
 from mjx_scales import task_training
 from mjx_scales.optimizers import PolicyOptimizer
+from mjx_scales.trainer import Trainer
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,9 +85,10 @@ def mi_bonus_transform(config: SkillTrainingConfig):
 
 def make_skill_trainer(env, nets: networks.ActorCritic,
                        optimizer: PolicyOptimizer,
-                       config: SkillTrainingConfig):
-  """Returns (init, step): init(key) -> TaskTrainState; step(state) ->
-  (state, metrics), one iteration of Algorithm 1."""
+                       config: SkillTrainingConfig) -> Trainer:
+  """The `Trainer` of Algorithm 1: init(key) -> TaskTrainState; step(state)
+  -> (state, metrics), one iteration; its task metric is the mutual
+  information of the batch's skills and CoM cells, so it has no evaluate."""
   k = config.num_skills
   training = task_training.TaskTrainingConfig(
       num_envs=config.num_envs, horizon=config.horizon, gamma=config.gamma,
@@ -96,4 +98,4 @@ def make_skill_trainer(env, nets: networks.ActorCritic,
       env, nets, optimizer, training, policy=skills.latent_policy(nets, k),
       transform=mi_bonus_transform(config),
       input_size=env.observation_size + k,
-      fix_stats=_raw_latent(k))
+      fix_stats=_raw_latent(k), task_metric='mutual_information')

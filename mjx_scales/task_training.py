@@ -18,6 +18,7 @@ from flax import struct
 
 from mjx_scales import agent, networks, normalizer, rollout
 from mjx_scales.optimizers import PolicyOptimizer
+from mjx_scales.trainer import Trainer
 
 # transform(traj, final_obs) -> (traj, final_obs, metrics): rewrites the
 # batch before advantages (e.g. adds a reward bonus, appends a latent).
@@ -57,9 +58,13 @@ def make_task_trainer(env, nets: networks.ActorCritic,
                       input_size: int | None = None,
                       fix_stats: Callable | None = None,
                       init_params: Callable | None = None,
-                      make_batch: Callable | None = None):
-  """Returns (init, step): init(key) -> TaskTrainState; step(state) ->
-  (state, metrics).
+                      make_batch: Callable | None = None,
+                      eval_policies: dict[bool, rollout.Policy] | None = None,
+                      task_metric: str = 'return',
+                      steps_per_env_step: int = 1) -> Trainer:
+  """The `Trainer` of on-policy training on the env's own tasks:
+  init(key) -> TaskTrainState; step(state) -> (state, metrics); evaluate
+  (`make_return_evaluator`) -> [1] the mean return of fresh episodes.
 
   Args:
     nets: the actor-critic (None when init_params, make_batch and policy
@@ -72,7 +77,17 @@ def make_task_trainer(env, nets: networks.ActorCritic,
     init_params: key -> params (default: `agent.init_params`).
     make_batch: (params, traj, final_obs, bootstrap [B]) -> the optimiser's
       batch (default: `agent.make_batch` with the config's gamma, lambda).
+    eval_policies: deterministic -> the policy `evaluate` acts with
+      (default: the nets' sampled policy and its mode, when `policy` is the
+      default; with another `policy` and none given, the Trainer has no
+      evaluate).
+    task_metric: the headline metric ('return'; any key of step's metrics).
+    steps_per_env_step: robot steps one env step simulates (a manager's
+      env over frozen skills: its switch time), for env_steps_per_iteration;
+      the state's own env_steps counts env steps.
   """
+  if eval_policies is None and policy is None:
+    eval_policies = {d: agent.make_policy(nets, d) for d in (False, True)}
   policy = policy or agent.make_policy(nets)
   input_size = input_size or env.observation_size
   if make_batch is not None and config.normalize_observations:
@@ -123,7 +138,13 @@ def make_task_trainer(env, nets: networks.ActorCritic,
     return TaskTrainState(params, opt_state, key, iteration,
                           env_steps), metrics
 
-  return init, step
+  evaluate = None
+  if eval_policies is not None:
+    evaluate = make_return_evaluator(env, eval_policies, config.horizon)
+  return Trainer(init=init, step=step, evaluate=evaluate,
+                 env_steps_per_iteration=(config.num_envs * config.horizon *
+                                          steps_per_env_step),
+                 task_metric=task_metric)
 
 
 def make_return_evaluator(env, policies: dict[bool, rollout.Policy],

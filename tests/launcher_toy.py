@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from mjx_scales.trainer import Trainer
 from train.experiment import Experiment
 
 _DIM = 4
@@ -117,11 +118,11 @@ def build_experiment(config: QuickConfig) -> Experiment:
     fig.savefig(pathlib.Path(plots_dir) / 'toy_loss.png')
     plt.close(fig)
 
-  return Experiment(name=type(config).__name__, config=config, init=init,
-                    step=step,
-                    num_iterations=config.iterations,
-                    env_steps_per_iteration=config.batch_size,
-                    task_metric='coverage', plot=plot)
+  return Experiment(name=type(config).__name__, config=config,
+                    trainer=Trainer(init=init, step=step, evaluate=None,
+                                    env_steps_per_iteration=config.batch_size,
+                                    task_metric='coverage'),
+                    num_iterations=config.iterations, plot=plot)
 
 
 if __name__ == '__main__':

@@ -84,7 +84,7 @@ def test_queued_episodes_give_fast_goals_more_tries():
       num_envs=8, horizon=10, policy_iterations=2, episodes_per_env=4,
       eval_every=100, bootstrap_points=8)
   nets = goal_presets.make_nets(config, env)
-  init, step, _ = goal_training.make_goal_trainer(
+  init, step, *_ = goal_training.make_goal_trainer(
       env, nets, on_policy.make_optimizer(config, nets), curriculum, training)
   state, metrics = jax.jit(step)(jax.jit(init)(jax.random.PRNGKey(0)))
   tries = np.asarray(metrics['goal_tries'])

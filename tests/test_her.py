@@ -279,7 +279,7 @@ def test_ddpg_her_learns_to_reach_goals_in_a_small_maze():
   config = her_training.HERTrainingConfig(
       num_envs=8, horizon=50, cycles=10, updates_per_cycle=40,
       replay_episodes=1000)
-  init, step, _ = her_training.make_her_trainer(env, learner, config)
+  init, step, *_ = her_training.make_her_trainer(env, learner, config)
   state = jax.jit(init)(jax.random.PRNGKey(0))
   start = float(jnp.mean(state.eval_success))
   step = jax.jit(step)
@@ -496,8 +496,8 @@ def test_pure_bc_clones_the_planner_without_env_steps():
                                      learning_rate=3e-3, num_eval_goals=32)
   actor = networks.deterministic_policy(env.observation_size,
                                         env.action_size, (64, 64))
-  init, step, _ = behavior_cloning.make_bc_trainer(env, actor, config,
-                                                   make_demos)
+  init, step, *_ = behavior_cloning.make_bc_trainer(env, actor, config,
+                                                    make_demos)
   state = jax.jit(init)(jax.random.PRNGKey(0))
   start = float(jnp.mean(state.eval_success))
   demo_obs = np.asarray(state.demos.obs)

@@ -3,56 +3,71 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 
-# A train state is any pytree of arrays (params, optimiser state, normaliser,
-# curriculum buffers, RNG key, iteration counter). It must be everything a
-# resumed run needs: the launcher checkpoints it whole.
-TrainState = Any
-# Scalars (shape []) are logged to metrics.jsonl and TensorBoard; any other
-# array (e.g. per-goal success [K], the goals of this iteration [B, 2]) is kept
-# for plots only.
-Metrics = Mapping[str, jax.Array]
+from mjx_scales import trainer as trainer_lib
+from mjx_scales.trainer import Trainer
+
+# The train state and metrics of the library's trainer contract
+# (mjx_scales/trainer.py): the launcher checkpoints the state whole and logs
+# the scalar metrics.
+TrainState = trainer_lib.TrainState
+Metrics = trainer_lib.Metrics
 
 
 @dataclasses.dataclass(frozen=True)
 class Experiment:
-  """What a preset builds.
+  """What a preset builds: the library's `Trainer` plus what only the
+  launcher needs.
 
   Attributes:
     name: preset name.
     config: the preset's frozen config dataclass (written to config.json).
-    init: key -> train state. Pure and jittable.
-    step: train state -> (train state, metrics): one outer iteration, pure and
-      jittable, no host round-trips. Its RNG key lives in the train state.
+    trainer: the method's `mjx_scales.trainer.Trainer` (init, step,
+      evaluate, env_steps_per_iteration, task_metric), built by the
+      library's factory; the Experiment exposes its fields as its own.
     num_iterations: outer iterations of a full run.
-    env_steps_per_iteration: env steps one outer iteration simulates.
-    task_metric: the headline metric's key in `metrics` (e.g. 'coverage').
     plot: optional (plots_dir, history, arrays) -> None, writing one run's
       PNGs into the existing folder `plots_dir`; `history` is that run's
       scalar-metric dicts so far and `arrays` its latest non-scalar metrics
       (a sweep calls it once per seed, with plots/seed_K).
-    evaluate: optional (train state, key, episodes, deterministic) -> [K]
-      the task metric's per-point values measured afresh on its test points,
-      `episodes` episodes each (`python -m train evaluate`); episodes and
-      deterministic are static under jit. The task metric is their mean.
     acting: optional `Acting`: how the trained policy plays its task
       (`python -m train video`, `--video-every`, `python -m train pictures`).
   """
 
   name: str
   config: Any
-  init: Callable[[jax.Array], TrainState]
-  step: Callable[[TrainState], tuple[TrainState, Metrics]]
+  trainer: Trainer
   num_iterations: int
-  env_steps_per_iteration: int
-  task_metric: str = 'coverage'
   plot: Callable[..., None] | None = None
-  evaluate: Callable[..., jax.Array] | None = None
   acting: Acting | None = None
+
+  @property
+  def init(self) -> Callable[[jax.Array], TrainState]:
+    """key -> train state (`Trainer.init`)."""
+    return self.trainer.init
+
+  @property
+  def step(self) -> Callable[[TrainState], tuple[TrainState, Metrics]]:
+    """train state -> (train state, metrics) (`Trainer.step`)."""
+    return self.trainer.step
+
+  @property
+  def evaluate(self) -> Callable[..., jax.Array] | None:
+    """(train state, key, episodes, deterministic) -> [K] (`Trainer.evaluate`,
+    for `python -m train evaluate`); None without one."""
+    return self.trainer.evaluate
+
+  @property
+  def env_steps_per_iteration(self) -> int:
+    return self.trainer.env_steps_per_iteration
+
+  @property
+  def task_metric(self) -> str:
+    return self.trainer.task_metric
 
 
 @dataclasses.dataclass(frozen=True)

@@ -336,16 +336,11 @@ def build_experiment(config: GoalReach, name: str = '') -> Experiment:
   curriculum, update_inputs, propose_inputs = make_curriculum(config, env)
   training = training_config(config, horizon, update_inputs, propose_inputs,
                              label_source=config.label_source)
-  init, step, evaluate = goal_training.make_goal_trainer(
+  trainer = goal_training.make_goal_trainer(
       env, nets, on_policy.make_optimizer(config, nets), curriculum, training)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=goal_training.steps_per_iteration(
-          training, curriculum, env),
-      task_metric='coverage',
-      plot=goal_plots.goal_plotter(env),
-      evaluate=goal_training.evaluate_state(evaluate),
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations, plot=goal_plots.goal_plotter(env),
       acting=flat_acting(env, nets, task_spaces.goal_space(env), horizon))
 
 

@@ -209,7 +209,7 @@ def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
   nets = sac.SACNets(
       sac.tanh_gaussian_policy(in_size, env.action_size, config.hidden),
       networks.q_network(in_size, env.action_size, config.hidden))
-  init, step, evaluate = guapo.make_guapo_trainer(
+  trainer = guapo.make_guapo_trainer(
       env, task, nets, sac.SACConfig(
           learning_rate=config.learning_rate, gamma=config.gamma,
           target_rate=config.target_rate,
@@ -217,19 +217,12 @@ def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
           clip_return=(1.0 / (1.0 - config.gamma) if config.clip_targets
                        else math.inf)),
       training)
-
-  def evaluate_state(state, key, episodes, deterministic):
-    del deterministic  # trials are greedy
-    return evaluate(state.params, key, episodes)
-
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=guapo.steps_per_iteration(training),
-      task_metric='success',
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations,
       plot=lambda out, history, arrays: plot_fig_4_9(
           os.path.join(out, 'fig_4_9.png'), history),
-      evaluate=evaluate_state, acting=Acting(
+      acting=Acting(
           env=env,
           policy=lambda d: guapo.make_policy(task, nets, training, d)[0],
           # Every goal unlocalized, as the greedy trials of a fresh hole.

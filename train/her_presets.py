@@ -354,36 +354,28 @@ def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
   acting = None
   if config.learner == 'bc':
     training = bc_config(config, horizon)
-    init, step, evaluate = behavior_cloning.make_bc_trainer(
+    trainer = behavior_cloning.make_bc_trainer(
         env, networks.deterministic_policy(obs_size, action_size,
                                            config.hidden, config.activation),
         training, make_demo_maker(config, env))
-    steps = 0
   else:
     learner = make_learner(config, obs_size, action_size, horizon)
     training = training_config(config, horizon)
-    init, step, evaluate = her_training.make_her_trainer(
+    trainer = her_training.make_her_trainer(
         env, learner, training, make_demo_maker(config, env),
         discriminator_config(config))
-    steps = her_training.steps_per_iteration(training)
     goals = her_training.test_goals(env, config.num_eval_goals)
     acting = Acting(
         env=env, policy=lambda d: learner.greedy if d else learner.explore,
         params=lambda state, num: state.params,
         test_tasks=lambda key, num: env.make_tasks(key, cycled(goals, num)),
         horizon=horizon)
-
-  def evaluate_state(state, key, episodes, deterministic):
-    del deterministic  # the DDPG actor is deterministic
-    return evaluate(state.params, key, episodes)
-
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=steps, task_metric='coverage',
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations,
       plot=goal_plots.goal_plotter(env, her_training.test_goals(
           env, config.num_eval_goals)),
-      evaluate=evaluate_state, acting=acting)
+      acting=acting)
 
 
 FAMILY = registry.Family(base=HERGoalReach, build=build_experiment,

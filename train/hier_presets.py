@@ -179,13 +179,12 @@ def build_experiment(config: HierarchicalTask, name: str = '') -> Experiment:
       num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
       gae_lambda=config.gae_lambda,
       normalize_observations=config.normalize_obs)
-  init, step = task_training.make_task_trainer(
-      env, nets, on_policy.make_optimizer(config, nets), training)
+  trainer = task_training.make_task_trainer(
+      env, nets, on_policy.make_optimizer(config, nets), training,
+      steps_per_env_step=config.switch_time)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=config.num_envs * horizon * config.switch_time,
-      task_metric='return',
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations,
       plot=lambda out, history, arrays: skill_plots.plot_curves(
           os.path.join(out, 'return.png'), history, ('return', 'episode_steps')),
       acting=Acting(

@@ -193,7 +193,7 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
                            config.skill_hidden, config.manager_hidden,
                            config.value_hidden, config.integration,
                            config.init_std, config.activation)
-    init, step = hippo.make_hippo_trainer(env, nets, hippo_config, training)
+    trainer = hippo.make_hippo_trainer(env, nets, hippo_config, training)
     policies = {d: hippo.hippo_policy(nets, hippo_config, env.agent_obs_size,
                                       deterministic=d) for d in (False, True)}
   else:
@@ -203,16 +203,13 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
                                  init_std=config.init_std),
         networks.value_net(env.observation_size, config.value_hidden,
                            config.activation))
-    init, step = task_training.make_task_trainer(
+    trainer = task_training.make_task_trainer(
         env, nets, on_policy.make_optimizer(config, nets), training)
     policies = {d: agent.make_policy(nets, deterministic=d)
                 for d in (False, True)}
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=config.num_envs * horizon,
-      task_metric='return',
-      evaluate=task_training.make_return_evaluator(env, policies, horizon),
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations,
       acting=Acting(env=env, policy=policies.__getitem__,
                     params=lambda state, num: state.params,
                     test_tasks=own_tasks(env), horizon=horizon),

@@ -142,13 +142,11 @@ def build_experiment(config: SNNPretrain, name: str = '') -> Experiment:
   horizon = config.horizon or env.config.episode_length
   nets = make_nets(config, env)
   training = training_config(config, horizon)
-  init, step = skill_training.make_skill_trainer(
+  trainer = skill_training.make_skill_trainer(
       env, nets, on_policy.make_optimizer(config, nets), training)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=config.num_envs * horizon,
-      task_metric='mutual_information',
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations,
       plot=skill_plots.skill_plotter(config.num_skills),
       # Episode b plays skill b mod K: every skill in turn.
       acting=Acting(env=env, policy=lambda d: skills.latent_policy(

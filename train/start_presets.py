@@ -226,17 +226,13 @@ def build_experiment(config: StartReach, name: str = '') -> Experiment:
       config, env, space)
   training = presets_lib.training_config(config, horizon, update_inputs,
                                          propose_inputs, bootstrap_points=1)
-  init, step, evaluate = goal_training.make_goal_trainer(
+  trainer = goal_training.make_goal_trainer(
       env, nets, on_policy.make_optimizer(config, nets), curriculum,
       training, space)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, init=init,
-      step=step, num_iterations=config.iterations,
-      env_steps_per_iteration=goal_training.steps_per_iteration(
-          training, curriculum, env, space),
-      task_metric=space.metric,
+      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      num_iterations=config.iterations,
       plot=start_plots.start_plotter(env, space),
-      evaluate=goal_training.evaluate_state(evaluate),
       acting=presets_lib.flat_acting(env, nets, space, horizon))
 
 
