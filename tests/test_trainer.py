@@ -1,0 +1,136 @@
+"""The trainer contract (mjx_scales/trainer.py): a method's Trainer runs
+without the launcher, and every preset's Experiment is built from one."""
+
+import contextlib
+import io
+import math
+
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+
+import envs
+from mjx_scales import curricula, goal_training, networks, ppo
+from mjx_scales import trainer as trainer_lib
+from mjx_scales import optimizers
+
+
+def test_the_optimiser_contract_sits_beside_the_trainer():
+  assert trainer_lib.PolicyOptimizer is optimizers.PolicyOptimizer
+  assert trainer_lib.Trainer._fields == (
+      'init', 'step', 'evaluate', 'env_steps_per_iteration', 'task_metric')
+
+
+def test_a_goal_trainer_runs_in_a_notebook_without_the_launcher():
+  """The point mass's Goal-GAN loop with uniform goals, from library pieces
+  only: jit init and step, run 2 outer iterations, measure afresh."""
+  env = envs.make('point_2d')
+  nets = networks.ActorCritic(
+      networks.gaussian_policy(env.observation_size, env.action_size,
+                               (16, 16)),
+      networks.value_net(env.observation_size, (16, 16)))
+  low, high = env.goal_bounds()
+  curriculum = curricula.make_uniform(
+      lambda key, num: jax.random.uniform(key, (num, env.goal_size),
+                                          minval=jp.asarray(low),
+                                          maxval=jp.asarray(high)),
+      num_goals=8)
+  config = goal_training.GoalTrainingConfig(
+      num_envs=8, horizon=20, policy_iterations=2, eval_every=1,
+      bootstrap_points=8)
+  trainer = goal_training.make_goal_trainer(
+      env, nets, ppo.make_ppo(nets, ppo.PPOConfig(num_minibatches=2)),
+      curriculum, config)
+  assert isinstance(trainer, trainer_lib.Trainer)
+  assert trainer.task_metric == 'coverage'
+  # 2 policy iterations of 8 envs x 20 steps.
+  assert trainer.env_steps_per_iteration == 2 * 8 * 20
+
+  state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+  step = jax.jit(trainer.step)
+  for _ in range(2):
+    state, metrics = step(state)
+  value = float(metrics[trainer.task_metric])
+  assert math.isfinite(value) and 0.0 <= value <= 1.0
+  assert int(metrics['iteration']) == 2
+  assert float(metrics['env_steps']) == 2 * trainer.env_steps_per_iteration
+  assert float(state.env_steps) == 2 * trainer.env_steps_per_iteration
+
+  per_point = jax.jit(trainer.evaluate, static_argnums=(2, 3))(
+      state, jax.random.PRNGKey(1), 2, True)
+  per_point = np.asarray(per_point)
+  assert per_point.shape == (len(env.eval_goals()),)
+  assert np.isfinite(per_point).all()
+  assert ((per_point >= 0.0) & (per_point <= 1.0)).all()
+
+
+def _registry():
+  with contextlib.redirect_stdout(io.StringIO()):
+    from train import presets  # pylint: disable=import-outside-toplevel
+  return presets
+
+
+def _family(config) -> str:
+  from tests.golden import harness  # pylint: disable=import-outside-toplevel
+  mro = [c.__name__ for c in type(config).__mro__]
+  return next(base for base, _ in harness._FAMILIES if base in mro)  # pylint: disable=protected-access
+
+
+def _check_exposes_a_trainer(exp) -> None:
+  trainer = exp.trainer
+  assert isinstance(trainer, trainer_lib.Trainer), exp.name
+  assert callable(trainer.init) and callable(trainer.step), exp.name
+  assert trainer.evaluate is None or callable(trainer.evaluate), exp.name
+  assert isinstance(trainer.env_steps_per_iteration, int), exp.name
+  assert trainer.env_steps_per_iteration >= 0, exp.name
+  assert isinstance(trainer.task_metric, str) and trainer.task_metric
+  # The Experiment's own fields are the Trainer's, not copies.
+  assert exp.init is trainer.init and exp.step is trainer.step
+  assert exp.evaluate is trainer.evaluate
+  assert exp.env_steps_per_iteration == trainer.env_steps_per_iteration
+  assert exp.task_metric == trainer.task_metric
+
+
+# Building a preset makes its env's MjModel and, for some, draws test
+# points in a small jitted program: 0.1 s (skills) to 15 s (the key and ring
+# start tasks) each, about 4.5 minutes for all of them on 2 CPU cores. The
+# default suite builds one preset per family, the slow suite every preset.
+# Manager presets load a pretraining run's skills: the slow test makes one.
+_ONE_PER_FAMILY = ('point_ppo', 'uniform_gmaze', 'her_four_rooms',
+                   'bc_four_rooms', 'snn_swimmer', 'ppo_swimmer_gather',
+                   'hippo_swimmer_gather', 'mb_perfect_peg')
+
+
+@pytest.mark.parametrize('name', _ONE_PER_FAMILY)
+def test_a_preset_of_each_family_is_built_from_a_trainer(name):
+  presets = _registry()
+  config = presets.PRESETS[name]()
+  with contextlib.redirect_stdout(io.StringIO()):
+    exp = presets.build_experiment(config, name)
+  _check_exposes_a_trainer(exp)
+  # Everything but skill pretraining (mutual information) evaluates afresh.
+  assert (exp.evaluate is None) == (_family(config) == 'SNNPretrain')
+
+
+@pytest.mark.slow
+def test_every_preset_is_built_from_a_trainer(tmp_path):
+  from tests.golden import harness  # pylint: disable=import-outside-toplevel
+  presets = _registry()
+  skill_runs = {}
+  for name in sorted(presets.PRESETS):
+    config = presets.PRESETS[name]()
+    if _family(config) == 'HierarchicalTask':
+      skill, flags = harness._skill_source(name)  # pylint: disable=protected-access
+      key = (skill, tuple(flags))
+      if key not in skill_runs:
+        skill_runs[key] = tmp_path / f'skills_{len(skill_runs)}'
+        harness._launch([skill, *harness.flags(harness.small_overrides(  # pylint: disable=protected-access
+            skill)), *flags, '--iterations', '1', '--checkpoint-every',
+                         '1', '--run-dir', str(skill_runs[key])])
+      import dataclasses  # pylint: disable=import-outside-toplevel
+      config = dataclasses.replace(config, skill_run=str(skill_runs[key]))
+    with contextlib.redirect_stdout(io.StringIO()):
+      exp = presets.build_experiment(config, name)
+    _check_exposes_a_trainer(exp)
+    assert (exp.evaluate is None) == (_family(config) == 'SNNPretrain'), name
