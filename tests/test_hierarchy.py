@@ -150,6 +150,11 @@ def test_a_manager_trains_over_a_runs_frozen_skills(skill_run):
   assert int(new.iteration) == 1
   assert np.isfinite(float(metrics['return']))
   assert float(metrics['episode_steps']) == 2.0  # manager steps
+  # `python -m train evaluate`'s measure: the task return of fresh
+  # episodes of the env's own tasks, the one test point.
+  fresh = jax.jit(exp.evaluate, static_argnums=(2, 3))(
+      new, jax.random.PRNGKey(1), 3, True)
+  assert fresh.shape == (1,) and np.isfinite(float(fresh[0]))
   logits = new.params.policy['params']['Dense_1']['kernel']
   assert logits.shape == (8, 6)  # the manager picks one of 6 skills
   # The skills stay frozen: the manager's train state holds none of their

@@ -94,9 +94,11 @@ def _check_exposes_a_trainer(exp) -> None:
 
 # Building a preset makes its env's MjModel and, for some, draws test
 # points in a small jitted program: 0.1 s (skills) to 15 s (the key and ring
-# start tasks) each, about 4.5 minutes for all of them on 2 CPU cores. The
-# default suite builds one preset per family, the slow suite every preset.
-# Manager presets load a pretraining run's skills: the slow test makes one.
+# start tasks) each. Building all of them took 1 min 36 s in one run and
+# 4.5 min in another (CPU, 2 cores shared with other work, 2026-12-21), so
+# the default suite builds one preset per family and the slow suite every
+# preset. Manager presets load a pretraining run's skills:
+# the slow test makes one small run per skill source.
 _ONE_PER_FAMILY = ('point_ppo', 'uniform_gmaze', 'her_four_rooms',
                    'bc_four_rooms', 'snn_swimmer', 'ppo_swimmer_gather',
                    'hippo_swimmer_gather', 'mb_perfect_peg')
