@@ -35,6 +35,17 @@ from train import runner  # noqa: E402
 from train.errors import UsageError  # noqa: E402
 
 
+def steady_iterations(step, state, repeats: int):
+  """Runs `repeats` more compiled outer iterations from `state`:
+  (state, last metrics, median seconds per iteration)."""
+  times, metrics = [], None
+  for _ in range(repeats):
+    start = time.perf_counter()
+    state, metrics = jax.block_until_ready(step(state))
+    times.append(time.perf_counter() - start)
+  return state, metrics, sorted(times)[len(times) // 2]
+
+
 def _configured(name: str, pairs) -> object:
   """The preset's config with `--set FIELD=VALUE` pairs, parsed as the
   launcher parses its flags."""
@@ -68,12 +79,7 @@ def bench_preset(name: str, config, seeds: int, repeats: int):
   step = lowered.compile()
   state, metrics = jax.block_until_ready(step(state))
   first_s = time.perf_counter() - start
-  times = []
-  for _ in range(repeats):
-    start = time.perf_counter()
-    state, metrics = jax.block_until_ready(step(state))
-    times.append(time.perf_counter() - start)
-  iter_s = sorted(times)[len(times) // 2]
+  state, metrics, iter_s = steady_iterations(step, state, repeats)
   env = goal_presets.make_env(config)
   horizon = config.horizon or env.config.episode_length
   raw = throughput.bench_raw(env, config.num_envs * seeds, horizon,

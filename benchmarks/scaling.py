@@ -53,6 +53,7 @@ def bench(name: str, config, devices: int, seeds: int, repeats: int):
   import jax  # pylint: disable=g-import-not-at-top
   from mjx_scales import sharding  # pylint: disable=g-import-not-at-top
   from train import presets, runner  # pylint: disable=g-import-not-at-top
+  from benchmarks import outer_iteration  # pylint: disable=g-import-not-at-top
   exp = presets.build_experiment(config, name)
   options = runner.RunOptions(iterations=1, seeds=seeds,
                               base_seed=getattr(config, 'seed', 0),
@@ -68,12 +69,7 @@ def bench(name: str, config, devices: int, seeds: int, repeats: int):
   start = time.perf_counter()
   state, _ = jax.block_until_ready(step(state))
   first_s = time.perf_counter() - start
-  times = []
-  for _ in range(repeats):
-    start = time.perf_counter()
-    state, _ = jax.block_until_ready(step(state))
-    times.append(time.perf_counter() - start)
-  iter_s = sorted(times)[len(times) // 2]
+  state, _, iter_s = outer_iteration.steady_iterations(step, state, repeats)
   steps = exp.env_steps_per_iteration * seeds
   return {'preset': name, 'devices': devices, 'seeds': seeds,
           'seeds_per_device': seeds // devices, 'seed_block': block,
