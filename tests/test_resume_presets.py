@@ -19,8 +19,9 @@ import pathlib
 
 import pytest
 
+import run_records
 import tiny
-from train import cli, metrics_log, presets, runner
+from train import cli, presets, runner
 
 ITERATIONS, CHECKPOINT_EVERY, STOP_AFTER = 4, 2, 3
 
@@ -49,16 +50,7 @@ FAMILIES = {
 DEFAULT = ('hippo',)
 
 
-def _lines(run_dir: pathlib.Path) -> list[str]:
-  """metrics.jsonl's lines without their wall-clock fields, as text: floats
-  print with repr, which round-trips every bit (NaN included)."""
-  out = []
-  for line in (run_dir / 'metrics.jsonl').read_text().splitlines():
-    record = json.loads(line)
-    out.append(json.dumps({k: v for k, v in record.items()
-                           if k not in metrics_log.WALL_CLOCK_FIELDS},
-                          sort_keys=True))
-  return out
+_lines = run_records.metrics_lines
 
 
 def _check_resume(family: str, tmp_path: pathlib.Path) -> None:

@@ -25,8 +25,8 @@ sys.path[:0] = [str(REPO), str(REPO / 'tests')]
 
 # pylint: disable=g-import-not-at-top,wrong-import-position
 import launcher_toy
+import run_records
 from train import cli
-from train import metrics_log
 # pylint: enable=g-import-not-at-top,wrong-import-position
 
 # Compared with runs in subprocesses, which compile with XLA's
@@ -53,15 +53,7 @@ def _toy(*argv: str, devices: int = FORCED) -> subprocess.CompletedProcess:
       timeout=300)
 
 
-def _lines(run_dir: pathlib.Path) -> list[str]:
-  """metrics.jsonl without wall-clock fields, floats as repr (every bit)."""
-  out = []
-  for line in (run_dir / 'metrics.jsonl').read_text().splitlines():
-    record = json.loads(line)
-    out.append(json.dumps({k: v for k, v in record.items()
-                           if k not in metrics_log.WALL_CLOCK_FIELDS},
-                          sort_keys=True))
-  return out
+_lines = run_records.metrics_lines
 
 
 def _config(run_dir: pathlib.Path) -> dict:
