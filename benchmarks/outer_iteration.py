@@ -114,8 +114,9 @@ def main(argv=None) -> int:
       parser.error(f'unknown preset {name!r}')
     try:
       configured[name] = _configured(name, args.set)
-    except UsageError as e:
-      parser.error(str(e))
+      configured[name].validate()
+    except (UsageError, ValueError) as e:
+      parser.error(f'{name}: {e}')
   for name in args.presets:
     row = bench_preset(name, configured[name], args.seeds, args.repeats)
     rows.append(row)

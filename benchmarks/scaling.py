@@ -128,14 +128,23 @@ def main(argv=None) -> int:
   from train import xla_workarounds  # pylint: disable=g-import-not-at-top
   xla_workarounds.avoid_cpu_deadlock()
   from train import configs, presets, runner  # pylint: disable=g-import-not-at-top
+  from train.errors import UsageError  # pylint: disable=g-import-not-at-top
   runner.enable_compilation_cache()
   modes = ('strong', 'weak') if args.mode == 'both' else (args.mode,)
   configured = {}
   for name in args.presets:  # every bad argument before anything compiles
     if name not in presets.PRESETS:
       parser.error(f'unknown preset {name!r}')
-    configured[name] = configs.apply_overrides(
-        presets.PRESETS[name](), _overrides(name, args.set), name)
+    try:
+      configured[name] = configs.apply_overrides(
+          presets.PRESETS[name](), _overrides(name, args.set), name)
+      configured[name].validate()
+    except (UsageError, ValueError) as e:
+      parser.error(f'{name}: {e}')
+  import jax  # pylint: disable=g-import-not-at-top
+  if max(counts) > jax.device_count():
+    parser.error(f'--devices {max(counts)}: only {jax.device_count()} '
+                 f'{jax.default_backend()} device(s) available')
   rows = {mode: [] for mode in modes}
   for name in args.presets:  # each preset's rows complete before the next
     for mode in modes:
