@@ -35,6 +35,9 @@ class HiPPOConfig:
   p_min: int = 5
   p_max: int = 15
   clip_eps: float = 0.1
+  # False: both levels' ratios unclipped, the hierarchical vanilla policy
+  # gradient (HierVPG, Fig. 2.11), otherwise HiPPO.
+  clip_ratio: bool = True
   learning_rate: float = 3e-3
   # The baselines' Adam step size; A.2 gives one rate for all (equal rates
   # are one Adam step over every weight: Adam is elementwise).
@@ -343,13 +346,15 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
   def init(params: HiPPOParams) -> HiPPOState:
     return HiPPOState(tx.init(trainable(params)))
 
+  clip_eps = config.clip_eps if config.clip_ratio else None
+
   def loss_fn(weights, params: HiPPOParams, batch: HiPPOBatch):
     m_loss, m_metrics = ppo.surrogate_loss(
         nets.manager, weights['manager'], params.manager.obs_stats,
-        batch.manager, config.clip_eps, config.entropy_coef)
+        batch.manager, clip_eps, config.entropy_coef)
     s_loss, s_metrics = ppo.surrogate_loss(
         nets.skills, weights['skills'], params.skills.obs_stats,
-        batch.skills, config.clip_eps, config.entropy_coef)
+        batch.skills, clip_eps, config.entropy_coef)
     # L^CLIP_HiPPO sums the manager's terms over its decisions and the
     # skills' over every step: per step, the manager's weighs 1/p as much.
     decisions = jp.sum(batch.manager.valid) / jp.maximum(

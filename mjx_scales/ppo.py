@@ -35,22 +35,29 @@ class PPOState:
 
 
 def surrogate_loss(nets: networks.ActorCritic, policy_params, obs_stats,
-                   batch: agent.Batch, clip_eps: float, entropy_coef: float,
-                   mean_bound_coef: float = 0.0):
+                   batch: agent.Batch, clip_eps: float | None,
+                   entropy_coef: float, mean_bound_coef: float = 0.0):
+  """PPO's clipped surrogate L^CLIP; `clip_eps=None` leaves the ratio
+  unclipped, the importance-weighted vanilla policy gradient (HierVPG's,
+  thesis Fig. 2.11)."""
   dist = nets.policy.apply(policy_params,
                            normalizer.normalize(obs_stats, batch.obs))
   log_prob = nets.dist.log_prob(dist, batch.action)
   ratio = jp.exp(log_prob - batch.log_prob)
-  clipped = jp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)
-  objective = jp.minimum(ratio * batch.advantage, clipped * batch.advantage)
+  if clip_eps is None:
+    objective = ratio * batch.advantage
+  else:
+    clipped = jp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)
+    objective = jp.minimum(ratio * batch.advantage,
+                           clipped * batch.advantage)
   entropy = agent.masked_mean(nets.dist.entropy(dist), batch.valid)
   excess = agent.mean_excess(dist, batch.valid)
   loss = -agent.masked_mean(objective, batch.valid) - entropy_coef * entropy
   if mean_bound_coef:  # static; off, the loss is exactly the old one
     loss += mean_bound_coef * excess
   approx_kl = agent.masked_mean(batch.log_prob - log_prob, batch.valid)
-  clip_frac = agent.masked_mean(
-      (jp.abs(ratio - 1.0) > clip_eps).astype(jp.float32), batch.valid)
+  clip_frac = (jp.zeros(()) if clip_eps is None else agent.masked_mean(
+      (jp.abs(ratio - 1.0) > clip_eps).astype(jp.float32), batch.valid))
   return loss, {'policy_loss': loss, 'entropy': entropy,
                 'mean_excess': excess,
                 'approx_kl': approx_kl, 'clip_fraction': clip_frac}

@@ -69,6 +69,30 @@ def test_ppo_objective_clips_both_signs_of_the_advantage():
   assert float(grad_norm(rows(0))) > 1e-3 and float(grad_norm(rows(7))) > 1e-3
 
 
+def test_ppo_without_the_clip_is_the_importance_weighted_policy_gradient():
+  nets, params = _policy(3, 1, (4,))
+  obs = jax.random.normal(jax.random.PRNGKey(1), (8, 3))
+  dist = agent.dist_params(nets, params, obs)
+  action = nets.dist.sample(dist, jax.random.PRNGKey(2))
+  log_p = nets.dist.log_prob(dist, action)
+  ratio = np.array([0.5, 0.9, 1.1, 1.5] * 2)
+  adv = np.array([1.0] * 4 + [-1.0] * 4)
+  batch = agent.Batch(obs, action, log_p - jp.log(jp.asarray(ratio)),
+                      jp.asarray(adv), jp.zeros(8), jp.ones(8))
+  loss, metrics = ppo.surrogate_loss(nets, params.policy, params.obs_stats,
+                                     batch, None, 0.0)
+  scale = float(jp.max(jp.abs(log_p))) + float(np.max(np.abs(np.log(ratio))))
+  np.testing.assert_allclose(loss, -np.mean(ratio * adv),
+                             atol=tolerances.atol(scale, 8))
+  assert float(metrics['clip_fraction']) == 0.0
+  # The samples the clip silences (r = 1.5, A > 0) still carry a gradient.
+  grads = jax.grad(lambda p: ppo.surrogate_loss(
+      nets, p, params.obs_stats, batch.replace(valid=jp.zeros(8).at[3].set(
+          1.0)), None, 0.0)[0])(params.policy)
+  flat = ravel_pytree(grads)[0]
+  assert float(jp.sqrt(flat @ flat)) > 1e-3
+
+
 # ---------------------------------------------------------------- TRPO
 
 

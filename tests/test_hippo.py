@@ -123,6 +123,27 @@ def test_one_update_moves_both_levels_within_the_clip():
   assert not same(params.skills.policy, new.skills.policy)
 
 
+def test_hier_vpg_is_hippo_with_the_ratios_unclipped():
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  # A large step leaves HiPPO's clip range within the epochs, so the two
+  # objectives part after the first update.
+  fast = dataclasses.replace(config, learning_rate=0.05, epochs=4)
+  moved = {}
+  for clip in (True, False):
+    optimizer = hippo.make_hippo(nets, dataclasses.replace(fast,
+                                                           clip_ratio=clip))
+    new, _, metrics = jax.jit(optimizer.update)(
+        params, optimizer.init(params), batch, jax.random.PRNGKey(3))
+    moved[clip] = new
+    assert (float(metrics['skill_clip_fraction']) > 0.0) == clip
+  diff = jax.tree.map(lambda a, b: float(jnp.max(jnp.abs(a - b))),
+                      moved[True].skills.policy, moved[False].skills.policy)
+  assert max(jax.tree.leaves(diff)) > 1e-6
+
+
 def test_skill_overlap_is_small_for_distinct_skills_and_one_for_equal_ones():
   env, config, nets, params = _setup()
   traj, final, _ = _rollout()

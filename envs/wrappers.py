@@ -1,0 +1,72 @@
+"""Env wrappers that keep the task API (`reset(key, task)`, `step`).
+
+`ActionRepeat(env, k)`: each action is held for `k` control steps, and the
+step's reward is their sum; the flat baseline with temporally correlated
+exploration that HiPPO is compared with (thesis ch. 2.7, Fig. 2.9, "PPO with
+action repeat"). An episode that ends inside the `k` steps stops there: the
+state it ended in is kept, and later steps add no reward. The wrapped env's
+`config.episode_length` counts decisions (the inner length over `k`,
+rounded up) and `dt` is `k` control steps, so a trainer that reads the
+horizon from the env's config gives the same simulated time per episode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jp
+
+from envs import base
+
+
+class ActionRepeat:
+  """`env` with each action applied for `repeat` control steps."""
+
+  def __init__(self, env: base.MjxTaskEnv, repeat: int):
+    if not isinstance(repeat, int) or repeat < 1:
+      raise ValueError(f'action repeat must be a positive integer, got '
+                       f'{repeat!r}')
+    self.env = env
+    self.repeat = repeat
+    self.config = dataclasses.replace(
+        env.config, ctrl_dt=env.config.ctrl_dt * repeat,
+        episode_length=math.ceil(env.config.episode_length / repeat))
+    self._jit_step = jax.jit(self._step)
+
+  def __getattr__(self, name: str) -> Any:
+    # Everything but stepping is the inner env's (tasks, goals, sizes).
+    return getattr(self.env, name)
+
+  @property
+  def unwrapped(self) -> base.MjxTaskEnv:
+    return self.env
+
+  @property
+  def dt(self) -> float:
+    return self.config.ctrl_dt
+
+  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+    return self.env.reset(rng, task)
+
+  def step(self, state: base.State, action: jax.Array) -> base.State:
+    return self._jit_step(state, action)
+
+  def _step(self, state: base.State, action: jax.Array) -> base.State:
+    def held(carry, _):
+      state, total, ended = carry
+      stepped = self.env.step(state, action)
+      # An episode that has ended stays as it ended.
+      state = jax.tree.map(lambda old, new: jp.where(ended, old, new),
+                           state, stepped)
+      total = total + jp.where(ended, 0.0, stepped.reward)
+      ended = ended | (stepped.done > 0)
+      return (state, total, ended), None
+
+    zero = jp.zeros_like(state.reward)
+    (state, total, ended), _ = jax.lax.scan(
+        held, (state, zero, jp.zeros(state.done.shape, bool)), None,
+        length=self.repeat)
+    return state.replace(reward=total, done=ended.astype(state.done.dtype))
