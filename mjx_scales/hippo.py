@@ -49,6 +49,11 @@ class HiPPOConfig:
   # b_l(s, z) for the skills (Fig. 2.10); False: the manager's b_h(s).
   skill_baseline: bool = True
   value_coef: float = 0.5
+  # MLSH's schedule (`mlsh_schedule`) when mlsh_period > 0: the manager
+  # restarts every mlsh_period iterations and trains alone for the first
+  # mlsh_warmup of them. 0: HiPPO's joint training throughout.
+  mlsh_period: int = 0
+  mlsh_warmup: int = 0
 
 
 class HiPPONets(NamedTuple):
@@ -404,6 +409,63 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
   return optimizers.PolicyOptimizer(init, update)
 
 
+@struct.dataclass
+class MLSHState:
+  inner: Any  # the wrapped optimiser's state
+  iteration: jax.Array  # shape=(), int32: updates so far
+
+
+def _reset_manager_moments(opt_state):
+  """`opt_state` with every leaf under the manager's weights zeroed (Adam's
+  moments of 'manager' and 'manager_value'); the step counts stay."""
+  def reset(path, leaf):
+    keys = {getattr(k, 'key', None) for k in path}
+    return jp.zeros_like(leaf) if keys & {'manager', 'manager_value'} else leaf
+
+  return jax.tree_util.tree_map_with_path(reset, opt_state)
+
+
+def mlsh_schedule(optimizer: optimizers.PolicyOptimizer,
+                  init_manager: Any, period: int,
+                  warmup: int) -> optimizers.PolicyOptimizer:
+  """MLSH's training schedule (Frans et al.; thesis ch. 2.7, Fig. 2.11) on a
+  two-level optimiser: every `period` updates the manager starts afresh
+  (new weights from `init_manager(key)`, its Adam moments zeroed), and for
+  the first `warmup` updates of each period only the manager learns; then
+  both do. The thesis's values: period 60, warm-up 20 (so 40 joint).
+
+  Args:
+    optimizer: the HiPPO optimiser (`make_hippo`) to wrap.
+    init_manager: key -> a fresh `agent.AgentParams` for the manager.
+    period, warmup: updates per period, and manager-only updates in each.
+  """
+  if not 0 <= warmup < period:
+    raise ValueError(f'need 0 <= warmup < period, got {warmup}, {period}')
+
+  def init(params: HiPPOParams) -> MLSHState:
+    return MLSHState(optimizer.init(params), jp.zeros((), jp.int32))
+
+  def update(params: HiPPOParams, state: MLSHState, batch: HiPPOBatch,
+             key: jax.Array):
+    key, reset_key = jax.random.split(key)
+    phase = state.iteration % period
+    new, inner, metrics = optimizer.update(params, state.inner, batch, key)
+    keep = lambda old, moved: jax.tree.map(
+        lambda a, b: jp.where(phase < warmup, a, b), old, moved)
+    new = new.replace(skills=keep(params.skills, new.skills))
+    # The period's last update hands the next rollout a fresh manager.
+    last = phase == period - 1
+    fresh = init_manager(reset_key)
+    new = new.replace(manager=jax.tree.map(
+        lambda a, b: jp.where(last, a, b), fresh, new.manager))
+    inner = jax.tree.map(lambda a, b: jp.where(last, a, b),
+                         _reset_manager_moments(inner), inner)
+    metrics = dict(metrics, skills_frozen=(phase < warmup).astype(jp.float32))
+    return new, MLSHState(inner, state.iteration + 1), metrics
+
+  return optimizers.PolicyOptimizer(init, update)
+
+
 def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
                        training, agent_obs_size: int | None = None
                        ) -> Trainer:
@@ -425,8 +487,14 @@ def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
     return traj, final_obs, {
         'mean_period': jp.sum(traj.valid) / jp.maximum(decisions, 1.0)}
 
+  optimizer = make_hippo(nets, config)
+  if config.mlsh_period:
+    optimizer = mlsh_schedule(
+        optimizer, lambda key: init_params(nets, obs_size, agent_obs_size,
+                                           config.num_skills, key).manager,
+        config.mlsh_period, config.mlsh_warmup)
   return task_training.make_task_trainer(
-      env, None, make_hippo(nets, config), training,
+      env, None, optimizer, training,
       policy=hippo_policy(nets, config, agent_obs_size), transform=transform,
       init_params=lambda key: init_params(nets, obs_size, agent_obs_size,
                                           config.num_skills, key),

@@ -144,6 +144,49 @@ def test_hier_vpg_is_hippo_with_the_ratios_unclipped():
   assert max(jax.tree.leaves(diff)) > 1e-6
 
 
+def test_mlsh_restarts_the_manager_each_period_and_warms_it_up_alone():
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  init_manager = lambda key: hippo.init_params(
+      nets, env.observation_size, env.agent_obs_size, config.num_skills,
+      key).manager
+  optimizer = hippo.mlsh_schedule(hippo.make_hippo(nets, config),
+                                  init_manager, period=3, warmup=1)
+  update = jax.jit(optimizer.update)
+  same = lambda a, b: all(jax.tree.leaves(jax.tree.map(
+      lambda x, y: bool(jnp.all(x == y)), a, b)))
+  state, history = optimizer.init(params), [params]
+  keys = jax.random.split(jax.random.PRNGKey(5), 4)
+  states = []
+  for key in keys:
+    new, state, metrics = update(history[-1], state, batch, key)
+    history.append(new)
+    states.append(state)
+  manager_moments = lambda s: [
+      leaf for path, leaf in jax.tree_util.tree_leaves_with_path(s.inner)
+      if {getattr(k, 'key', None) for k in path} & {'manager',
+                                                    'manager_value'}]
+  assert manager_moments(states[2])
+  assert all(bool(jnp.all(m == 0)) for m in manager_moments(states[2]))
+  assert any(bool(jnp.any(m != 0)) for m in manager_moments(states[1]))
+  # Update 0 (warm-up): only the manager learns.
+  assert same(history[1].skills, params.skills)
+  assert not same(history[1].manager.policy, params.manager.policy)
+  # Update 1 (joint): both learn.
+  assert not same(history[2].skills.policy, history[1].skills.policy)
+  # Update 2 ends the period: the next rollout sees a fresh manager, drawn
+  # from that update's key, and its Adam moments start again.
+  assert same(history[3].manager, init_manager(jax.random.split(keys[2])[1]))
+  assert not same(history[3].skills.policy, history[2].skills.policy)
+  # Update 3 opens the next period with another warm-up.
+  assert same(history[4].skills, history[3].skills)
+  assert float(metrics['skills_frozen']) == 1.0
+  with pytest.raises(ValueError, match='warmup'):
+    hippo.mlsh_schedule(hippo.make_hippo(nets, config), init_manager, 3, 3)
+
+
 def test_skill_overlap_is_small_for_distinct_skills_and_one_for_equal_ones():
   env, config, nets, params = _setup()
   traj, final, _ = _rollout()
