@@ -1,4 +1,5 @@
-"""Seeds as one vmapped program, without paying every seed's rare branches.
+"""Seeds (and hyperparameter values) as one vmapped program, without paying
+every seed's rare branches.
 
 Under `jax.vmap`, a `lax.cond` whose predicate differs per seed becomes a
 `select` of both branches, so a sweep would run the evaluation of every
@@ -9,6 +10,10 @@ when some seed takes it, and each seed still keeps the result of its own
 branch.
 
     step = jax.jit(sweep.vmap(train_step))
+
+`over_values(build, values)` sweeps a hyperparameter the same way, as
+PureJaxRL vmaps `make_train` over its config: one Trainer that trains
+`build(v)` for every v in one program.
 """
 
 from __future__ import annotations
@@ -18,7 +23,12 @@ from typing import Any, Callable, Sequence
 import jax
 import jax.numpy as jnp
 
+from mjx_scales import trainer as trainer_lib
+
 AXIS = 'seed'
+# The axis `over_values` vmaps a hyperparameter's values on; `cond` reduces
+# over it too.
+VALUES_AXIS = 'values'
 
 
 def vmap(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -26,24 +36,33 @@ def vmap(fn: Callable[..., Any]) -> Callable[..., Any]:
   return jax.vmap(fn, axis_name=AXIS)
 
 
+def _bound_axes() -> tuple[str, ...]:
+  """The sweep axes (`AXIS`, `VALUES_AXIS`) tracing happens inside."""
+  bound = []
+  for name in (AXIS, VALUES_AXIS):
+    try:
+      jax.lax.axis_index(name)
+    except NameError:
+      continue
+    bound.append(name)
+  return tuple(bound)
+
+
 def _bound() -> bool:
-  """Whether tracing happens inside a vmap named `AXIS`."""
-  try:
-    jax.lax.axis_index(AXIS)
-  except NameError:
-    return False
-  return True
+  return bool(_bound_axes())
 
 
 def any_seed(pred: jax.Array) -> jax.Array:
-  """pred, or'ed over the seeds of a sweep vmapped with `AXIS`.
+  """pred, or'ed over the seeds (and swept values) of a sweep vmapped with
+  `AXIS` (and `VALUES_AXIS`).
 
-  Unbatched under that vmap (one value for the program); pred itself where
-  no such axis is bound (a single run, or a vmap without the name).
+  Unbatched under those vmaps (one value for the program); pred itself
+  where no such axis is bound (a single run, or a vmap without the name).
   """
-  if not _bound():
+  axes = _bound_axes()
+  if not axes:
     return pred
-  return jax.lax.pmax(jnp.asarray(pred, jnp.int32), AXIS) > 0
+  return jax.lax.pmax(jnp.asarray(pred, jnp.int32), axes) > 0
 
 
 def cond(pred: jax.Array, true_fn: Callable[[], Any],
@@ -78,3 +97,55 @@ def switch(index: jax.Array, branches: Sequence[Callable[[], Any]],
   for k, branch in enumerate(branches):
     out = cond(index == k, branch, lambda out=out: out)
   return out
+
+
+def over_values(build: Callable[[Any], trainer_lib.Trainer], values: Any,
+                labels: Sequence[str]) -> trainer_lib.Trainer:
+  """One `Trainer` that trains `build(v)` for every value v, vmapped.
+
+  Args:
+    build: value -> `mjx_scales.trainer.Trainer`. It is called with traced
+      values inside the vmap, so the value may only enter array
+      computations (a noise scale, a learning rate, a reward weight), never
+      a shape or a Python branch; check values before sweeping them.
+    values: a pytree of arrays whose leading axis lists the values (e.g.
+      `jnp.array([0.0, 0.5, 1.0])`).
+    labels: one name per value, e.g. ('noise=0', 'noise=0.5', 'noise=1').
+
+  Returns:
+    The Trainer. Its state holds every value's state on a leading axis; all
+    values start from the same key (common random numbers, so they differ
+    by the value alone). step's metrics are each metric per value,
+    `NAME/LABEL`; the task metric is the first value's. evaluate returns
+    the values' per-point results one after the other ([V * K]).
+  """
+  count = len(labels)
+  sizes = {x.shape[0] for x in jax.tree.leaves(values)}
+  if sizes != {count} or len(set(labels)) != count:
+    raise ValueError(f'need one distinct label per value: {count} labels '
+                     f'for leading axes {sorted(sizes)}')
+  first = build(jax.tree.map(lambda x: x[0], values))
+  each = lambda fn: jax.vmap(fn, axis_name=VALUES_AXIS)
+
+  def per_value(metrics):
+    return {f'{name}/{label}': value[k] for name, value in metrics.items()
+            for k, label in enumerate(labels)}
+
+  def init(key):
+    return each(lambda v: build(v).init(key))(values)
+
+  def step(state):
+    state, metrics = each(lambda v, s: build(v).step(s))(values, state)
+    return state, per_value(metrics)
+
+  evaluate = None
+  if first.evaluate is not None:
+    def evaluate(state, key, episodes, deterministic):
+      out = each(lambda v, s: build(v).evaluate(s, key, episodes,
+                                                deterministic))(values, state)
+      return out.reshape((-1,) + out.shape[2:])
+
+  return trainer_lib.Trainer(
+      init=init, step=step, evaluate=evaluate,
+      env_steps_per_iteration=first.env_steps_per_iteration * count,
+      task_metric=f'{first.task_metric}/{labels[0]}')

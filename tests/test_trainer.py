@@ -136,3 +136,54 @@ def test_every_preset_is_built_from_a_trainer(tmp_path):
       exp = presets.build_experiment(config, name)
     _check_exposes_a_trainer(exp)
     assert (exp.evaluate is None) == (_family(config) == 'SNNPretrain'), name
+
+
+def _point_trainer(learning_rate):
+  env = envs.make('point_2d')
+  nets = networks.ActorCritic(
+      networks.gaussian_policy(env.observation_size, env.action_size, (8,)),
+      networks.value_net(env.observation_size, (8,)))
+  curriculum = curricula.make_uniform(env.sample_goals, num_goals=8)
+  config = goal_training.GoalTrainingConfig(
+      num_envs=8, horizon=15, policy_iterations=2, eval_every=2,
+      bootstrap_points=8)
+  return goal_training.make_goal_trainer(
+      env, nets, ppo.make_ppo(nets, ppo.PPOConfig(
+          learning_rate=learning_rate, num_minibatches=2)), curriculum, config)
+
+
+def test_a_hyperparameter_sweep_is_one_trainer_with_each_value_s_run():
+  """sweep.over_values: the learning rates 1e-3 and 3e-2 in one vmapped
+  program give each rate's own run (the same key), not one run twice."""
+  from mjx_scales import sweep  # pylint: disable=import-outside-toplevel
+  rates = jp.array([1e-3, 3e-2])
+  swept = sweep.over_values(_point_trainer, rates, ('lr=1e-3', 'lr=3e-2'))
+  assert swept.task_metric == 'coverage/lr=1e-3'
+  assert swept.env_steps_per_iteration == 2 * 2 * 8 * 15
+  state = jax.jit(swept.init)(jax.random.PRNGKey(0))
+  step = jax.jit(swept.step)
+  # Two iterations: the second runs from states the rates made differ.
+  for _ in range(2):
+    state, metrics = step(state)
+  alone = {}
+  for k, rate in enumerate((1e-3, 3e-2)):
+    trainer = _point_trainer(rate)
+    single = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    single_step = jax.jit(trainer.step)
+    for _ in range(2):
+      single, single_metrics = single_step(single)
+    alone[k] = single_metrics
+    # A traced rate rounds unlike a constant one, and 16 Adam steps
+    # amplify it: the KL (a difference of log-probabilities) most.
+    for name, rtol in (('value_loss', 1e-3), ('approx_kl', 5e-2),
+                       ('coverage', 1e-6), ('env_steps', 0.0)):
+      np.testing.assert_allclose(
+          float(metrics[f'{name}/lr={("1e-3", "3e-2")[k]}']),
+          float(single_metrics[name]), rtol=rtol, atol=1e-7, err_msg=name)
+  # The two rates trained differently.
+  assert float(alone[1]['approx_kl']) > 3 * float(alone[0]['approx_kl'])
+  per_point = jax.jit(swept.evaluate, static_argnums=(2, 3))(
+      state, jax.random.PRNGKey(1), 1, True)
+  assert per_point.shape == (2 * len(envs.make('point_2d').eval_goals()),)
+  with pytest.raises(ValueError, match='one distinct label per value'):
+    sweep.over_values(_point_trainer, rates, ('a',))
