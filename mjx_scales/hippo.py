@@ -123,17 +123,17 @@ def init_params(nets: HiPPONets, obs_size: int, agent_obs_size: int,
   return HiPPOParams(manager, skill)
 
 
-def _manager_input(obs, time):
+def manager_input(obs, time):
   return jp.concatenate([obs, time[..., None]], -1)
 
 
-def _skill_input(obs, time, latent, agent_obs_size, num_skills):
-  return skills.with_latent(_manager_input(obs[..., :agent_obs_size], time),
+def skill_input(obs, time, latent, agent_obs_size, num_skills):
+  return skills.with_latent(manager_input(obs[..., :agent_obs_size], time),
                             latent, num_skills)
 
 
-def _skill_value_input(obs, time, latent, num_skills):
-  return skills.with_latent(_manager_input(obs, time), latent, num_skills)
+def skill_value_input(obs, time, latent, num_skills):
+  return skills.with_latent(manager_input(obs, time), latent, num_skills)
 
 
 def hippo_policy(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
@@ -159,13 +159,13 @@ def hippo_policy(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
     left = jp.where(decide, period, left)
     time = left.astype(obs.dtype) / p_max
     m_dist = agent.dist_params(nets.manager, params.manager,
-                               _manager_input(obs, time))
+                               manager_input(obs, time))
     chosen = (nets.manager.dist.mode(m_dist) if deterministic
               else nets.manager.dist.sample(m_dist, z_key))
     latent = jp.where(decide, chosen.astype(jp.int32), latent)
     s_dist = agent.dist_params(
         nets.skills, params.skills,
-        _skill_input(obs, time, latent, agent_obs_size, k))
+        skill_input(obs, time, latent, agent_obs_size, k))
     action = (nets.skills.dist.mode(s_dist) if deterministic
               else nets.skills.dist.sample(s_dist, a_key))
     extras = {'log_prob': nets.skills.dist.log_prob(s_dist, action),
@@ -185,19 +185,19 @@ def make_batch(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
   manager's against b_h(s, time), the skills' against b_l(s, time, z)."""
   k = config.num_skills
   ex = traj.extras
-  m_obs = _manager_input(traj.obs, ex['time'])
-  s_obs = _skill_input(traj.obs, ex['time'], ex['latent'], agent_obs_size, k)
-  v_obs = _skill_value_input(traj.obs, ex['time'], ex['latent'], k)
+  m_obs = manager_input(traj.obs, ex['time'])
+  s_obs = skill_input(traj.obs, ex['time'], ex['latent'], agent_obs_size, k)
+  v_obs = skill_value_input(traj.obs, ex['time'], ex['latent'], k)
   # The step after the horizon would decide afresh: time feature 1 at most.
   last_time = jp.ones_like(ex['time'][-1])
   v_h = agent.values(nets.manager, params.manager, m_obs)
   last_h = agent.values(nets.manager, params.manager,
-                        _manager_input(final_obs, last_time)) * bootstrap
+                        manager_input(final_obs, last_time)) * bootstrap
   adv_h, target_h = gae.compute_gae(traj.reward, v_h, traj.done, traj.valid,
                                     last_h, gamma, lam)
   if config.skill_baseline:
     v_l = nets.skills.value.apply(params.skills.value, v_obs)
-    last_l = nets.skills.value.apply(params.skills.value, _skill_value_input(
+    last_l = nets.skills.value.apply(params.skills.value, skill_value_input(
         final_obs, last_time, ex['latent'][-1], k)) * bootstrap
     adv_l, target_l = gae.compute_gae(traj.reward, v_l, traj.done,
                                       traj.valid, last_l, gamma, lam)
@@ -331,6 +331,50 @@ class HiPPOState:
   opt: Any  # Adam over both levels' policies and baselines
 
 
+def two_level_loss(nets: HiPPONets, config: HiPPOConfig, weights,
+                   params: HiPPOParams, batch: HiPPOBatch):
+  """L^CLIP_HiPPO over both levels plus their baselines' regression:
+  (loss, metrics). weights: {'manager', 'skills', 'manager_value',
+  'skill_value'}, the trainable weights; params gives the rest."""
+  clip_eps = config.clip_eps if config.clip_ratio else None
+  m_loss, m_metrics = ppo.surrogate_loss(
+      nets.manager, weights['manager'], params.manager.obs_stats,
+      batch.manager, clip_eps, config.entropy_coef)
+  s_loss, s_metrics = ppo.surrogate_loss(
+      nets.skills, weights['skills'], params.skills.obs_stats,
+      batch.skills, clip_eps, config.entropy_coef)
+  # L^CLIP_HiPPO sums the manager's terms over its decisions and the
+  # skills' over every step: per step, the manager's weighs 1/p as much.
+  decisions = jp.sum(batch.manager.valid) / jp.maximum(
+      jp.sum(batch.skills.valid), 1.0)
+  v_loss = value_loss(nets, weights, batch, config.skill_baseline)
+  loss = decisions * m_loss + s_loss + config.value_coef * v_loss
+  metrics = {'manager_' + k: v for k, v in m_metrics.items()}
+  metrics.update({'skill_' + k: v for k, v in s_metrics.items()})
+  metrics['value_loss'] = v_loss
+  return loss, metrics
+
+
+def adam_epochs(tx: optax.GradientTransformation, loss_fn, weights, opt,
+                batch, key: jax.Array, epochs: int, num_minibatches: int):
+  """`epochs` passes of `num_minibatches` shuffled minibatches, one `tx` step
+  on `loss_fn(weights, minibatch) -> (loss, metrics)` each: (weights, opt
+  state, metrics averaged over the steps)."""
+  def minibatch_step(carry, mb):
+    weights, opt = carry
+    grads, metrics = jax.grad(loss_fn, has_aux=True)(weights, mb)
+    updates, opt = tx.update(grads, opt, weights)
+    return (optax.apply_updates(weights, updates), opt), metrics
+
+  def epoch(carry, epoch_key):
+    return jax.lax.scan(minibatch_step, carry, agent.minibatches(
+        epoch_key, batch, num_minibatches))
+
+  (weights, opt), metrics = jax.lax.scan(epoch, (weights, opt),
+                                         jax.random.split(key, epochs))
+  return weights, opt, jax.tree.map(jp.mean, metrics)
+
+
 def make_hippo(nets: HiPPONets, config: HiPPOConfig):
   """The optimiser: init(params) -> state; update(params, state, batch,
   key) -> (params, state, metrics), epochs x minibatches of Adam on both
@@ -351,25 +395,8 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
   def init(params: HiPPOParams) -> HiPPOState:
     return HiPPOState(tx.init(trainable(params)))
 
-  clip_eps = config.clip_eps if config.clip_ratio else None
-
   def loss_fn(weights, params: HiPPOParams, batch: HiPPOBatch):
-    m_loss, m_metrics = ppo.surrogate_loss(
-        nets.manager, weights['manager'], params.manager.obs_stats,
-        batch.manager, clip_eps, config.entropy_coef)
-    s_loss, s_metrics = ppo.surrogate_loss(
-        nets.skills, weights['skills'], params.skills.obs_stats,
-        batch.skills, clip_eps, config.entropy_coef)
-    # L^CLIP_HiPPO sums the manager's terms over its decisions and the
-    # skills' over every step: per step, the manager's weighs 1/p as much.
-    decisions = jp.sum(batch.manager.valid) / jp.maximum(
-        jp.sum(batch.skills.valid), 1.0)
-    v_loss = value_loss(nets, weights, batch, config.skill_baseline)
-    loss = decisions * m_loss + s_loss + config.value_coef * v_loss
-    metrics = {'manager_' + k: v for k, v in m_metrics.items()}
-    metrics.update({'skill_' + k: v for k, v in s_metrics.items()})
-    metrics['value_loss'] = v_loss
-    return loss, metrics
+    return two_level_loss(nets, config, weights, params, batch)
 
   def update(params: HiPPOParams, state: HiPPOState, batch: HiPPOBatch,
              key: jax.Array):
@@ -382,25 +409,14 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
     batch = batch.replace(manager=norm(batch.manager),
                           skills=norm(batch.skills))
 
-    def minibatch_step(carry, mb):
-      weights, opt = carry
-      grads, metrics = jax.grad(loss_fn, has_aux=True)(weights, params, mb)
-      updates, opt = tx.update(grads, opt, weights)
-      return (optax.apply_updates(weights, updates), opt), metrics
-
-    def epoch(carry, epoch_key):
-      return jax.lax.scan(minibatch_step, carry, agent.minibatches(
-          epoch_key, batch, config.num_minibatches))
-
-    (weights, opt), metrics = jax.lax.scan(
-        epoch, (trainable(params), state.opt),
-        jax.random.split(key, config.epochs))
+    weights, opt, metrics = adam_epochs(
+        tx, lambda w, mb: loss_fn(w, params, mb), trainable(params),
+        state.opt, batch, key, config.epochs, config.num_minibatches)
     params = HiPPOParams(
         params.manager.replace(policy=weights['manager'],
                                value=weights['manager_value']),
         params.skills.replace(policy=weights['skills'],
                               value=weights['skill_value']))
-    metrics = jax.tree.map(jp.mean, metrics)
     metrics['skill_overlap'] = overlap
     if cosine is not None:
       metrics['gradient_cosine'], metrics['gradient_cosine_std'] = cosine

@@ -104,6 +104,12 @@ def _pure(module: nn.Module, input_size: int) -> Network:
   return Network(init, module.apply)
 
 
+def mlp(input_size: int, out: int, hidden: Sequence[int] = (64, 64),
+        act: str = 'tanh', out_scale: float = 1.0) -> Network:
+  """A plain MLP: [..., input_size] -> [..., out]."""
+  return _pure(MLP(tuple(hidden), out, act, out_scale), input_size)
+
+
 def gaussian_policy(obs_size: int, action_size: int,
                     hidden: Sequence[int] = (64, 64), act: str = 'tanh',
                     init_std: float = 1.0, learn_std: bool = True,
