@@ -1,5 +1,9 @@
 """Env wrappers that keep the task API (`reset(key, task)`, `step`).
 
+`WithPosition(env)`: the observation gains the robot's centre of mass in
+the plane (`env.com`), the ground-truth (x, y) that HIRO's goals use in Fig.
+A.7; the robot's own entries (`agent_obs_size`) stay first.
+
 `ActionRepeat(env, k)`: each action is held for `k` control steps, and the
 step's reward is their sum; the flat baseline with temporally correlated
 exploration that HiPPO is compared with (thesis ch. 2.7, Fig. 2.9, "PPO with
@@ -70,3 +74,35 @@ class ActionRepeat:
         held, (state, zero, jp.zeros(state.done.shape, bool)), None,
         length=self.repeat)
     return state.replace(reward=total, done=ended.astype(state.done.dtype))
+
+
+class WithPosition:
+  """`env` whose observation ends with the robot's (x, y) (`env.com`)."""
+
+  def __init__(self, env: base.MjxTaskEnv):
+    if not hasattr(env, 'com'):
+      raise ValueError(f'{type(env).__name__} has no centre of mass to add')
+    self.env = env
+    self.config = env.config
+
+  def __getattr__(self, name: str) -> Any:
+    return getattr(self.env, name)
+
+  @property
+  def unwrapped(self) -> base.MjxTaskEnv:
+    return self.env
+
+  @property
+  def observation_size(self) -> int:
+    return self.env.observation_size + 2
+
+  def _with_position(self, state: base.State) -> base.State:
+    position = self.env.com(state.pipeline_state).astype(state.obs.dtype)
+    return state.replace(obs=jp.concatenate([state.obs, position], -1))
+
+  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+    return self._with_position(self.env.reset(rng, task))
+
+  def step(self, state: base.State, action: jax.Array) -> base.State:
+    inner = state.replace(obs=state.obs[..., :-2])
+    return self._with_position(self.env.step(inner, action))

@@ -312,11 +312,13 @@ def test_gather_adds_the_proxy_reward_only_when_asked():
 
 def test_hippo_and_flat_presets_train_a_step():
   for method in hippo_presets.METHODS:
+    # HIRO proposes a goal every p_min = p_max steps.
+    period = dict(p_min=4, p_max=4, hiro_updates=3) if method == 'hiro' else {}
     config = dataclasses.replace(
         presets.PRESETS['hippo_snake_gather'](), task='swimmer',
         method=method, num_envs=3, horizon=12, ppo_epochs=1,
         skill_hidden=(8,),
-        manager_hidden=(8,), value_hidden=(8,))
+        manager_hidden=(8,), value_hidden=(8,), **period)
     exp = presets.build_experiment(config)
     state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
         jax.random.PRNGKey(0)))
@@ -365,6 +367,66 @@ def test_presets_carry_appendix_a2():
       dataclasses.replace(h, **bad).validate()
   dataclasses.replace(h, method='flat', algo='trpo',
                       normalize_obs=True).validate()
+
+
+def test_fig_2_9_and_2_11_variants_are_their_methods_and_train_a_step():
+  expected = {
+      'hippo_p1': dict(method='hippo', p_min=1, p_max=1),
+      'ppo_action_repeat': dict(method='flat', action_repeat=10),
+      'hier_vpg': dict(method='hippo', clip_ratio=False, clip_eps=0.1),
+      'mlsh': dict(method='hippo', mlsh_period=60, mlsh_warmup=20, p_min=10,
+                   p_max=10),
+      'option_critic': dict(method='option_critic', num_skills=6),
+      'hiro': dict(method='hiro', hiro_goal='xy', p_min=10, p_max=10,
+                   gamma=0.99),
+      'hiro_no_xy': dict(method='hiro', hiro_goal='proprioceptive'),
+  }
+  for prefix, fields in expected.items():
+    tasks = (('block_hopper', 'block_half_cheetah', 'snake_gather',
+              'ant_gather') if prefix in ('hippo_p1', 'ppo_action_repeat')
+             else ('snake_gather', 'ant_gather'))
+    for task in tasks:
+      config = presets.PRESETS[f'{prefix}_{task}']()
+      assert config.task == task
+      assert {k: getattr(config, k) for k in fields} == fields, prefix
+      # A.2's settings are HiPPO's for every on-policy variant.
+      if config.method != 'hiro':
+        assert (config.learning_rate, config.gamma, config.ppo_epochs) == (
+            3e-3, 0.999, 10)
+    small = dataclasses.replace(
+        config, task='swimmer', num_envs=3, horizon=0, ppo_epochs=2,
+        skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,),
+        sim_dt=0.01, mlsh_period=min(config.mlsh_period, 2),
+        mlsh_warmup=min(config.mlsh_warmup, 1), hiro_updates=5)
+    exp = presets.build_experiment(small)
+    state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
+        jax.random.PRNGKey(0)))
+    assert np.isfinite(float(metrics['return'])), prefix
+    if prefix == 'ppo_action_repeat':
+      # Robot steps: each of the 3 envs' decisions holds its action 10 steps.
+      steps = envs.get_config('swimmer').episode_length
+      assert exp.trainer.env_steps_per_iteration == 3 * 10 * (-(-steps // 10))
+    if prefix == 'mlsh':
+      assert float(metrics['skills_frozen']) == 1.0
+    if prefix == 'option_critic':
+      assert 0.0 < float(metrics['termination_prob']) < 1.0
+    if prefix.startswith('hiro'):
+      # The swimmer's (x, y), or its heading and 2 joint angles.
+      goals = 2 if prefix == 'hiro' else 3
+      assert exp.trainer.init(jax.random.PRNGKey(0)).high_replay.data.action \
+          .shape[-1] == goals
+      assert np.isfinite(float(metrics['high_critic_loss']))
+  for bad, match in ((dict(action_repeat=0), 'action_repeat'),
+                     (dict(action_repeat=2), 'for --method flat'),
+                     (dict(mlsh_period=5, mlsh_warmup=5), 'mlsh_warmup'),
+                     (dict(method='option_critic', skill_baseline=False),
+                      'skill_baseline'),
+                     (dict(method='hiro'), 'p_min = p_max'),
+                     (dict(method='hiro', p_min=10, p_max=10,
+                           hiro_goal='joints'), 'unknown hiro_goal')):
+    with pytest.raises(ValueError, match=match):
+      dataclasses.replace(presets.PRESETS['hippo_snake_gather'](),
+                          **bad).validate()
 
 
 def test_dynamics_multipliers_scale_the_robot():

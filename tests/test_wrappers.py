@@ -60,3 +60,19 @@ def test_an_episode_ending_inside_the_repeat_stops_there():
 def test_action_repeat_refuses_a_non_positive_count():
   with pytest.raises(ValueError, match='positive integer'):
     wrappers.ActionRepeat(envs.make('point_2d'), 0)
+
+
+def test_with_position_appends_the_centre_of_mass():
+  env = envs.make('swimmer_gather')
+  wrapped = wrappers.WithPosition(env)
+  assert wrapped.observation_size == env.observation_size + 2
+  state = wrapped.reset(jax.random.PRNGKey(0))
+  inner = env.reset(jax.random.PRNGKey(0))
+  np.testing.assert_array_equal(state.obs[:-2], inner.obs)
+  action = jp.full(env.action_size, 0.8)
+  for _ in range(3):
+    state, inner = wrapped.step(state, action), env.step(inner, action)
+  assert _same(state.obs[:-2], inner.obs)
+  assert _same(state.obs[-2:], env.com(inner.pipeline_state))
+  with pytest.raises(ValueError, match='centre of mass'):
+    wrappers.WithPosition(envs.make('point_2d'))

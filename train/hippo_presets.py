@@ -19,14 +19,21 @@ from typing import ClassVar
 
 import envs
 from envs import c_physics
-from envs import locomotion
-from mjx_scales import agent, hippo, networks, task_training
+from envs import locomotion, wrappers
+from mjx_scales import agent, hippo, hiro, networks, option_critic
+from mjx_scales import task_training
 from train import on_policy, registry, skill_plots
 from train.experiment import Acting, Experiment, own_tasks
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
-# or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`).
-METHODS = ('hippo', 'flat')
+# or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`); 'option_critic': the
+# options of mjx_scales/option_critic.py (Fig. 2.11's Option-Critic);
+# 'hiro': mjx_scales/hiro.py's two off-policy levels (Figs. 2.11, A.7).
+METHODS = ('hippo', 'flat', 'option_critic', 'hiro')
+# HIRO's goal spaces (Fig. A.7): the ground-truth (x, y) of the centre of
+# mass, added to the observation, or the robot's own joint positions
+# (qpos[2:], the first entries of its egocentric observation).
+HIRO_GOALS = ('xy', 'proprioceptive')
 # The env's dynamics multipliers, passed on when not 1.
 DYNAMICS = tuple(f.name for f in dataclasses.fields(locomotion.DynamicsFields))
 
@@ -54,6 +61,23 @@ class HiPPOTask(on_policy.OnPolicyFields):
   p_min: int = 5
   p_max: int = 15
   skill_baseline: bool = True
+  # False: both levels' PPO ratios unclipped, HierVPG (Fig. 2.11).
+  clip_ratio: bool = True
+  # MLSH's schedule (Fig. 2.11) when mlsh_period > 0: the manager restarts
+  # every mlsh_period iterations and trains alone for mlsh_warmup of them.
+  mlsh_period: int = 0
+  mlsh_warmup: int = 0
+  # Option-Critic's deliberation cost on its termination advantage.
+  termination_margin: float = 0.01
+  # HIRO: the goal space, and low-level DDPG steps per iteration (0: one per
+  # step of an episode, a quarter of the original's one per env step at the
+  # presets' 4 envs). Its period is p_min (= p_max); skill_hidden sizes both
+  # levels' actors and critics.
+  hiro_goal: str = 'xy'
+  hiro_updates: int = 0
+  # Flat policies only: each action held for this many control steps
+  # (Fig. 2.9's "PPO with action repeat"); 1: none.
+  action_repeat: int = 1
   skill_hidden: tuple[int, ...] = (64, 64)
   manager_hidden: tuple[int, ...] = (32, 32)
   value_hidden: tuple[int, ...] = (64, 64)
@@ -89,7 +113,30 @@ class HiPPOTask(on_policy.OnPolicyFields):
       raise ValueError(f'unknown method {self.method!r}; choose from '
                        f'{", ".join(METHODS)}')
     self.validate_optimizer()
-    if self.method == 'hippo':
+    if self.action_repeat < 1:
+      raise ValueError(f'action_repeat must be a positive integer, got '
+                       f'{self.action_repeat}')
+    if self.action_repeat > 1 and self.method != 'flat':
+      raise ValueError('action_repeat is for --method flat: a hierarchy '
+                       'holds its skills itself')
+    if not 0 <= self.mlsh_warmup < max(self.mlsh_period, 1):
+      raise ValueError(f'need 0 <= mlsh_warmup < mlsh_period, got '
+                       f'{self.mlsh_warmup}, {self.mlsh_period}')
+    if self.termination_margin < 0:
+      raise ValueError(f'termination_margin must be >= 0, got '
+                       f'{self.termination_margin}')
+    if self.method == 'hiro':
+      if self.hiro_goal not in HIRO_GOALS:
+        raise ValueError(f'unknown hiro_goal {self.hiro_goal!r}; choose from '
+                         f'{", ".join(HIRO_GOALS)}')
+      if self.p_min != self.p_max:
+        raise ValueError('HIRO proposes a goal every p_min = p_max steps')
+    if self.hiro_updates < 0:
+      raise ValueError(f'hiro_updates must be >= 0, got {self.hiro_updates}')
+    if self.method == 'option_critic' and not self.skill_baseline:
+      raise ValueError("Option-Critic's terminations read Q(s, w): "
+                       'skill_baseline must stay on')
+    if self.method in ('hippo', 'option_critic'):
       # Algorithm 3's own PPO on raw observations (rllab's), no mean bound.
       if self.algo != 'ppo':
         raise ValueError('HiPPO trains with PPO (Algorithm 3); --algo '
@@ -117,6 +164,21 @@ class HiPPOTask(on_policy.OnPolicyFields):
         raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
     if not self.init_std > 0.0:
       raise ValueError(f'init_std must be > 0, got {self.init_std}')
+
+
+# Fig. 2.9's four tasks and their batches (A.2): Block tasks 50 episodes of
+# 1000 steps, Snake Gather 12 of 8000 and Ant Gather 20 of 5000.
+_FIG_2_9_TASKS = (
+    ('block_hopper', 'Block Hopper', dict(task='block_hopper', num_envs=50)),
+    ('block_half_cheetah', 'Block Half-Cheetah',
+     dict(task='block_half_cheetah', num_envs=50)),
+    ('snake_gather', 'Snake Gather', dict(task='snake_gather')),
+    ('ant_gather', 'Ant Gather', dict(task='ant_gather', num_envs=20)),
+)
+
+
+_HIRO = dict(method='hiro', p_min=10, p_max=10, skill_hidden=(300, 300),
+             gamma=0.99, num_envs=4)
 
 
 def presets(derive) -> dict[str, type]:
@@ -167,6 +229,40 @@ def presets(derive) -> dict[str, type]:
               'HiPPO, fixed p = 10'),
              ('ppo', dict(method='flat'), 'ch. 2.7 Fig. 2.9, A.2',
               'flat PPO'))},
+      # Fig. 2.9's time-commitment ablation and temporally correlated flat
+      # exploration, on all four tasks: the manager choosing at every step
+      # (p = 1), and flat PPO holding each action for HiPPO's mean p = 10
+      # steps (the thesis gives no repeat count).
+      **{f'{prefix}_{task}': (dict(task_spec, **spec), 'ch. 2.7 Fig. 2.9',
+                              f'{what}, {title}')
+         for task, title, task_spec in _FIG_2_9_TASKS
+         for prefix, spec, what in (
+             ('hippo_p1', dict(p_min=1, p_max=1),
+              'HiPPO, p = 1 (the manager chooses every step)'),
+             ('ppo_action_repeat', dict(method='flat', action_repeat=10),
+              'flat PPO, each action held 10 steps'))},
+      # Fig. 2.11's comparisons on Gather, in HiPPO's engine and at its
+      # A.2 settings: HierVPG (both levels' ratios unclipped), MLSH's
+      # schedule (the manager restarts every 60 iterations, 20 of them
+      # alone; fixed p = 10, as MLSH's sub-policy duration) and
+      # Option-Critic (PPOC: learned terminations, 6 options).
+      **{f'{prefix}_{task}': (dict(task_spec, **spec), 'ch. 2.7 Fig. 2.11',
+                              f'{what}, {title}')
+         for task, title, task_spec in _FIG_2_9_TASKS[2:]
+         for prefix, spec, what in (
+             ('hier_vpg', dict(clip_ratio=False),
+              'HierVPG (HiPPO without PPO\'s clipping)'),
+             ('mlsh', dict(mlsh_period=60, mlsh_warmup=20, p_min=10,
+                           p_max=10), 'MLSH (manager reset every 60, '
+              'warm-up 20)'),
+             ('option_critic', dict(method='option_critic'),
+              'Option-Critic (PPOC)'),
+             # HIRO at the original's settings: goals every 10 steps,
+             # 300 x 300 ReLU nets, discount 0.99, 4 envs of one episode.
+             ('hiro', dict(_HIRO, hiro_goal='xy'),
+              'HIRO, goals in the ground-truth (x, y) (Fig. A.7)'),
+             ('hiro_no_xy', dict(_HIRO, hiro_goal='proprioceptive'),
+              'HIRO, goals in the joint positions (Fig. A.7)'))},
       # SNN4HRL's baseline (Fig. 2.7d): a flat TRPO policy on Gather with
       # the pretraining CoM reward added, at the manager's A.1 batch, with
       # rllab's baseline step size.
@@ -189,27 +285,63 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
   if config.sim_dt:
     overrides['sim_dt'] = config.sim_dt
   env = envs.make(config.task, **overrides)
+  if config.action_repeat > 1:
+    env = wrappers.ActionRepeat(env, config.action_repeat)
   horizon = config.horizon or env.config.episode_length
   training = task_training.TaskTrainingConfig(
       num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
       gae_lambda=config.gae_lambda,
       normalize_observations=config.normalize_obs)
+  hippo_config = hippo.HiPPOConfig(
+      num_skills=config.num_skills, p_min=config.p_min, p_max=config.p_max,
+      clip_eps=config.clip_eps, clip_ratio=config.clip_ratio,
+      learning_rate=config.learning_rate,
+      value_learning_rate=config.value_learning_rate,
+      epochs=config.ppo_epochs, num_minibatches=config.ppo_minibatches,
+      entropy_coef=config.entropy_coef,
+      skill_baseline=config.skill_baseline, mlsh_period=config.mlsh_period,
+      mlsh_warmup=config.mlsh_warmup)
+  level_nets = dict(skill_hidden=config.skill_hidden,
+                    manager_hidden=config.manager_hidden,
+                    value_hidden=config.value_hidden,
+                    integration=config.integration,
+                    init_std=config.init_std, act=config.activation)
   if config.method == 'hippo':
-    hippo_config = hippo.HiPPOConfig(
-        num_skills=config.num_skills, p_min=config.p_min, p_max=config.p_max,
-        clip_eps=config.clip_eps, learning_rate=config.learning_rate,
-        value_learning_rate=config.value_learning_rate,
-        epochs=config.ppo_epochs, num_minibatches=config.ppo_minibatches,
-        entropy_coef=config.entropy_coef,
-        skill_baseline=config.skill_baseline)
     nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
-                           env.action_size, hippo_config,
-                           config.skill_hidden, config.manager_hidden,
-                           config.value_hidden, config.integration,
-                           config.init_std, config.activation)
+                           env.action_size, hippo_config, **level_nets)
     trainer = hippo.make_hippo_trainer(env, nets, hippo_config, training)
     policies = {d: hippo.hippo_policy(nets, hippo_config, env.agent_obs_size,
                                       deterministic=d) for d in (False, True)}
+  elif config.method == 'option_critic':
+    oc_config = option_critic.OptionCriticConfig(
+        hippo=hippo_config, margin=config.termination_margin)
+    nets = option_critic.make_nets(env.observation_size, env.agent_obs_size,
+                                   env.action_size, oc_config, **level_nets)
+    trainer = option_critic.make_option_critic_trainer(env, nets, oc_config,
+                                                       training)
+    policies = {d: option_critic.option_critic_policy(
+        nets, oc_config, env.agent_obs_size, deterministic=d)
+                for d in (False, True)}
+  elif config.method == 'hiro':
+    if config.hiro_goal == 'xy':
+      env = wrappers.WithPosition(env)
+      size = env.observation_size
+      dims, scale = (size - 2, size - 1), (10.0, 10.0)
+    else:
+      dims = tuple(range(env.mj_model.nq - 2))
+      scale = (1.0,) * len(dims)
+    levels = {name: dataclasses.replace(getattr(hiro.HIROConfig, name),
+                                        gamma=config.gamma)
+              for name in ('low', 'high')}
+    hiro_config = hiro.HIROConfig(
+        goal_dims=dims, goal_range=scale, goal_period=config.p_min,
+        num_envs=config.num_envs, horizon=horizon,
+        updates=config.hiro_updates or horizon, **levels)
+    nets = hiro.make_nets(env.observation_size, env.action_size, hiro_config,
+                          config.skill_hidden)
+    trainer = hiro.make_hiro_trainer(env, nets, hiro_config)
+    policies = {d: hiro.hiro_policy(nets, hiro_config, explore=not d)
+                for d in (False, True)}
   else:
     nets = networks.ActorCritic(
         networks.gaussian_policy(env.observation_size, env.action_size,
@@ -218,7 +350,8 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
         networks.value_net(env.observation_size, config.value_hidden,
                            config.activation))
     trainer = task_training.make_task_trainer(
-        env, nets, on_policy.make_optimizer(config, nets), training)
+        env, nets, on_policy.make_optimizer(config, nets), training,
+        steps_per_env_step=config.action_repeat)
     policies = {d: agent.make_policy(nets, deterministic=d)
                 for d in (False, True)}
   return Experiment(
