@@ -482,3 +482,26 @@ def test_transfer_table_evaluates_a_checkpoint_under_each_perturbation(
                      ({'no_such': '1'}, 'unknown option')):
     with pytest.raises(UsageError, match=match):
       evaluate.evaluate_run(run_dir, None, 1, False, 0, overrides=bad)
+
+
+def test_time_commitment_ranges_sweep_as_one_program():
+  """Fig. A.8's sensitivity to [p_min, p_max] as one vmapped program
+  (sweep.over_values): each range's commitments stay inside it."""
+  from mjx_scales import sweep, task_training  # pylint: disable=import-outside-toplevel
+  env, config, nets, _ = _setup()
+  training = task_training.TaskTrainingConfig(
+      num_envs=B, horizon=H, gamma=0.999, gae_lambda=1.0,
+      normalize_observations=False)
+  ranges = jnp.array([[1, 1], [2, 4], [10, 10]])
+  swept = sweep.over_values(
+      lambda p: hippo.make_hippo_trainer(env, nets, dataclasses.replace(
+          config, p_min=p[0], p_max=p[1]), training), ranges,
+      ('p=1', 'p=2-4', 'p=10'))
+  state = jax.jit(swept.init)(jax.random.PRNGKey(0))
+  _, metrics = jax.jit(swept.step)(state)
+  periods = [float(metrics[f'mean_period/{label}'])
+             for label in ('p=1', 'p=2-4', 'p=10')]
+  assert periods[0] == 1.0
+  assert 2.0 <= periods[1] <= 4.0
+  # 40 steps of 10: exactly 4 decisions per env.
+  assert periods[2] == 10.0
