@@ -4,6 +4,7 @@ Fig. 4.6's discriminator map drawn from that run's folder."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import jax
@@ -152,3 +153,47 @@ def test_goalgail_block_pusher_first_iteration_and_discriminator_map(
   # The sweep moves the body it names: point at qpos 0-1, block at 2-3.
   assert (point.qpos_index, block.qpos_index) == (0, 2)
   assert (point.goal_index, block.goal_index) == (2, 0)
+
+
+def test_fig_4_4_relabelling_ablations_exist_on_every_task():
+  for task in ('four_rooms', 'block_pusher', 'fetch_pick_place',
+               'fetch_stack_two'):
+    for method in ('bc_her', 'goalgail', 'bc'):
+      with_relabel = presets.PRESETS[f'{method}_{task}']()
+      without = presets.PRESETS[f'{method}_no_relabel_{task}']()
+      assert with_relabel.expert_relabel and not without.expert_relabel
+      # The ablation changes nothing else.
+      as_dict = lambda c: dict(dataclasses.asdict(c), expert_relabel=None)
+      assert as_dict(without) == as_dict(with_relabel), (method, task)
+
+
+_SMALL_HER = dict(num_envs=2, horizon=20, cycles=2, updates_per_cycle=3,
+                  batch_size=16, replay_episodes=8, num_eval_goals=8,
+                  expert_batch=8, discriminator_updates=2)
+
+
+@pytest.mark.parametrize('method', ['goalgail', 'bc'])
+def test_fig_4_5_noise_levels_train_as_one_program(method):
+  config = dataclasses.replace(
+      presets.PRESETS[f'{method}_noisy_expert_four_rooms'](), **(
+          _SMALL_HER if method == 'goalgail' else dict(
+              updates_per_cycle=3, cycles=2, expert_batch=8,
+              num_eval_goals=8)))
+  levels = list(zip(config.demo_noise_sweep, config.demo_random_eps_sweep))
+  assert levels[0] == (0.0, 0.0) and len(levels) == 4
+  exp = presets.build_experiment(config)
+  labels = her_presets.noise_sweep_labels(config)
+  assert exp.task_metric == f'coverage/{labels[0]}'
+  state = jax.jit(exp.init)(jax.random.PRNGKey(0))
+  # Every level draws its demonstrations from the same key; the noisier
+  # the expert, the further its actions from the clean expert's.
+  actions = np.asarray(state.demos.action)
+  assert actions.shape[0] == len(levels)
+  gaps = [float(np.abs(actions[k] - actions[0]).mean())
+          for k in range(len(levels))]
+  assert gaps[0] == 0.0 and all(a < b for a, b in zip(gaps, gaps[1:]))
+  _, metrics = jax.jit(exp.step)(state)
+  for label in labels:
+    assert 0.0 <= float(metrics[f'coverage/{label}']) <= 1.0
+  with pytest.raises(ValueError, match='one entry per run'):
+    dataclasses.replace(config, demo_random_eps_sweep=(0.0,)).validate()

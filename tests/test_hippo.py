@@ -505,3 +505,29 @@ def test_time_commitment_ranges_sweep_as_one_program():
   assert 2.0 <= periods[1] <= 4.0
   # 40 steps of 10: exactly 4 decisions per env.
   assert periods[2] == 10.0
+
+
+def test_figs_a8_a9_presets_sweep_the_commitment_and_count_the_skills():
+  for task in ('snake_gather', 'ant_gather'):
+    sweep_config = presets.PRESETS[f'hippo_period_sweep_{task}']()
+    assert list(zip(sweep_config.p_min_sweep, sweep_config.p_max_sweep)) == [
+        (1, 5), (5, 15), (10, 20), (20, 30), (35, 45)]
+    assert sweep_config.iterations == 1000
+    for n in (3, 9, 12):
+      assert presets.PRESETS[f'hippo_skills{n}_{task}']().num_skills == n
+  small = dataclasses.replace(
+      sweep_config, task='swimmer', num_envs=2, horizon=60, ppo_epochs=1,
+      skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,),
+      sim_dt=0.01, p_min_sweep=(1, 5, 20), p_max_sweep=(1, 10, 30))
+  exp = presets.build_experiment(small)
+  assert exp.task_metric == 'return/p=1-1'
+  _, metrics = jax.jit(exp.step)(jax.jit(exp.init)(jax.random.PRNGKey(0)))
+  assert float(metrics['mean_period/p=1-1']) == 1.0
+  assert 5.0 <= float(metrics['mean_period/p=5-10']) <= 10.0
+  assert 20.0 <= float(metrics['mean_period/p=20-30']) <= 30.0
+  for bad, match in ((dict(p_max_sweep=(5,)), 'one entry per run'),
+                     (dict(p_min_sweep=(5, 1), p_max_sweep=(4, 1)),
+                      '1 <= p_min <= p_max'),
+                     (dict(method='flat'), 'for --method hippo')):
+    with pytest.raises(ValueError, match=match):
+      dataclasses.replace(sweep_config, **bad).validate()

@@ -11,18 +11,20 @@ that is silent the comment says whose default is used.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 from typing import ClassVar
 
 import jax
+import jax.numpy as jp
 
 import envs
 from envs import c_physics
 from envs import experts
 from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
-from mjx_scales import sac
-from train import goal_plots, registry
+from mjx_scales import sac, sweep
+from train import goal_plots, learning_curve, registry
 from train.experiment import Acting, Experiment, cycled
 
 
@@ -88,6 +90,11 @@ class HERGoalReach:
   # epsilon-greedy uniform action.
   demo_noise: float = 0.0
   demo_random_eps: float = 0.0
+  # Fig. 4.5 as one vmapped program: one run per (noise, epsilon) pair of
+  # these equal-length lists (`mjx_scales.sweep.over_values`), replacing
+  # demo_noise and demo_random_eps; empty: one run.
+  demo_noise_sweep: tuple[float, ...] = ()
+  demo_random_eps_sweep: tuple[float, ...] = ()
   # Behavioural cloning (Eq. 4.1) on the demonstrations; the thesis anneals
   # its weight without giving a schedule: x bc_anneal per iteration.
   bc_weight: float = 0.0
@@ -164,6 +171,17 @@ class HERGoalReach:
                        'positive')
     if self.demo_noise < 0 or not 0.0 <= self.demo_random_eps <= 1.0:
       raise ValueError('need demo_noise >= 0 and demo_random_eps in [0, 1]')
+    noise, eps = self.demo_noise_sweep, self.demo_random_eps_sweep
+    if len(noise) != len(eps):
+      raise ValueError('demo_noise_sweep and demo_random_eps_sweep need one '
+                       f'entry per run, got {len(noise)} and {len(eps)}')
+    if noise and not self.num_demos:
+      raise ValueError('demo_noise_sweep needs demonstrations (num_demos > 0)')
+    if any(n < 0 for n in noise) or not all(0.0 <= e <= 1.0 for e in eps):
+      raise ValueError('need every demo_noise_sweep entry >= 0 and every '
+                       'demo_random_eps_sweep entry in [0, 1]')
+    if len(set(zip(noise, eps))) != len(noise):
+      raise ValueError('the demo noise sweep repeats a (noise, epsilon) pair')
 
 
 # Each method once: (preset prefix, spec, thesis section, description), the
@@ -175,6 +193,10 @@ _DEMOS = 20
 # tasks' 40 updates per cycle are DDPG's).
 _BC = dict(learner='bc', num_demos=_DEMOS, iterations=10,
            updates_per_cycle=200)
+# Fig. 4.5's sub-optimal experts: Gaussian noise sigma on the action and an
+# epsilon-greedy uniform action, together.
+_NOISE_LEVELS = dict(demo_noise_sweep=(0.0, 0.25, 0.5, 1.0),
+                     demo_random_eps_sweep=(0.0, 0.1, 0.2, 0.3))
 METHODS = (
     # Fig. 4.3's 'her' curve.
     ('her', {}, 'ch. 4.5 Fig. 4.3 (HER)',
@@ -207,6 +229,27 @@ METHODS = (
     ('gail', dict(num_demos=_DEMOS, gail_weight=1.0, future_p=0.0),
      'ch. 4.5 Fig. 4.3 (GAIL)',
      'goal-conditioned GAIL without hindsight for the policy'),
+    # Fig. 4.4's ablation of expert relabelling on BC+HER and goalGAIL.
+    ('bc_her_no_relabel', dict(num_demos=_DEMOS, bc_weight=1.0,
+                               bc_anneal=0.95, expert_relabel=False),
+     'ch. 4.4-4.5 Fig. 4.4 (BC+HER without relabelling)',
+     f'DDPG+HER with behavioural cloning on {_DEMOS} demos, no expert '
+     'relabelling'),
+    ('goalgail_no_relabel', dict(num_demos=_DEMOS, gail_weight=0.1,
+                                 gail_anneal=0.95, expert_relabel=False),
+     'ch. 4.4-4.5 Fig. 4.4 (goalGAIL without relabelling)',
+     'goalGAIL on demos without expert relabelling'),
+    # Fig. 4.5: goalGAIL and BC from sub-optimal experts, every level in one
+    # program. The thesis names the corruption (epsilon-greedy plus
+    # Gaussian noise) but not its levels: these four are ours.
+    ('goalgail_noisy_expert', dict(num_demos=_DEMOS, gail_weight=0.1,
+                                   gail_anneal=0.95, **_NOISE_LEVELS),
+     'ch. 4.5 Fig. 4.5 (goalGAIL)',
+     'goalGAIL from experts with noise 0-1 and epsilon 0-0.3'),
+    ('bc_noisy_expert', dict(_BC, **_NOISE_LEVELS),
+     'ch. 4.5 Fig. 4.5 (BC)',
+     'pure behavioural cloning from experts with noise 0-1 and epsilon '
+     '0-0.3'),
 )
 
 # The tasks of Fig. 4.2: (preset suffix, the task's settings, figure panel,
@@ -346,24 +389,50 @@ def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
       obs_size, config.action_noise, config.random_eps)
 
 
+def noise_sweep_labels(config: HERGoalReach) -> tuple[str, ...]:
+  """One label per run of a demo noise sweep, as its metrics are named
+  (`coverage/noise=0.5,eps=0.2`)."""
+  return tuple(f'noise={n:g},eps={e:g}' for n, e in zip(
+      config.demo_noise_sweep, config.demo_random_eps_sweep))
+
+
 def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
   config.validate()
   env = envs.make(config.task, reward=config.reward, physics=config.physics)
   horizon = config.horizon or env.config.episode_length
   obs_size, action_size = env.observation_size, env.action_size
   acting = None
-  if config.learner == 'bc':
-    training = bc_config(config, horizon)
-    trainer = behavior_cloning.make_bc_trainer(
-        env, networks.deterministic_policy(obs_size, action_size,
-                                           config.hidden, config.activation),
-        training, make_demo_maker(config, env))
-  else:
-    learner = make_learner(config, obs_size, action_size, horizon)
-    training = training_config(config, horizon)
-    trainer = her_training.make_her_trainer(
-        env, learner, training, make_demo_maker(config, env),
-        discriminator_config(config))
+  learner = (make_learner(config, obs_size, action_size, horizon)
+             if config.learner != 'bc' else None)
+
+  def make_trainer(demo_config: HERGoalReach):
+    if config.learner == 'bc':
+      return behavior_cloning.make_bc_trainer(
+          env, networks.deterministic_policy(obs_size, action_size,
+                                             config.hidden,
+                                             config.activation),
+          bc_config(config, horizon), make_demo_maker(demo_config, env))
+    return her_training.make_her_trainer(
+        env, learner, training_config(config, horizon),
+        make_demo_maker(demo_config, env), discriminator_config(config))
+
+  if config.demo_noise_sweep:
+    # Each level's demonstrations are drawn inside the one program.
+    labels = noise_sweep_labels(config)
+    trainer = sweep.over_values(
+        lambda v: make_trainer(dataclasses.replace(
+            config, demo_noise=v[0], demo_random_eps=v[1])),
+        jp.asarray(list(zip(config.demo_noise_sweep,
+                            config.demo_random_eps_sweep)), jp.float32),
+        labels)
+    return Experiment(
+        name=name or config.__class__.__name__, config=config,
+        trainer=trainer, num_iterations=config.iterations,
+        plot=lambda out, history, arrays: learning_curve.plot_lines(
+            os.path.join(out, 'coverage_by_expert_noise.png'), history,
+            [f'coverage/{label}' for label in labels], labels, 'coverage'))
+  trainer = make_trainer(config)
+  if learner is not None:
     goals = her_training.test_goals(env, config.num_eval_goals)
     acting = Acting(
         env=env, policy=lambda d: learner.greedy if d else learner.explore,

@@ -17,12 +17,14 @@ import dataclasses
 import os
 from typing import ClassVar
 
+import jax.numpy as jp
+
 import envs
 from envs import c_physics
 from envs import locomotion, wrappers
 from mjx_scales import agent, hippo, hiro, networks, option_critic
-from mjx_scales import task_training
-from train import on_policy, registry, skill_plots
+from mjx_scales import sweep, task_training
+from train import learning_curve, on_policy, registry, skill_plots
 from train.experiment import Acting, Experiment, own_tasks
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
@@ -69,6 +71,11 @@ class HiPPOTask(on_policy.OnPolicyFields):
   mlsh_warmup: int = 0
   # Option-Critic's deliberation cost on its termination advantage.
   termination_margin: float = 0.01
+  # Fig. A.8 as one vmapped program: one HiPPO run per [p_min, p_max] pair
+  # of these equal-length lists (`mjx_scales.sweep.over_values`), replacing
+  # p_min and p_max; empty: one run.
+  p_min_sweep: tuple[int, ...] = ()
+  p_max_sweep: tuple[int, ...] = ()
   # HIRO: the goal space, and low-level DDPG steps per iteration (0: one per
   # step of an episode, a quarter of the original's one per env step at the
   # presets' 4 envs). Its period is p_min (= p_max); skill_hidden sizes both
@@ -131,6 +138,16 @@ class HiPPOTask(on_policy.OnPolicyFields):
                          f'{", ".join(HIRO_GOALS)}')
       if self.p_min != self.p_max:
         raise ValueError('HIRO proposes a goal every p_min = p_max steps')
+    lows, highs = self.p_min_sweep, self.p_max_sweep
+    if len(lows) != len(highs):
+      raise ValueError('p_min_sweep and p_max_sweep need one entry per run, '
+                       f'got {len(lows)} and {len(highs)}')
+    if lows and self.method != 'hippo':
+      raise ValueError('a time-commitment sweep is for --method hippo')
+    if any(lo < 1 or hi < lo for lo, hi in zip(lows, highs)):
+      raise ValueError('every swept range needs 1 <= p_min <= p_max')
+    if len(set(zip(lows, highs))) != len(lows):
+      raise ValueError('the time-commitment sweep repeats a range')
     if self.hiro_updates < 0:
       raise ValueError(f'hiro_updates must be >= 0, got {self.hiro_updates}')
     if self.method == 'option_critic' and not self.skill_baseline:
@@ -263,6 +280,20 @@ def presets(derive) -> dict[str, type]:
               'HIRO, goals in the ground-truth (x, y) (Fig. A.7)'),
              ('hiro_no_xy', dict(_HIRO, hiro_goal='proprioceptive'),
               'HIRO, goals in the joint positions (Fig. A.7)'))},
+      # Figs. A.8 and A.9: HiPPO's sensitivity to the time-commitment range
+      # (the five ranges in one program) and to the number of skills (one
+      # preset per count: the networks' shapes differ), 1000 iterations.
+      **{f'{prefix}_{task}': (dict(task_spec, iterations=1000, **spec),
+                              ref, f'{what}, {title}')
+         for task, title, task_spec in _FIG_2_9_TASKS[2:]
+         for prefix, spec, ref, what in (
+             ('hippo_period_sweep', dict(
+                 p_min_sweep=(1, 5, 10, 20, 35),
+                 p_max_sweep=(5, 15, 20, 30, 45)), 'A.2 Fig. A.8',
+              'HiPPO with p in [1, 5], [5, 15], [10, 20], [20, 30] and '
+              '[35, 45] in one program'),
+             *((f'hippo_skills{n}', dict(num_skills=n), 'A.2 Fig. A.9',
+                f'HiPPO with {n} skills') for n in (3, 9, 12)))},
       # SNN4HRL's baseline (Fig. 2.7d): a flat TRPO policy on Gather with
       # the pretraining CoM reward added, at the manager's A.1 batch, with
       # rllab's baseline step size.
@@ -306,6 +337,23 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
                     value_hidden=config.value_hidden,
                     integration=config.integration,
                     init_std=config.init_std, act=config.activation)
+  if config.method == 'hippo' and config.p_min_sweep:
+    nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
+                           env.action_size, hippo_config, **level_nets)
+    labels = tuple(f'p={lo}-{hi}' for lo, hi in zip(config.p_min_sweep,
+                                                     config.p_max_sweep))
+    trainer = sweep.over_values(
+        lambda p: hippo.make_hippo_trainer(env, nets, dataclasses.replace(
+            hippo_config, p_min=p[0], p_max=p[1]), training),
+        jp.asarray(list(zip(config.p_min_sweep, config.p_max_sweep))),
+        labels)
+    return Experiment(
+        name=name or config.__class__.__name__, config=config,
+        trainer=trainer, num_iterations=config.iterations,
+        plot=lambda out, history, arrays: learning_curve.plot_lines(
+            os.path.join(out, 'return_by_time_commitment.png'), history,
+            [f'return/{label}' for label in labels], labels,
+            'average return'))
   if config.method == 'hippo':
     nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
                            env.action_size, hippo_config, **level_nets)

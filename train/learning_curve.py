@@ -74,3 +74,22 @@ def plot(plots_dir: pathlib.Path, history: Sequence[dict[str, Any]],
   save_figure(fig, path, bbox_inches='tight')
   plt.close(fig)
   return path
+
+
+def plot_lines(path: str | os.PathLike[str],
+               history: Sequence[dict[str, Any]], keys: Sequence[str],
+               labels: Sequence[str], ylabel: str) -> None:
+  """One line per metric key (one run's history) in one panel, as the
+  thesis draws a sweep (Fig. 4.5: one curve per expert noise level)."""
+  fig, ax = plt.subplots(figsize=(5, 3.4))
+  for key, label in zip(keys, labels):
+    for _, records in sorted(measured_series(history, key).items()):
+      ax.plot([r['iteration'] for r in records], [r[key] for r in records],
+              label=label)
+  ax.set_xlabel('iteration')
+  ax.set_ylabel(ylabel)
+  ax.grid(alpha=0.3)
+  ax.legend(fontsize=8)
+  fig.tight_layout()
+  save_figure(fig, path)
+  plt.close(fig)
