@@ -54,6 +54,10 @@ class HiPPOConfig:
   # mlsh_warmup of them. 0: HiPPO's joint training throughout.
   mlsh_period: int = 0
   mlsh_warmup: int = 0
+  # Whether the skills see the time feature (steps left / p_max). False:
+  # agent obs and z only, the inputs of a skill pretrained alone (SNN4HRL's
+  # or DIAYN's), which `with_pretrained_skills` then loads (Fig. 2.12).
+  skill_time_feature: bool = True
 
 
 class HiPPONets(NamedTuple):
@@ -103,7 +107,7 @@ def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
       networks.categorical_policy(obs_size + 1, k, manager_hidden, act),
       networks.value_net(obs_size + 1, value_hidden, act),
       distributions.Categorical())
-  skill_in = agent_obs_size + 1
+  skill_in = agent_obs_size + int(config.skill_time_feature)
   skill_nets = networks.ActorCritic(
       networks.snn_policy(skill_in, action_size, k, integration, skill_hidden,
                           act, init_std=init_std),
@@ -112,12 +116,13 @@ def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
 
 
 def init_params(nets: HiPPONets, obs_size: int, agent_obs_size: int,
-                num_skills: int, key: jax.Array) -> HiPPOParams:
+                num_skills: int, key: jax.Array,
+                time_feature: bool = True) -> HiPPOParams:
   """Raw observations (rllab feeds them unnormalised)."""
   m_key, s_key = jax.random.split(key)
   manager = agent.init_params(nets.manager, obs_size + 1, m_key).replace(
       obs_stats=normalizer.identity(obs_size + 1))
-  skill_in = agent_obs_size + 1 + num_skills
+  skill_in = agent_obs_size + int(time_feature) + num_skills
   skill = agent.init_params(nets.skills, skill_in, s_key).replace(
       obs_stats=normalizer.identity(skill_in))
   return HiPPOParams(manager, skill)
@@ -127,9 +132,36 @@ def manager_input(obs, time):
   return jp.concatenate([obs, time[..., None]], -1)
 
 
-def skill_input(obs, time, latent, agent_obs_size, num_skills):
-  return skills.with_latent(manager_input(obs[..., :agent_obs_size], time),
+def skill_input(obs, time, latent, agent_obs_size, num_skills,
+                time_feature: bool = True):
+  own = obs[..., :agent_obs_size]
+  return skills.with_latent(manager_input(own, time) if time_feature else own,
                             latent, num_skills)
+
+
+def with_pretrained_skills(params: HiPPOParams, skill_params: Any,
+                           obs_stats: normalizer.RunningStats | None = None
+                           ) -> HiPPOParams:
+  """`params` whose skills are a pretrained latent policy's weights (and its
+  observation statistics), to fine-tune end to end (Fig. 2.12). The
+  policy must have HiPPO's skill network with `skill_time_feature=False`:
+  `networks.snn_policy` over the agent observation, the same widths and
+  integration.
+
+  Raises:
+    ValueError: the pretrained weights' shapes are not the skills'.
+  """
+  shapes = lambda tree: jax.tree.map(jp.shape, tree)
+  if jax.tree.structure(skill_params) != jax.tree.structure(
+      params.skills.policy) or shapes(skill_params) != shapes(
+          params.skills.policy):
+    raise ValueError('the pretrained skills are not this HiPPO\'s skill '
+                     'network (build it with skill_time_feature=False and '
+                     'the pretraining\'s widths and integration)')
+  skill = params.skills.replace(policy=skill_params)
+  if obs_stats is not None:
+    skill = skill.replace(obs_stats=obs_stats)
+  return params.replace(skills=skill)
 
 
 def skill_value_input(obs, time, latent, num_skills):
@@ -165,7 +197,8 @@ def hippo_policy(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
     latent = jp.where(decide, chosen.astype(jp.int32), latent)
     s_dist = agent.dist_params(
         nets.skills, params.skills,
-        skill_input(obs, time, latent, agent_obs_size, k))
+        skill_input(obs, time, latent, agent_obs_size, k,
+                    config.skill_time_feature))
     action = (nets.skills.dist.mode(s_dist) if deterministic
               else nets.skills.dist.sample(s_dist, a_key))
     extras = {'log_prob': nets.skills.dist.log_prob(s_dist, action),
@@ -186,7 +219,8 @@ def make_batch(nets: HiPPONets, config: HiPPOConfig, agent_obs_size: int,
   k = config.num_skills
   ex = traj.extras
   m_obs = manager_input(traj.obs, ex['time'])
-  s_obs = skill_input(traj.obs, ex['time'], ex['latent'], agent_obs_size, k)
+  s_obs = skill_input(traj.obs, ex['time'], ex['latent'], agent_obs_size, k,
+                      config.skill_time_feature)
   v_obs = skill_value_input(traj.obs, ex['time'], ex['latent'], k)
   # The step after the horizon would decide afresh: time feature 1 at most.
   last_time = jp.ones_like(ex['time'][-1])
@@ -507,13 +541,15 @@ def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
   if config.mlsh_period:
     optimizer = mlsh_schedule(
         optimizer, lambda key: init_params(nets, obs_size, agent_obs_size,
-                                           config.num_skills, key).manager,
+                                           config.num_skills, key,
+                                           config.skill_time_feature).manager,
         config.mlsh_period, config.mlsh_warmup)
   return task_training.make_task_trainer(
       env, None, optimizer, training,
       policy=hippo_policy(nets, config, agent_obs_size), transform=transform,
       init_params=lambda key: init_params(nets, obs_size, agent_obs_size,
-                                          config.num_skills, key),
+                                          config.num_skills, key,
+                                          config.skill_time_feature),
       make_batch=batch,
       eval_policies={d: hippo_policy(nets, config, agent_obs_size,
                                      deterministic=d) for d in (False, True)})

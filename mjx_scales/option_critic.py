@@ -99,10 +99,11 @@ def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
 
 
 def init_params(nets: OptionCriticNets, obs_size: int, agent_obs_size: int,
-                num_options: int, key: jax.Array) -> OptionCriticParams:
+                num_options: int, key: jax.Array,
+                time_feature: bool = True) -> OptionCriticParams:
   level_key, beta_key = jax.random.split(key)
   levels = hippo.init_params(nets.levels, obs_size, agent_obs_size,
-                             num_options, level_key)
+                             num_options, level_key, time_feature)
   return OptionCriticParams(levels.manager, levels.skills,
                             nets.termination.init(beta_key))
 
@@ -144,7 +145,7 @@ def option_critic_policy(nets: OptionCriticNets, config: OptionCriticConfig,
               else levels.manager.dist.sample(m_dist, z_key))
     option = jp.where(decide, chosen.astype(jp.int32), previous)
     s_dist = agent.dist_params(levels.skills, params.skills, hippo.skill_input(
-        obs, time, option, agent_obs_size, k))
+        obs, time, option, agent_obs_size, k, config.hippo.skill_time_feature))
     action = (levels.skills.dist.mode(s_dist) if deterministic
               else levels.skills.dist.sample(s_dist, a_key))
     extras = {'log_prob': levels.skills.dist.log_prob(s_dist, action),
@@ -263,7 +264,8 @@ def make_option_critic_trainer(env, nets: OptionCriticNets,
 
   def init(key):
     return init_params(nets, obs_size, agent_obs_size,
-                       config.hippo.num_skills, key)
+                       config.hippo.num_skills, key,
+                       config.hippo.skill_time_feature)
 
   return task_training.make_task_trainer(
       env, None, make_option_critic(nets, config), training,

@@ -12,7 +12,7 @@ import pytest
 
 import envs
 import tolerances
-from mjx_scales import agent, hippo, rollout
+from mjx_scales import agent, hippo, networks, rollout, skills
 from train import hippo_presets, presets
 
 B, H = 6, 40
@@ -531,3 +531,40 @@ def test_figs_a8_a9_presets_sweep_the_commitment_and_count_the_skills():
                      (dict(method='flat'), 'for --method hippo')):
     with pytest.raises(ValueError, match=match):
       dataclasses.replace(sweep_config, **bad).validate()
+
+
+def test_pretrained_skills_load_into_hippo_and_act_as_before():
+  """Fig. 2.12's fine-tuning starts from a skill policy pretrained alone: with
+  skill_time_feature=False HiPPO's skills are that network, and loaded,
+  they act exactly as it did for the manager's z."""
+  env = envs.make('swimmer', sim_dt=0.01)
+  config = hippo.HiPPOConfig(p_min=5, p_max=5, skill_time_feature=False)
+  nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
+                         env.action_size, config, (16,), (8,), (16,))
+  params = hippo.init_params(nets, env.observation_size, env.agent_obs_size,
+                             config.num_skills, jax.random.PRNGKey(0),
+                             time_feature=False)
+  pretrained = networks.snn_policy(env.agent_obs_size, env.action_size,
+                                   config.num_skills, 'bilinear', (16,))
+  weights = pretrained.init(jax.random.PRNGKey(7))
+  loaded = hippo.with_pretrained_skills(params, weights)
+  tasks = jax.vmap(env.sample_task)(jax.random.split(jax.random.PRNGKey(1), B))
+  traj, _, _ = jax.jit(lambda p, t, k: rollout.run_episodes(
+      env, hippo.hippo_policy(nets, config, env.agent_obs_size,
+                              deterministic=True), p, t, k, H))(
+                                  loaded, tasks, jax.random.PRNGKey(2))
+  z = traj.extras['latent']
+  own = traj.obs[..., :env.agent_obs_size]
+  dist = pretrained.apply(weights, skills.with_latent(own, z,
+                                                      config.num_skills))
+  # Deterministic skills act with their Gaussian's mean.
+  np.testing.assert_allclose(traj.action, dist['mean'], atol=1e-5)
+  assert float(jnp.std(dist['mean'])) > 1e-3
+  # A network with the time feature is not the pretrained one.
+  timed = hippo.HiPPOConfig(p_min=5, p_max=5)
+  timed_nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
+                               env.action_size, timed, (16,), (8,), (16,))
+  with pytest.raises(ValueError, match='skill_time_feature=False'):
+    hippo.with_pretrained_skills(hippo.init_params(
+        timed_nets, env.observation_size, env.agent_obs_size, 6,
+        jax.random.PRNGKey(0)), weights)
