@@ -318,4 +318,5 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
 
   return Trainer(init=init, step=step,
                  evaluate=trainer_lib.on_params(evaluate),
-                 env_steps_per_iteration=steps, task_metric=space.metric)
+                 env_steps_per_iteration=steps, task_metric=space.metric,
+                 env_batch=config.num_envs)

@@ -14,6 +14,8 @@ import jax
 import jax.numpy as jp
 from flax import struct
 
+from mjx_scales import sharding
+
 Carry = Any
 
 
@@ -108,7 +110,10 @@ def run_task_queues(env, policy: Policy, params, tasks, key: jax.Array,
   reset_key, carry_key, scan_key = jax.random.split(key, 3)
   reset_keys = jax.random.split(reset_key, batch * queue).reshape(
       batch, queue, -1)
-  pool = jax.vmap(jax.vmap(env.reset))(reset_keys, tasks)
+  # With an envs mesh axis each device resets and steps its slice of the
+  # envs (mjx_scales/sharding.py); without one these are no-ops.
+  reset_keys, tasks = sharding.shard_envs((reset_keys, tasks))
+  pool = sharding.shard_envs(jax.vmap(jax.vmap(env.reset))(reset_keys, tasks))
   state = jax.tree.map(lambda x: x[:, 0], pool)
   carry = policy.init_carry(carry_key, batch)
   alive = jp.ones((batch,), jp.float32)
@@ -117,7 +122,7 @@ def run_task_queues(env, policy: Policy, params, tasks, key: jax.Array,
   rows = jp.arange(batch)
 
   def body(loop, step_key):
-    state, carry, alive, episode, hit = loop
+    state, carry, alive, episode, hit = sharding.shard_envs(loop)
     if queue > 1:
       step_key, fresh_key = jax.random.split(step_key)
     action, next_carry, extras = policy.step(params, carry, state.obs,
@@ -147,9 +152,10 @@ def run_task_queues(env, policy: Policy, params, tasks, key: jax.Array,
     return (next_state, next_carry, alive_next, episode, hit), step
 
   (state, _, alive, _, _), traj = jax.lax.scan(
-      body, (state, carry, alive, episode, hit),
+      body, sharding.shard_envs((state, carry, alive, episode, hit)),
       jax.random.split(scan_key, horizon))
-  return traj, state, alive
+  state, alive = sharding.shard_envs((state, alive))
+  return sharding.shard_envs(traj, axis=1), state, alive
 
 
 def episode_ends(traj: Trajectory, final_alive: jax.Array) -> jax.Array:

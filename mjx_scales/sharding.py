@@ -18,6 +18,7 @@ from typing import Any, Callable, Sequence
 
 import jax
 import numpy as np
+from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 from mjx_scales import sweep
@@ -33,24 +34,38 @@ def available(devices: Sequence[jax.Device] | None = None) -> int:
 
 
 def check_devices(num_devices: int, num_seeds: int,
-                  devices: Sequence[jax.Device] | None = None) -> None:
+                  devices: Sequence[jax.Device] | None = None,
+                  num_env_devices: int = 1) -> None:
   """Refuses a device count the sweep cannot be split over.
 
   Raises:
-    ValueError: more devices than there are, or seeds not a multiple of
-      the devices (each device must hold the same number of seeds).
+    ValueError: more devices than there are, devices not a multiple of the
+      env devices, or seeds not a multiple of the seed groups (each group
+      of env devices must hold the same number of seeds).
   """
   have = available(devices)
   if num_devices < 1:
     raise ValueError(f'--devices must be at least 1, got {num_devices}')
+  if num_env_devices < 1:
+    raise ValueError(f'--env-devices must be at least 1, got '
+                     f'{num_env_devices}')
   if num_devices > have:
     kind = (jax.devices() if devices is None else devices)[0].platform
     raise ValueError(f'--devices {num_devices}: only {have} {kind} '
                      f'device{"s" if have != 1 else ""} available')
-  if num_seeds % num_devices:
-    raise ValueError(f'--seeds {num_seeds} is not a multiple of --devices '
-                     f'{num_devices}: every device holds the same number of '
-                     'seeds')
+  if num_devices % num_env_devices:
+    raise ValueError(f'--devices {num_devices} is not a multiple of '
+                     f'--env-devices {num_env_devices}')
+  groups = num_devices // num_env_devices
+  if num_seeds % groups:
+    if num_env_devices == 1:
+      raise ValueError(f'--seeds {num_seeds} is not a multiple of --devices '
+                       f'{num_devices}: every device holds the same number '
+                       'of seeds')
+    raise ValueError(f'--seeds {num_seeds} is not a multiple of the {groups} '
+                     f'seed groups (--devices {num_devices} / --env-devices '
+                     f'{num_env_devices}): every group holds the same number '
+                     'of seeds')
 
 
 def make_mesh(num_devices: int | None = None, env_devices: int = 1,
@@ -84,6 +99,56 @@ def describe(mesh: Mesh) -> dict[str, Any]:
           'processes': len({d.process_index for d in devices})}
 
 
+def env_devices(mesh: Mesh | None) -> int:
+  """How many devices split each seed's env batch (1 without a mesh)."""
+  return 1 if mesh is None else int(dict(mesh.shape).get(ENVS, 1))
+
+
+def check_env_devices(num_env_devices: int, env_batch: int) -> None:
+  """Refuses an env split the trainer cannot take.
+
+  Raises:
+    ValueError: the trainer does not split its envs (env_batch 0), or its
+      env batch is not a multiple of the env devices.
+  """
+  if num_env_devices == 1:
+    return
+  if not env_batch:
+    raise ValueError(f'--env-devices {num_env_devices}: this trainer does not '
+                     'split its env batch over devices')
+  if env_batch % num_env_devices:
+    raise ValueError(f'--num_envs {env_batch} is not a multiple of '
+                     f'--env-devices {num_env_devices}: every device steps '
+                     'the same number of envs')
+
+
+def shard_envs(tree: Any, axis: int = 0) -> Any:
+  """`tree` with its env axis split over the ENVS axis of the current mesh.
+
+  The rollout engine calls this on its env batch; XLA then partitions
+  everything computed from the batch by env, and every reduction over envs
+  (the policy gradient, the value fit, the normaliser's moments, the goal
+  labels) becomes a cross-device all-reduce that XLA inserts. A no-op
+  without a mesh, with one env device, and for a leaf whose env axis the
+  devices do not divide (an evaluation batch of odd size stays whole).
+  """
+  mesh = jax.sharding.get_abstract_mesh()
+  if mesh.empty or ENVS not in mesh.axis_names:
+    return tree
+  size = mesh.shape[ENVS]
+  if size == 1:
+    return tree
+
+  def one(leaf):
+    if not hasattr(leaf, 'ndim') or leaf.ndim <= axis or (
+        leaf.shape[axis] % size):
+      return leaf
+    spec = P(*(None,) * axis, ENVS)
+    return jax.lax.with_sharding_constraint(leaf, spec)
+
+  return jax.tree.map(one, tree)
+
+
 def replicated(mesh: Mesh) -> NamedSharding:
   return NamedSharding(mesh, P())
 
@@ -109,6 +174,16 @@ def sweep_shardings(tree: Any, mesh: Mesh, num_seeds: int) -> Any:
                        f'with the {num_seeds} seeds')
     return seed_sharding(mesh)
 
+  return jax.tree.map(one, tree)
+
+
+def to_host(tree: Any) -> Any:
+  """`tree` as numpy arrays on this process, whole: shards that other
+  processes hold are gathered (a collective: every process must call it)."""
+  def one(x):
+    if isinstance(x, jax.Array) and not x.is_fully_addressable:
+      return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+    return np.asarray(jax.device_get(x))
   return jax.tree.map(one, tree)
 
 
@@ -168,5 +243,22 @@ def seed_program(fn: Callable[[Any], Any], mesh: Mesh, num_seeds: int,
     return jax.tree.map(
         lambda a: a.reshape(local, *a.shape[2:]) if block > 1 else a, out)
 
+  # Manual over the seeds only: the envs axis stays XLA's to partition
+  # (`shard_envs`).
+  manual = {SEEDS} if env_devices(mesh) > 1 else frozenset()
   return jax.shard_map(on_device, mesh=mesh, in_specs=P(SEEDS),
-                       out_specs=P(SEEDS), check_vma=False)
+                       out_specs=P(SEEDS), axis_names=manual, check_vma=False)
+
+
+def env_program(fn: Callable[..., Any], mesh: Mesh) -> Callable[..., Any]:
+  """`fn` traced with `mesh` current, so that its `shard_envs` split the env
+  batch over the mesh's ENVS devices (for a run of one seed; a seed sweep
+  gets the mesh from `seed_program`)."""
+  if env_devices(mesh) == 1:
+    return fn
+
+  def under_mesh(*args):
+    with jax.sharding.use_abstract_mesh(mesh.abstract_mesh):
+      return fn(*args)
+
+  return under_mesh

@@ -58,6 +58,9 @@ class Trainer(NamedTuple):
       not counted.
     task_metric: the headline metric's key in step's metrics (e.g.
       'coverage', 'success_rho0', 'return').
+    env_batch: the envs of the step's training rollouts, which a mesh with
+      an envs axis splits over its devices (`sharding.shard_envs`); 0: the
+      trainer does not support that split.
   """
 
   init: Callable[[jax.Array], TrainState]
@@ -65,6 +68,7 @@ class Trainer(NamedTuple):
   evaluate: Evaluate | None
   env_steps_per_iteration: int
   task_metric: str
+  env_batch: int = 0
 
 
 def on_params(evaluate: Callable[..., jax.Array],

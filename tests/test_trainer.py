@@ -19,7 +19,8 @@ from mjx_scales import optimizers
 def test_the_optimiser_contract_sits_beside_the_trainer():
   assert trainer_lib.PolicyOptimizer is optimizers.PolicyOptimizer
   assert trainer_lib.Trainer._fields == (
-      'init', 'step', 'evaluate', 'env_steps_per_iteration', 'task_metric')
+      'init', 'step', 'evaluate', 'env_steps_per_iteration', 'task_metric',
+      'env_batch')
 
 
 def test_a_goal_trainer_runs_in_a_notebook_without_the_launcher():

@@ -28,6 +28,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
+from mjx_scales import sharding
 from train.errors import NonFiniteError, UsageError
 
 # What Orbax appends to a step folder until the save is complete.
@@ -71,7 +72,7 @@ def host_leaves(state: Any) -> dict[str, np.ndarray]:
                                                    jax.dtypes.prng_key):
       x = jax.random.key_data(x)
     return x
-  leaves = jax.device_get(jax.tree.map(to_host, state))
+  leaves = sharding.to_host(jax.tree.map(to_host, state))
   return {keypath_str(p): np.asarray(x)
           for p, x in jax.tree_util.tree_leaves_with_path(leaves)}
 

@@ -80,6 +80,12 @@ options:
                           divide --seeds); recorded as `mesh` in config.json
   --seed-block K          vmap K seeds of a device together, blocks in turn
                           (default 1 on CPU: same bits on any mesh; 0: all)
+  --env-devices E         split each seed's env batch over E of the devices
+                          (default 1); seeds go over devices / E groups
+  --coordinator HOST:PORT, --num-processes N, --process-id K
+                          one of N processes of a multi-process run
+                          (jax.distributed; without them a detected cluster
+                          is joined); process 0 writes the run folder
   -h, --help              this help
 
 environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
@@ -89,8 +95,9 @@ environment: MJX_SCALES_JAX_CACHE (JAX compilation cache folder, default
 # Launcher flags; every other --key is a config field.
 _INT_FLAGS = ('seeds', 'iterations', 'checkpoint_every', 'plot_every',
               'log_every', 'keep_checkpoints', 'video_every', 'devices',
-              'seed_block')
+              'seed_block', 'env_devices', 'num_processes', 'process_id')
 _PATH_FLAGS = ('run_dir', 'resume')
+_STRING_FLAGS = ('coordinator',)
 _DURATION_FLAGS = ('time_budget',)
 # Config fields naming a task; their values must be in envs.ALL_ENVS.
 _TASK_FIELDS = ('task', 'env')
@@ -140,7 +147,8 @@ def _split(argv: Sequence[str]) -> _Command:
         i += 1
       key = name.replace('-', '_')
       target = (cmd.launcher
-                if key in _INT_FLAGS + _PATH_FLAGS + _DURATION_FLAGS
+                if key in (_INT_FLAGS + _PATH_FLAGS + _DURATION_FLAGS
+                           + _STRING_FLAGS)
                 else cmd.overrides)
       if key in target:
         raise UsageError(f'--{name} is given twice')
@@ -306,6 +314,13 @@ def _run(argv: Sequence[str], registry: Any) -> int:
       raise UsageError('`list` takes no options')
     _list(registry if registry is not None else load_registry())
     return 0
+  # Before anything starts a JAX backend.
+  from train import distributed  # pylint: disable=g-import-not-at-top
+  joined = distributed.initialize(cmd.launcher.get('coordinator'),
+                                  _int_flag(cmd, 'num_processes', 1),
+                                  _int_flag(cmd, 'process_id', 0))
+  if joined and _int_flag(cmd, 'video_every', 0):
+    raise UsageError('--video-every is not available with several processes')
   registry = registry if registry is not None else load_registry()
   stop_signals.check()  # the presets' imports take seconds
 
@@ -371,6 +386,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   keep = _int_flag(cmd, 'keep_checkpoints', 1)
   devices = _int_flag(cmd, 'devices', 1)
   seed_block = _int_flag(cmd, 'seed_block', 0)
+  env_devices = _int_flag(cmd, 'env_devices', 1) or 1
   time_budget = (configs.parse_duration(cmd.launcher['time_budget'])
                  if 'time_budget' in cmd.launcher else None)
   if record is None:
@@ -411,7 +427,7 @@ def _run(argv: Sequence[str], registry: Any) -> int:
       checkpoint_every=checkpoint_every, plot_every=plot_every,
       log_every=log_every, keep_checkpoints=keep, time_budget_s=time_budget,
       video_every=_int_flag(cmd, 'video_every', 0) or 0, devices=devices,
-      seed_block=seed_block)
+      seed_block=seed_block, env_devices=env_devices)
   runner.run(exp, run_dir, options, resume=record is not None, preset=name,
              argv=['python', '-m', 'train', *argv])
   return 0

@@ -66,6 +66,10 @@ class Experiment:
     return self.trainer.env_steps_per_iteration
 
   @property
+  def env_batch(self) -> int:
+    return self.trainer.env_batch
+
+  @property
   def task_metric(self) -> str:
     return self.trainer.task_metric
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
 import os
 import pathlib
 import statistics
@@ -41,6 +42,7 @@ from mjx_scales import sharding
 from mjx_scales import sweep
 from train import checkpoints as checkpoints_lib
 from train import configs
+from train import distributed
 from train import learning_curve
 from train import metrics_log
 from train import progress as progress_lib
@@ -79,6 +81,10 @@ class RunOptions:
       after another; 0: every seed of the device at once (fastest); None:
       1 on the CPU (a seed's numbers are then the same on any mesh), 0
       elsewhere.
+    env_devices: split each seed's env batch over this many devices (of
+      `devices`; the seeds are split over devices / env_devices groups).
+      Reductions over envs then sum in another order, so metrics agree with
+      one env device to float tolerance, not bit for bit.
   """
 
   iterations: int
@@ -92,6 +98,7 @@ class RunOptions:
   video_every: int = 0
   devices: int | None = None
   seed_block: int | None = None
+  env_devices: int = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,28 +213,43 @@ def programs(exp: Experiment, num_seeds: int,
   if num_seeds > 1 and mesh is not None:
     return (sharding.seed_program(init, mesh, num_seeds, seed_block),
             sharding.seed_program(step, mesh, num_seeds, seed_block))
+  if mesh is not None and sharding.env_devices(mesh) > 1:
+    return (sharding.env_program(init, mesh),
+            sharding.env_program(step, mesh))
   if num_seeds > 1:
     # The named axis lets rare branches (evaluation) stay branches.
     return sweep.vmap(init), sweep.vmap(step)
   return init, step
 
 
-def resolve_mesh(options: RunOptions) -> tuple[jax.sharding.Mesh, int]:
+def resolve_mesh(options: RunOptions,
+                 env_batch: int = 0) -> tuple[jax.sharding.Mesh, int]:
   """The mesh and seed block a run uses (see RunOptions).
 
+  Args:
+    options: devices, env_devices, seeds, seed_block.
+    env_batch: the trainer's envs per rollout (`Trainer.env_batch`; 0: it
+      does not split them), which the env devices must divide.
+
   Raises:
-    UsageError: --devices or --seed-block cannot split the seeds.
+    UsageError: --devices, --env-devices or --seed-block cannot split the
+      seeds or the envs.
   """
   have = sharding.available()
+  env = options.env_devices
   devices = options.devices
   if devices is None:
-    devices = max(n for n in range(1, have + 1) if options.seeds % n == 0)
+    # The most seed groups of `env` devices that divide the seeds.
+    groups = [g for g in range(1, have // env + 1) if options.seeds % g == 0]
+    devices = env * max(groups, default=1)
   try:
-    sharding.check_devices(devices, options.seeds)
+    sharding.check_devices(devices, options.seeds, num_env_devices=env)
+    sharding.check_env_devices(env, env_batch)
   except ValueError as e:
     raise UsageError(str(e)) from None
-  mesh = sharding.make_mesh(devices)
-  local = options.seeds // devices
+  mesh = sharding.make_mesh(devices, env)
+  groups = devices // env
+  local = options.seeds // groups
   block = options.seed_block
   if block is None:
     block = 1 if sharding.describe(mesh)['platform'] == 'cpu' else 0
@@ -235,7 +257,7 @@ def resolve_mesh(options: RunOptions) -> tuple[jax.sharding.Mesh, int]:
   if local % block:
     raise UsageError(f'--seed-block {block} does not divide the {local} '
                      f'seed{"s" if local > 1 else ""} of each of the '
-                     f'{devices} devices')
+                     f'{groups} {"devices" if env == 1 else "seed groups"}')
   return mesh, block
 
 
@@ -243,7 +265,8 @@ def mesh_record(mesh: jax.sharding.Mesh, block: int,
                 options: RunOptions) -> dict[str, Any]:
   """The resolved mesh as config.json records it."""
   return {**sharding.describe(mesh), 'seed_block': block,
-          'seeds_per_device': options.seeds // mesh.shape[sharding.SEEDS]}
+          'seeds_per_device': options.seeds // mesh.shape[sharding.SEEDS],
+          'env_devices': sharding.env_devices(mesh)}
 
 
 def _metric_name(path: tuple[Any, ...]) -> str:
@@ -376,8 +399,8 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
   A resume must run the experiment that was started: the same preset,
   config, seeds. Changing how it is run is fine: `iterations` (to extend or
   shorten a run, down to its checkpoint), `checkpoint_every`, `plot_every`,
-  `log_every`, `keep_checkpoints`, `devices` and `seed_block` (the CLI
-  keeps the saved block unless told). A config field the saved config lacks
+  `log_every`, `keep_checkpoints`, `devices`, `env_devices` and
+  `seed_block` (the CLI keeps the saved block unless told). A config field the saved config lacks
   (added to the preset since) is accepted at its default, with a warning.
 
   Raises:
@@ -400,8 +423,8 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
     raise UsageError('cannot resume with a different experiment ('
                      + '; '.join(changed) + '); only --iterations, '
                      '--checkpoint-every, --plot-every, --log-every, '
-                     '--keep-checkpoints, --devices and --seed-block may '
-                     'change on --resume')
+                     '--keep-checkpoints, --devices, --env-devices and '
+                     '--seed-block may change on --resume')
   return warnings
 
 
@@ -421,6 +444,13 @@ def _plot(exp: Experiment, preset: str, run_dir: pathlib.Path,
       if os.environ.get('MJX_SCALES_DEBUG') == '1':
         traceback.print_exc()
 
+  arrays = {}
+  if metrics is not None and exp.plot is not None:
+    flat = _flat_metrics(metrics)
+    # Every process gathers (a collective); process 0 draws.
+    arrays = sharding.to_host({k: flat[k] for k in array_keys})
+  if not distributed.is_primary():
+    return
   try:
     learning_curve.plot(run_dir / run_folder.PLOTS, history, exp.task_metric,
                         preset)
@@ -428,10 +458,6 @@ def _plot(exp: Experiment, preset: str, run_dir: pathlib.Path,
     warn(f'the learning curve failed: {e!r}')
   if exp.plot is None:
     return
-  arrays = {}
-  if metrics is not None:
-    flat = _flat_metrics(metrics)
-    arrays = jax.device_get({k: flat[k] for k in array_keys})
   plots_dir = run_dir / run_folder.PLOTS
   runs = [(plots_dir, list(history), arrays)]
   if len(seeds) > 1:
@@ -505,6 +531,9 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
   """
   t_launch = time.perf_counter()
   run_dir = pathlib.Path(run_dir)
+  # Of several processes only process 0 writes the folder (checkpoints
+  # aside: every process saves its own shards).
+  primary = distributed.is_primary()
   preset = preset or exp.name
   with contextlib.ExitStack() as stack:
     record = None
@@ -512,10 +541,11 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       record = run_folder.read_config(run_dir)
       # Held from the first read to the last write: no other launcher can
       # change the folder between the checks and the writes they justify.
-      stack.enter_context(run_folder.locked(run_dir))
+      if primary:
+        stack.enter_context(run_folder.locked(run_dir))
       for warning in check_resume(record, exp, preset, options):
         _warn(warning)
-    else:
+    elif primary:
       run_folder.check_new(run_dir)
     stop_signals.check()
     stamp = _stamp(exp, options)
@@ -530,7 +560,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
         raise UsageError(f'cannot resume: the checkpoint is at iteration '
                          f'{start}, past --iterations {options.iterations}')
       _check_stamp(ckpts, start, stamp)
-    mesh, block = resolve_mesh(options)
+    mesh, block = resolve_mesh(options, exp.env_batch)
     enable_compilation_cache()
     seeds = seed_list(options)
     keys = seed_keys(options)
@@ -583,7 +613,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
     # (train/stop_signals.py).
     stop_signals.check()
 
-    if not resume:
+    if not resume and primary:
       run_dir.mkdir(parents=True, exist_ok=True)
       stack.enter_context(run_folder.locked(run_dir))
       # Again, now that it is ours: compiling may have taken minutes.
@@ -605,9 +635,11 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       record = _config_record(exp, preset, options, launch)
     # The latest launch's; each launch keeps its own in `launches`.
     record['mesh'] = launch['mesh']
-    run_folder.write_json_atomic(run_dir / run_folder.CONFIG, record)
+    if primary:
+      run_folder.write_json_atomic(run_dir / run_folder.CONFIG, record)
     if resume:
-      ckpts.remove_partial()
+      if primary:
+        ckpts.remove_partial()
       ckpts.set_stamp(stamp)
     else:
       ckpts = checkpoints_lib.Checkpoints(
@@ -616,13 +648,21 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       ckpts.set_stamp(stamp)
       ckpts.save(0, state)
       ckpts.wait()
-      run_folder.end_new(run_dir)
+      if primary:
+        run_folder.end_new(run_dir)
     begin = _Begin(state=state, iteration=start, history=history,
                    truncate_at=truncate_at, wall_offset=wall_offset,
                    t_launch=t_launch, init_s=init_s, step=step,
                    step_compile_s=step_compile_s, scalar_keys=scalar_keys,
                    array_keys=array_keys, resumed=resume)
     return _loop(exp, preset, run_dir, options, ckpts, begin, out, stop_after)
+
+
+class _NoWrites:
+  """Where a process other than 0 sends its metrics: nowhere."""
+
+  def __getattr__(self, name):
+    return lambda *args, **kwargs: None
 
 
 def _non_finite_what(scalars: dict[str, Any], finite: dict[str, np.ndarray],
@@ -669,12 +709,17 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
   seeds = seed_list(options)
   total = options.iterations
   per_iteration = exp.env_steps_per_iteration
-  log = metrics_log.MetricsLog(run_dir / run_folder.METRICS,
-                               begin.truncate_at)
-  tb = metrics_log.TensorBoard(run_dir / run_folder.TB, seeds,
-                               purge_step=start + 1 if begin.resumed else None,
-                               task_metric=exp.task_metric)
-  progress = progress_lib.Progress(preset, total, options.log_every, out,
+  primary = distributed.is_primary()
+  if primary:
+    log = metrics_log.MetricsLog(run_dir / run_folder.METRICS,
+                                 begin.truncate_at)
+    tb = metrics_log.TensorBoard(run_dir / run_folder.TB, seeds,
+                                 purge_step=start + 1 if begin.resumed
+                                 else None, task_metric=exp.task_metric)
+  else:
+    log = tb = _NoWrites()
+  progress = progress_lib.Progress(preset, total, options.log_every,
+                                    out if primary else io.StringIO(),
                                     seeds=len(seeds))
   # (iteration, state, metrics) of the last fully recorded iteration, kept as
   # one tuple so that a Ctrl-C can never pair a state with another
@@ -698,8 +743,8 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
       t = time.perf_counter()
       new_state, new_metrics = step(done[1])
       flat = _flat_metrics(new_metrics)
-      scalars = jax.device_get({k: flat[k] for k in
-                                scalar_keys + list(_FINITE_KEYS)})
+      scalars = sharding.to_host({k: flat[k] for k in
+                                  scalar_keys + list(_FINITE_KEYS)})
       iter_s = time.perf_counter() - t
       finite = {k: np.asarray(scalars.pop(k)).reshape(-1)
                 for k in _FINITE_KEYS}
@@ -783,7 +828,7 @@ def _loop(exp: Experiment, preset: str, run_dir: pathlib.Path,
       tb.close()
       progress.close()
   steady_iter_s = statistics.median(steady) if steady else None
-  if status != 'stopped':
+  if status != 'stopped' and primary:
     run_folder.append_jsonl(run_dir / run_folder.TIMING, {
         'start_iteration': start, 'end_iteration': done[0], 'status': status,
         'seeds': len(seeds), 'init_s': round(init_s, 4),
