@@ -90,7 +90,10 @@ class MjxTaskEnv(brax_base.Env):
     self.config = config
     self.mj_model = self._build_mjmodel()
     self.mj_model.opt.timestep = config.sim_dt
-    self.mjx_model = mjx.put_model(self.mj_model)
+    # This process's device: MJX's default, jax.devices()[0], belongs to
+    # process 0 in a multi-process run.
+    self.mjx_model = mjx.put_model(self.mj_model,
+                                   device=jax.local_devices()[0])
     # MuJoCo C's batches copy the model at their first call, after
     # `_post_init` (which may still edit it).
     self.c_physics = (c_physics.CPhysics(self.mj_model)
