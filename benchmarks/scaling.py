@@ -8,6 +8,10 @@ iteration over --repeats, and env steps per second summed over the seeds.
   strong scaling: the same sweep (--seeds S) over d devices;
   weak scaling:   --seeds-per-device k seeds per device, k * d in all.
 
+--split says what the devices split: `seeds` (a seed's envs whole on one
+device), `envs` (one seed's env batch over d devices, `--env-devices d`:
+strong keeps the preset's num_envs, weak multiplies it by d), or both.
+
 Prints a table per mode and, with --json, writes every row. On a CPU the
 devices are forced (`--force-cpu-devices N` sets XLA's
 `--xla_force_host_platform_device_count` before JAX starts); they share the
@@ -48,8 +52,10 @@ def _overrides(name: str, pairs) -> dict[str, str]:
   return out
 
 
-def bench(name: str, config, devices: int, seeds: int, repeats: int):
-  """One row: the sweep of `seeds` seeds over `devices` devices."""
+def bench(name: str, config, devices: int, seeds: int, repeats: int,
+          env_devices: int = 1):
+  """One row: the sweep of `seeds` seeds over `devices` devices, each
+  seed's envs over `env_devices` of them."""
   import jax  # pylint: disable=g-import-not-at-top
   from mjx_scales import sharding  # pylint: disable=g-import-not-at-top
   from train import presets, runner  # pylint: disable=g-import-not-at-top
@@ -57,8 +63,8 @@ def bench(name: str, config, devices: int, seeds: int, repeats: int):
   exp = presets.build_experiment(config, name)
   options = runner.RunOptions(iterations=1, seeds=seeds,
                               base_seed=getattr(config, 'seed', 0),
-                              devices=devices)
-  mesh, block = runner.resolve_mesh(options)
+                              devices=devices, env_devices=env_devices)
+  mesh, block = runner.resolve_mesh(options, exp.env_batch)
   init_fn, step_fn = runner.programs(exp, seeds, mesh, block)
   keys = runner.seed_keys(options)
   keys = sharding.place(keys, sharding.sweep_shardings(keys, mesh, seeds))
@@ -72,6 +78,7 @@ def bench(name: str, config, devices: int, seeds: int, repeats: int):
   state, _, iter_s = outer_iteration.steady_iterations(step, state, repeats)
   steps = exp.env_steps_per_iteration * seeds
   return {'preset': name, 'devices': devices, 'seeds': seeds,
+          'env_devices': env_devices, 'num_envs': exp.env_batch,
           'seeds_per_device': seeds // devices, 'seed_block': block,
           'platform': jax.devices()[0].platform,
           'device_kind': jax.devices()[0].device_kind,
@@ -81,18 +88,20 @@ def bench(name: str, config, devices: int, seeds: int, repeats: int):
 
 
 def _table(rows, mode: str) -> str:
-  cols = ('preset', 'devices', 'seeds', 'init_compile_s',
+  cols = ('preset', 'split', 'devices', 'seeds', 'num_envs', 'init_compile_s',
           'first_iteration_s', 'iteration_s', 'env_steps_per_s', 'speedup')
   lines = [f'{mode} scaling',
            '| ' + ' | '.join(cols) + ' |', '|' + '---|' * len(cols)]
   base = {}
+  group = lambda row: (row['preset'], row['split'])
   for row in rows:
     if row['devices'] == min(r['devices'] for r in rows
-                             if r['preset'] == row['preset']):
-      base[row['preset']] = row['env_steps_per_s']
+                             if group(r) == group(row)):
+      base[group(row)] = row['env_steps_per_s']
   for row in rows:
-    speedup = row['env_steps_per_s'] / base[row['preset']]
-    cells = [row['preset'], row['devices'], row['seeds'],
+    speedup = row['env_steps_per_s'] / base[group(row)]
+    cells = [row['preset'], row['split'], row['devices'], row['seeds'],
+             row['num_envs'],
              f'{row["init_compile_s"]:.1f}', f'{row["first_iteration_s"]:.1f}',
              f'{row["iteration_s"]:.3f}', f'{row["env_steps_per_s"]:.0f}',
              f'{speedup:.2f}']
@@ -111,6 +120,10 @@ def main(argv=None) -> int:
                       help='strong scaling: seeds of the sweep')
   parser.add_argument('--seeds-per-device', type=int, default=1,
                       help='weak scaling: seeds per device')
+  parser.add_argument('--split', choices=('seeds', 'envs', 'both'),
+                      default='both', help='what the devices split')
+  parser.add_argument('--env-seeds', type=int, default=1,
+                      help='--split envs: seeds of the sweep')
   parser.add_argument('--repeats', type=int, default=3)
   parser.add_argument('--set', nargs='*', default=[],
                       help='config overrides [PRESET:]FIELD=VALUE')
@@ -145,15 +158,31 @@ def main(argv=None) -> int:
   if max(counts) > jax.device_count():
     parser.error(f'--devices {max(counts)}: only {jax.device_count()} '
                  f'{jax.default_backend()} device(s) available')
+  import dataclasses  # pylint: disable=g-import-not-at-top
+  splits = ('seeds', 'envs') if args.split == 'both' else (args.split,)
   rows = {mode: [] for mode in modes}
   for name in args.presets:  # each preset's rows complete before the next
-    for mode in modes:
-      for d in counts:
-        seeds = args.seeds if mode == 'strong' else args.seeds_per_device * d
-        row = dict(bench(name, configured[name], d, seeds, args.repeats),
-                   mode=mode)
-        rows[mode].append(row)
-        print(json.dumps(row), flush=True)
+    for split in splits:
+      for mode in modes:
+        for d in counts:
+          config = configured[name]
+          if split == 'seeds':
+            seeds = (args.seeds if mode == 'strong'
+                     else args.seeds_per_device * d)
+            env_devices = 1
+          else:
+            seeds, env_devices = args.env_seeds, d
+            if mode == 'weak':
+              config = dataclasses.replace(config,
+                                           num_envs=config.num_envs * d)
+          try:
+            # With --split envs all d devices form one seed group.
+            row = bench(name, config, d, seeds, args.repeats, env_devices)
+          except UsageError as e:
+            parser.error(f'{name}: {e}')
+          row.update(mode=mode, split=split)
+          rows[mode].append(row)
+          print(json.dumps(row), flush=True)
   for mode in modes:
     print(_table(rows[mode], mode))
   if args.json:
