@@ -89,10 +89,13 @@ def test_scaling_overrides_go_to_every_preset_or_the_one_named():
 
 def test_scaling_table_speedup_is_against_the_fewest_devices():
   from benchmarks import scaling  # pylint: disable=g-import-not-at-top
-  rows = [dict(preset='p', devices=d, seeds=2, init_compile_s=1.0,
-               first_iteration_s=1.0, iteration_s=2.0 / d,
-               env_steps_per_s=100.0 * d) for d in (1, 2, 4)]
+  # Seed and env splits each against their own fewest devices.
+  rows = [dict(preset='p', split=split, devices=d, seeds=2, num_envs=8,
+               init_compile_s=1.0, first_iteration_s=1.0,
+               iteration_s=2.0 / d, env_steps_per_s=scale * d)
+          for split, scale in (('seeds', 100.0), ('envs', 30.0))
+          for d in (1, 2, 4)]
   table = scaling._table(rows, 'strong')
   assert table.splitlines()[0] == 'strong scaling'
   assert [line.split('|')[-2].strip() for line in table.splitlines()[3:]] == [
-      '1.00', '2.00', '4.00']
+      '1.00', '2.00', '4.00'] * 2
