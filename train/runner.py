@@ -400,8 +400,9 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
   config, seeds. Changing how it is run is fine: `iterations` (to extend or
   shorten a run, down to its checkpoint), `checkpoint_every`, `plot_every`,
   `log_every`, `keep_checkpoints`, `devices`, `env_devices` and
-  `seed_block` (the CLI keeps the saved block unless told). A config field the saved config lacks
-  (added to the preset since) is accepted at its default, with a warning.
+  `seed_block` (the CLI keeps the saved block unless told). A config field
+  the saved config lacks (added to the preset since) is accepted at its
+  default, with a warning.
 
   Raises:
     UsageError: anything else differs.
