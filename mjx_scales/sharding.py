@@ -229,6 +229,8 @@ def seed_program(fn: Callable[[Any], Any], mesh: Mesh, num_seeds: int,
     raise ValueError(f'a seed block of {block} does not divide the {local} '
                      'seeds of each device')
   per_block = sweep.vmap(fn) if block > 1 else fn
+  if env_devices(mesh) > 1:
+    fn, per_block = whole_over_envs(fn), whole_over_envs(per_block)
 
   def on_device(x):
     if block == local:
@@ -259,6 +261,20 @@ def env_program(fn: Callable[..., Any], mesh: Mesh) -> Callable[..., Any]:
 
   def under_mesh(*args):
     with jax.sharding.use_abstract_mesh(mesh.abstract_mesh):
-      return fn(*args)
+      return whole_over_envs(fn)(*args)
 
   return under_mesh
+
+
+def whole_over_envs(fn: Callable[..., Any]) -> Callable[..., Any]:
+  """`fn` with every output whole on each env device.
+
+  Inside, XLA may leave a result split by env (an evaluation's per-goal
+  success); the train state must leave the step laid out as it came in, or
+  the next call would not match the compiled program's input shardings.
+  """
+  def whole(*args):
+    return jax.tree.map(
+        lambda x: jax.lax.with_sharding_constraint(x, P()), fn(*args))
+
+  return whole

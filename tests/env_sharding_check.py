@@ -62,6 +62,10 @@ def check_step() -> dict:
   split = jax.jit(sharding.env_program(exp.step, mesh)).lower(
       state_split).compile()
   (s1, m1), (s2, m2) = whole(state), split(state_split)
+  # The state leaves laid out as it came in: the compiled step takes it
+  # again (brownian_gmaze's evaluation, left split by env, once made the
+  # second launcher iteration fail).
+  split(s2)
   scalars = {k: v for k, v in m1.items() if np.ndim(v) == 0}
   return {'metrics': rel_diff(scalars, {k: m2[k] for k in scalars}),
           'params': rel_diff(s1.params, s2.params),
