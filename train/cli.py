@@ -169,10 +169,20 @@ def load_registry() -> Any:
   return presets
 
 
-def preset_class(registry: Any, name: str) -> type:
+def preset_class(registry: Any, name: str) -> Any:
   # Deferred: train/registry.py's own imports stay off --help's path.
   from train import registry as registry_lib  # pylint: disable=g-import-not-at-top
   return registry_lib.preset_class(registry, name)
+
+
+def registry_preset_config(entry: Any) -> Any:
+  from train import registry as registry_lib  # pylint: disable=g-import-not-at-top
+  return registry_lib.preset_config(entry)
+
+
+def registry_config_type(entry: Any) -> type:
+  from train import registry as registry_lib  # pylint: disable=g-import-not-at-top
+  return registry_lib.config_type(entry)
 
 
 def _tasks() -> tuple[str, ...] | None:
@@ -244,30 +254,48 @@ def _list(registry: Any) -> None:
     print(f'  {task}')
 
 
-def _preset_help(name: str, cls: type) -> None:
+def _preset_help(name: str, entry: Any) -> None:
   print(f'usage: python -m train {name} [--FIELD VALUE ...] --run-dir DIR '
         '[options]\n')
-  description = _one_line(getattr(cls, 'description', ''))
-  ref = getattr(cls, 'thesis_ref', '')
+  description = _one_line(getattr(entry, 'description', ''))
+  ref = getattr(entry, 'thesis_ref', '')
   print(f'{name}: {description}' + (f' ({ref})' if ref else ''))
-  rows = configs.describe(cls)
+  cls = registry_config_type(entry)
+  rows = configs.describe(registry_preset_config(entry))
   width = max((len(flag) for flag, _, _ in rows), default=0)
-  # The shared optimiser fields (train/on_policy.py) come last, apart, so
-  # the experiment's own fields lead. (The preset modules import on_policy.)
-  from train import on_policy  # pylint: disable=g-import-not-at-top
-  shared = ({f.name for f in dataclasses.fields(on_policy.OnPolicyFields)}
-            if issubclass(cls, on_policy.OnPolicyFields) else set())
-  for title, part in (
-      ('config fields (defaults are the preset):',
-       [r for r in rows if r[0][2:] not in shared]),
-      ('optimiser fields (TRPO or PPO, train/on_policy.py):',
-       [r for r in rows if r[0][2:] in shared])):
+  if configs.is_tree(cls):
+    # A config tree: one section per group, then the short forms.
+    parts: dict[str, list] = {}
+    for row in rows:
+      head = row[0][2:].split('.')[0] if '.' in row[0] else ''
+      parts.setdefault(head, []).append(row)
+    sections = [(f'{head} group:' if head else 'config fields (defaults are '
+                 'the preset):', part) for head, part in parts.items()]
+  else:
+    # The shared optimiser fields (train/on_policy.py) come last, apart, so
+    # the experiment's own fields lead. (The preset modules import
+    # on_policy.)
+    from train import on_policy  # pylint: disable=g-import-not-at-top
+    shared = ({f.name for f in dataclasses.fields(on_policy.OnPolicyFields)}
+              if issubclass(cls, on_policy.OnPolicyFields) else set())
+    sections = [
+        ('config fields (defaults are the preset):',
+         [r for r in rows if r[0][2:] not in shared]),
+        ('optimiser fields (TRPO or PPO, train/on_policy.py):',
+         [r for r in rows if r[0][2:] in shared])]
+  for title, part in sections:
     if part:
       print(f'\n{title}')
     for flag, type_name, default in part:
       note = ('  (set by --iterations)' if flag[2:] in _ITERATION_FIELDS
               else '')
       print(f'  {flag:<{width}}  {type_name}, default {default}{note}')
+  if configs.is_tree(cls):
+    forms = configs.short_forms(cls)
+    print('\nshort forms (each sets the dotted fields it names):')
+    for short in sorted(forms):
+      print(f'  --{short:<{width - 2}}  ' +
+            ', '.join(f'--{p}' for p in forms[short]))
   print('\nlauncher options: see `python -m train --help`')
 
 
@@ -328,20 +356,24 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     if cmd.positional and cmd.positional[0] != name:
       raise UsageError(f'cannot resume {run_dir}: it is a run of preset '
                        f'{name!r}, not {cmd.positional[0]!r}')
-    cls = preset_class(registry, name)
-    base = configs.from_json(cls, record.get('config', {}))
-    if ('physics' in configs.field_types(cls)
-        and 'physics' not in record.get('config', {})):
-      # Saved before the field existed: that run stepped MJX.
-      base = dataclasses.replace(base, physics='mjx')
+    entry = preset_class(registry, name)
+    cls = registry_config_type(entry)
+    saved = record.get('config', {})
+    base = configs.from_json(registry_preset_config(entry), saved)
+    if ('physics' in configs.flat_fields(cls) or 'physics' in
+        configs.short_forms(cls)) and 'physics' not in saved and not any(
+            isinstance(v, dict) for v in saved.values()):
+      # Saved flat before the field existed: that run stepped MJX.
+      base = configs.replace_keys(base, {'physics': 'mjx'})
   else:
     if not cmd.positional:
       raise UsageError('missing PRESET; see `python -m train list`')
     if run_dir is None:
       raise UsageError('--run-dir DIR is required (or --resume DIR)')
     name = cmd.positional[0]
-    cls = preset_class(registry, name)
-    base = cls()
+    entry = preset_class(registry, name)
+    cls = registry_config_type(entry)
+    base = registry_preset_config(entry)
 
   overrides = dict(cmd.overrides)
   fields = configs.field_types(cls)
@@ -383,6 +415,9 @@ def _run(argv: Sequence[str], registry: Any) -> int:
   except ValueError as e:
     raise UsageError(f'invalid config for preset {name!r}: '
                      f'{_one_line(e)}') from None
+  if not isinstance(entry, type):  # a named instance: its name and record
+    exp = dataclasses.replace(exp, name=name, thesis_ref=entry.thesis_ref,
+                              description=entry.description)
 
   stop_signals.check()
   saved = record or {}

@@ -180,31 +180,95 @@ def flat_fields(cls: type, prefix: str = '') -> dict[str, Any]:
   return out
 
 
+def short_forms(cls: type) -> dict[str, tuple[str, ...]]:
+  """Short flag name -> the dotted leaf paths it sets, for a config tree.
+
+  A short form is the last component of exactly one leaf path
+  (`num_envs` for `training.num_envs`). A tree class may also declare
+  `SHORT_FORMS: ClassVar[dict[str, tuple[str, ...]]]`, the names of the flat
+  configs it replaces: each sets every leaf that the old field fed
+  (`value_learning_rate` sets TRPO's and PPO's), so old commands and old
+  run folders mean what they meant. Declared names win over derived ones.
+  """
+  by_last: dict[str, list[str]] = {}
+  for path in flat_fields(cls):
+    by_last.setdefault(path.rsplit('.', 1)[-1], []).append(path)
+  out = {name: tuple(paths) for name, paths in by_last.items()
+         if len(paths) == 1 and paths[0] != name}
+  out.update(getattr(cls, 'SHORT_FORMS', {}))
+  return out
+
+
+def resolve_key(cls: type, raw_key: str, preset: str = '') -> tuple[str, ...]:
+  """The dotted leaf paths that key `raw_key` ('-' may stand for '_') sets.
+
+  Raises:
+    UsageError: one line: an unknown key (with the closest), a group, or a
+      short form shared by several leaves (listing them).
+  """
+  key = raw_key.replace('-', '_')
+  known = flat_fields(cls)
+  if key in known:
+    return (key,)
+  forms = short_forms(cls)
+  if key in forms:
+    return forms[key]
+  if any(k.startswith(key + '.') for k in known):
+    raise UsageError(f'--{raw_key} is a group of settings; set its fields '
+                     f'as --{raw_key}.FIELD')
+  shared = [k for k in known if k.rsplit('.', 1)[-1] == key]
+  if shared:
+    raise UsageError(f'--{raw_key} is ambiguous for preset {preset!r}; set '
+                     'one of ' + ', '.join(f'--{k}' for k in shared))
+  close = difflib.get_close_matches(key, list(known) + list(forms), n=1)
+  hint = f'; did you mean --{close[0]}?' if close else ''
+  raise UsageError(f'unknown option --{raw_key} for preset {preset!r}'
+                   f'{hint} (see `python -m train {preset} --help`)')
+
+
 def apply_overrides(config: Any, overrides: Mapping[str, str],
                     preset: str) -> Any:
   """Returns `config` with `overrides` (key -> text) parsed and applied.
 
-  Keys may use '-' for '_'. Nothing is validated beyond types; call the
-  config's own `validate()` afterwards.
+  Keys are dotted leaf paths or their short forms (`short_forms`), and may
+  use '-' for '_'. Nothing is validated beyond types; call the config's own
+  `validate()` afterwards.
 
   Raises:
-    UsageError: an unknown key, or a value of the wrong type.
+    UsageError: an unknown or ambiguous key, or a value of the wrong type.
   """
   known = flat_fields(type(config))
   parsed: dict[str, Any] = {}
   for raw_key, text in overrides.items():
-    key = raw_key.replace('-', '_')
-    if key not in known:
-      group = next((k for k in known if k.startswith(key + '.')), None)
-      if group is not None:
-        raise UsageError(f'--{raw_key} is a group of settings; set its fields '
-                         f'as --{raw_key}.FIELD')
-      close = difflib.get_close_matches(key, list(known), n=1)
-      hint = f'; did you mean --{close[0]}?' if close else ''
-      raise UsageError(f'unknown option --{raw_key} for preset {preset!r}'
-                       f'{hint} (see `python -m train {preset} --help`)')
-    parsed[key] = parse_value(text, known[key], f'--{raw_key}')
+    paths = resolve_key(type(config), raw_key, preset)
+    value = parse_value(text, known[paths[0]], f'--{raw_key}')
+    parsed.update({path: value for path in paths})
   return replace_dotted(config, parsed)
+
+
+def replace_keys(config: Any, values: Mapping[str, Any],
+                 preset: str = '') -> Any:
+  """`config` with typed `values` set, keyed like `apply_overrides` (dotted
+  paths or short forms)."""
+  parsed: dict[str, Any] = {}
+  for key, value in values.items():
+    parsed.update({path: value for path in resolve_key(type(config), key,
+                                                       preset)})
+  return replace_dotted(config, parsed)
+
+
+def get_path(config: Any, path: str) -> Any:
+  """The value at dotted `path` of a config (or of its `to_json` data)."""
+  value = config
+  for part in path.split('.'):
+    value = value[part] if isinstance(value, Mapping) else getattr(value,
+                                                                    part)
+  return value
+
+
+def is_tree(cls: type) -> bool:
+  """Whether config class `cls` nests groups (a config tree)."""
+  return any(_is_dataclass_type(tp) for tp in field_types(cls).values())
 
 
 def replace_dotted(config: Any, values: Mapping[str, Any]) -> Any:
@@ -309,28 +373,79 @@ def non_finite_fields(config: Any) -> list[tuple[str, Any]]:
   return out
 
 
-def from_json(cls: type, data: Mapping[str, Any], prefix: str = '') -> Any:
-  """Rebuilds a config of class `cls` from `to_json` output.
+def from_json(cls_or_base: Any, data: Mapping[str, Any],
+              prefix: str = '') -> Any:
+  """Rebuilds a config from `to_json` output.
 
-  Fields the saved data lacks (a field added to the preset since) take the
-  class default; `diff(data, config)` lists them with `UNSET` as old value.
+  Args:
+    cls_or_base: the config class, whose defaults fill the fields the data
+      lacks (a field added since), or a config instance (a preset), whose
+      values fill them.
+    data: the saved config. For a config tree, a config saved by the flat
+      presets it replaced (no groups) is read through `short_forms`.
 
   Raises:
-    UsageError: the data holds a field `cls` no longer has.
+    UsageError: one line: the data holds a field the config no longer has
+      (for a tree: one no short form maps), or a value of the wrong type.
   """
+  base = None if isinstance(cls_or_base, type) else cls_or_base
+  cls = type(base) if base is not None else cls_or_base
+  if not prefix:
+    data = as_tree_data(cls, data)
   types_ = field_types(cls)
   unknown = [k for k in data if k not in types_]
   if unknown:
     raise UsageError(f'the saved config has field {prefix}{unknown[0]}, which '
                      f'{cls.__name__} no longer has; the run cannot be resumed '
                      'with this version of the preset')
-  kwargs = {k: _from_json_value(v, types_[k], prefix + k)
-            for k, v in data.items()}
+  kwargs = {}
+  for k, v in data.items():
+    tp = types_[k]
+    if base is not None and _is_dataclass_type(tp) and isinstance(v, Mapping):
+      kwargs[k] = from_json(getattr(base, k), v, prefix + k + '.')
+    else:
+      kwargs[k] = _from_json_value(v, tp, prefix + k)
   try:
-    return cls(**kwargs)
+    return (dataclasses.replace(base, **kwargs) if base is not None
+            else cls(**kwargs))
   except (TypeError, ValueError) as e:  # the config's own __post_init__
     raise UsageError(f'the saved config is invalid: '
                      f'{" ".join(str(e).split())}') from None
+
+
+def is_flat_record(cls: type, data: Mapping[str, Any]) -> bool:
+  """Whether saved `data` of config tree `cls` was written by the flat
+  presets that preceded it (no groups)."""
+  return bool(is_tree(cls) and data and not any(
+      isinstance(v, Mapping) for v in data.values()))
+
+
+def as_tree_data(cls: type, data: Mapping[str, Any]) -> Mapping[str, Any]:
+  """Saved config data in the shape `cls` writes it: a flat record of a
+  config tree is read through its short forms; anything else is returned
+  as it is."""
+  return _nest_flat(cls, data) if is_flat_record(cls, data) else data
+
+
+def _nest_flat(cls: type, data: Mapping[str, Any]) -> dict[str, Any]:
+  """A flat saved config (the presets before config trees) as tree data:
+  each old field sets the leaves its short form names."""
+  known, forms = flat_fields(cls), short_forms(cls)
+  nested: dict[str, Any] = {}
+  for key, value in data.items():
+    paths = (key,) if key in known else forms.get(key)
+    if paths is None:
+      raise UsageError(f'the saved config has field {key}, which no setting '
+                       f'of {cls.__name__} takes: the run predates the '
+                       'config-tree format and cannot be resumed by this '
+                       'version')
+    for path in paths:
+      *groups, leaf = path.split('.')
+      node = nested
+      for group in groups:
+        node = node.setdefault(group, {})
+      node[leaf] = value
+  return nested
 
 
 UNSET = '<unset>'
@@ -372,14 +487,16 @@ def string_fields(config: Any, names: tuple[str, ...]) -> dict[str, str]:
   return out
 
 
-def describe(cls: type) -> list[tuple[str, str, str]]:
-  """(flag, type, default) for each settable field, for `PRESET --help`."""
-  defaults = to_json(cls())
+def describe(cls_or_config: Any) -> list[tuple[str, str, str]]:
+  """(flag, type, default) for each settable field, for `PRESET --help`;
+  defaults are the instance's values where one is given."""
+  if isinstance(cls_or_config, type):
+    cls, defaults = cls_or_config, to_json(cls_or_config())
+  else:
+    cls, defaults = type(cls_or_config), to_json(cls_or_config)
   rows = []
   for key, tp in flat_fields(cls).items():
-    value: Any = defaults
-    for part in key.split('.'):
-      value = value[part]
+    value = get_path(defaults, key)
     if isinstance(value, list):
       value = ','.join(str(v) for v in value)
     elif isinstance(value, bool):

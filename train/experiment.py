@@ -36,6 +36,8 @@ class Experiment:
       (a sweep calls it once per seed, with plots/seed_K).
     acting: optional `Acting`: how the trained policy plays its task
       (`python -m train video`, `--video-every`, `python -m train pictures`).
+    thesis_ref, description: the preset's (train/registry.py `Preset`);
+      None: the config class's own attributes, if any.
   """
 
   name: str
@@ -44,6 +46,8 @@ class Experiment:
   num_iterations: int
   plot: Callable[..., None] | None = None
   acting: Acting | None = None
+  thesis_ref: str | None = None
+  description: str | None = None
 
   @property
   def init(self) -> Callable[[jax.Array], TrainState]:

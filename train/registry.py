@@ -11,6 +11,7 @@ import dataclasses
 import difflib
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
 
+from train import configs
 from train.errors import UsageError
 
 if TYPE_CHECKING:
@@ -28,7 +29,34 @@ class Family:
 
   base: type
   build: Callable[[Any, str], Experiment]
-  presets: Mapping[str, type]
+  presets: Mapping[str, Any]  # name -> Preset, or a config class
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+  """A named experiment: its config (an instance of a config tree), the
+  thesis section it reproduces, and a line saying what it runs.
+
+  Calling it returns the config with settings replaced, keyed as on the
+  command line by dotted path or short form (`preset(num_envs=8)`).
+  """
+
+  config: Any
+  thesis_ref: str = ''
+  description: str = ''
+
+  def __call__(self, **values: Any) -> Any:
+    return configs.replace_keys(self.config, values)
+
+
+def preset_config(entry: Any) -> Any:
+  """The default config of a registry entry (a Preset or a config class)."""
+  return entry.config if isinstance(entry, Preset) else entry()
+
+
+def config_type(entry: Any) -> type:
+  """The config class of a registry entry."""
+  return type(entry.config) if isinstance(entry, Preset) else entry
 
 
 class Registry:
@@ -37,7 +65,7 @@ class Registry:
 
   def __init__(self, families: Iterable[Family]):
     self.families = tuple(families)
-    self.PRESETS: dict[str, type] = {}  # pylint: disable=invalid-name
+    self.PRESETS: dict[str, Any] = {}  # pylint: disable=invalid-name
     for family in self.families:
       for name, cls in family.presets.items():
         if name in self.PRESETS:
@@ -48,10 +76,13 @@ class Registry:
     """The Experiment of a preset's config, built by the family whose base
     it is an instance of, with physics 'auto' resolved for this host."""
     config = resolve_physics(config)
-    for family in self.families:
-      if isinstance(config, family.base):
-        return family.build(config, name)
-    raise TypeError(f'{type(config).__name__} is in no preset family')
+    # The family of the most derived base the config is an instance of (one
+    # config tree may extend another's).
+    families = [f for f in self.families if isinstance(config, f.base)]
+    if not families:
+      raise TypeError(f'{type(config).__name__} is in no preset family')
+    family = max(families, key=lambda f: len(f.base.__mro__))
+    return family.build(config, name)
 
 
 def derive_preset(base: type, name: str, spec: Mapping[str, Any], ref: str,
@@ -65,8 +96,9 @@ def derive_preset(base: type, name: str, spec: Mapping[str, Any], ref: str,
   return dataclasses.dataclass(frozen=True)(type(name, (base,), namespace))
 
 
-def preset_class(registry: Any, name: str) -> type:
-  """`registry.PRESETS[name]`, or a one-line UsageError naming the closest."""
+def preset_class(registry: Any, name: str) -> Any:
+  """`registry.PRESETS[name]` (a Preset, or a config class), or a one-line
+  UsageError naming the closest."""
   presets = registry.PRESETS
   if name not in presets:
     close = difflib.get_close_matches(name, list(presets), n=1)
@@ -92,5 +124,6 @@ def resolve_physics(config):
   faster = (task in envs.ALL_ENVS
             and envs.registry.env_class(task).mjx_faster_on_cpu)
   resolved = c_physics.resolve(physics, faster)
-  return config if resolved == physics else dataclasses.replace(
-      config, physics=resolved)
+  if resolved == physics:
+    return config
+  return configs.replace_keys(config, {'physics': resolved})

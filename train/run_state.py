@@ -31,8 +31,9 @@ def load_run_experiment(run_dir: pathlib.Path, registry: Any,
     UsageError: not a run folder (the message starts with 'cannot {verb}').
   """
   record = run_folder.read_config(run_dir, verb)
-  cls = registry_lib.preset_class(registry, record['preset'])
-  config = configs.from_json(cls, record.get('config', {}))
+  entry = registry_lib.preset_class(registry, record['preset'])
+  config = configs.from_json(registry_lib.preset_config(entry),
+                             record.get('config', {}))
   if overrides:
     config = configs.apply_overrides(config, overrides, record['preset'])
     try:

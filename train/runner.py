@@ -312,8 +312,10 @@ def _config_record(exp: Experiment, preset: str, options: RunOptions,
   return {
       'preset': preset,
       'experiment': exp.name,
-      'thesis_ref': getattr(cls, 'thesis_ref', None),
-      'description': getattr(cls, 'description', None),
+      'thesis_ref': (exp.thesis_ref if exp.thesis_ref is not None
+                     else getattr(cls, 'thesis_ref', None)),
+      'description': (exp.description if exp.description is not None
+                      else getattr(cls, 'description', None)),
       'config_class': f'{cls.__module__}.{cls.__qualname__}',
       'config': configs.to_json(exp.config),
       'seed': options.base_seed,
@@ -386,13 +388,22 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
   if record.get('preset') != preset:
     raise UsageError('cannot resume: the run is preset '
                      f"{record.get('preset')!r}, not {preset!r}")
-  warnings, changed = [], []
-  for key, old, new in configs.diff(record.get('config', {}), exp.config):
-    if old is configs.UNSET:
+  warnings, changed, lacking = [], [], []
+  saved = record.get('config', {})
+  flat = configs.is_flat_record(type(exp.config), saved)
+  for key, old, new in configs.diff(
+      configs.as_tree_data(type(exp.config), saved), exp.config):
+    if old is configs.UNSET and flat:
+      lacking.append(key)
+    elif old is configs.UNSET:
       warnings.append(f'the saved config lacks {key}; resuming with the '
                       f"preset's value {new!r}")
     else:
       changed.append(f'{key} {old!r} -> {new!r}')
+  if lacking:
+    warnings.append('the saved config predates the config tree; the '
+                    f"settings it lacks take the preset's values: "
+                    f'{", ".join(lacking)}')
   for key, new in (('seeds', options.seeds), ('seed', options.base_seed)):
     if record.get(key) != new:
       changed.append(f'{key} {record.get(key)!r} -> {new!r}')
