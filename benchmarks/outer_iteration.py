@@ -28,8 +28,8 @@ from train import xla_workarounds  # noqa: E402
 import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
+from mjx_scales import goal_training  # noqa: E402
 from train import configs  # noqa: E402
-from train import goal_presets  # noqa: E402
 from train import presets  # noqa: E402
 from train import runner  # noqa: E402
 from train.errors import UsageError  # noqa: E402
@@ -80,13 +80,14 @@ def bench_preset(name: str, config, seeds: int, repeats: int):
   state, metrics = jax.block_until_ready(step(state))
   first_s = time.perf_counter() - start
   state, metrics, iter_s = steady_iterations(step, state, repeats)
-  env = goal_presets.make_env(config)
-  horizon = config.horizon or env.config.episode_length
-  raw = throughput.bench_raw(env, config.num_envs * seeds, horizon,
+  env = config.env.make()
+  training = goal_training.resolve_horizon(config.training, env)
+  horizon = training.horizon
+  raw = throughput.bench_raw(env, training.num_envs * seeds, horizon,
                              jax.random.PRNGKey(0))
   steps = exp.env_steps_per_iteration * seeds
   return {'preset': name, 'device': jax.devices()[0].device_kind,
-          'seeds': seeds, 'num_envs': config.num_envs, 'horizon': horizon,
+          'seeds': seeds, 'num_envs': training.num_envs, 'horizon': horizon,
           'init_trace_s': init_trace_s, 'init_compile_s': init_s,
           'step_trace_s': step_trace_s, 'first_iteration_s': first_s,
           'iteration_s': iter_s, 'env_steps_per_iteration': steps,

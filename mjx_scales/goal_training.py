@@ -57,6 +57,33 @@ class GoalTrainingConfig:
   update_inputs: tuple[str, ...] = ()
   propose_inputs: tuple[str, ...] = ()
 
+  def validate(self) -> None:
+    """Raises ValueError, one line, on a setting out of range (horizon 0
+    stands for the task's own episode length, see `resolve_horizon`)."""
+    for name in ('num_envs', 'episodes_per_env', 'policy_iterations',
+                 'eval_every', 'label_episodes'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.horizon < 0:
+      raise ValueError(f'horizon must be >= 0 (0: task default), got '
+                       f'{self.horizon}')
+    for name in ('gamma', 'gae_lambda'):
+      if not 0.0 < getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in (0, 1], got '
+                         f'{getattr(self, name)}')
+    if self.label_source not in ('training', 'fresh'):
+      raise ValueError(f'unknown label_source {self.label_source!r}; choose '
+                       'from training, fresh')
+
+
+def resolve_horizon(config: GoalTrainingConfig, env) -> GoalTrainingConfig:
+  """`config` with horizon 0 replaced by the env's own episode length: the
+  one place that reading of 0 is made."""
+  if config.horizon:
+    return config
+  return dataclasses.replace(config, horizon=env.config.episode_length)
+
 
 def last_eval_iteration(iteration, eval_every: int):
   """The iteration whose evaluation a record at `iteration` carries.

@@ -6,6 +6,8 @@ must be the same value, so that code written against the library (the
 README's example) trains what the presets train. The values a family
 changes for its own tasks (HiPPO's A.2 PPO, the goal presets' tuned PPO
 learning rate) are the presets', not defaults, and are not checked here.
+A config tree (the goal and start presets) holds the library configs
+themselves, so it copies no field and has none to check here.
 """
 
 import ast
@@ -13,9 +15,9 @@ import dataclasses
 import pathlib
 import re
 
-from mjx_scales import goal_training, ppo, trpo
+from mjx_scales import ppo, trpo
 from mjx_scales.curricula import alice
-from train import goal_presets, on_policy, presets
+from train import on_policy, presets
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 
@@ -39,20 +41,6 @@ _SHARED = [
      'value_epochs'),
     (trpo.TRPOConfig, 'value_learning_rate', on_policy.OnPolicyFields,
      'value_learning_rate'),
-    (goal_training.GoalTrainingConfig, 'num_envs', goal_presets.GoalReach,
-     'num_envs'),
-    (goal_training.GoalTrainingConfig, 'episodes_per_env',
-     goal_presets.GoalReach, 'episodes_per_env'),
-    (goal_training.GoalTrainingConfig, 'policy_iterations',
-     goal_presets.GoalReach, 'policy_iterations'),
-    (goal_training.GoalTrainingConfig, 'eval_every', goal_presets.GoalReach,
-     'eval_every'),
-    (goal_training.GoalTrainingConfig, 'label_episodes',
-     goal_presets.GoalReach, 'label_episodes'),
-    (goal_training.GoalTrainingConfig, 'label_source', goal_presets.GoalReach,
-     'label_source'),
-    (goal_training.GoalTrainingConfig, 'normalize_observations',
-     goal_presets.GoalReach, 'normalize_obs'),
 ]
 
 
@@ -78,18 +66,13 @@ def _readme_ppo_config():
                           for k in node.keywords})
 
 
-def _preset_ppo_config(name, monkeypatch):
-  """The PPOConfig train/on_policy.py builds for preset `name`."""
-  seen = []
-  monkeypatch.setattr(ppo, 'make_ppo',
-                      lambda nets, config: seen.append(config))
-  on_policy.make_optimizer(presets.PRESETS[name](), nets=None)
-  (config,) = seen
-  return config
+def _preset_ppo_config(name):
+  """The PPOConfig preset `name` trains with: its config tree's own."""
+  return presets.PRESETS[name]().optimizer.ppo
 
 
-def test_the_readme_example_trains_point_ppos_ppo(monkeypatch):
-  assert _readme_ppo_config() == _preset_ppo_config('point_ppo', monkeypatch)
+def test_the_readme_example_trains_point_ppos_ppo():
+  assert _readme_ppo_config() == _preset_ppo_config('point_ppo')
 
 
 def test_alice_keeps_the_ppo_the_self_play_presets_were_measured_with():

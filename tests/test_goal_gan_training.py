@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mjx_scales import sweep
-from train import goal_presets, on_policy, presets
+from train import goal_presets, presets
 
 _TINY = dict(iterations=3, num_envs=16, num_goals=48, num_new_goals=32,
              gan_iterations=5, gan_pretrain_iterations=5, eval_every=1,
@@ -85,7 +85,7 @@ def test_queued_episodes_give_fast_goals_more_tries():
       eval_every=100, bootstrap_points=8)
   nets = goal_presets.make_nets(config, env)
   init, step, *_ = goal_training.make_goal_trainer(
-      env, nets, on_policy.make_optimizer(config, nets), curriculum, training)
+      env, nets, config.optimizer.make(nets), curriculum, training)
   state, metrics = jax.jit(step)(jax.jit(init)(jax.random.PRNGKey(0)))
   tries = np.asarray(metrics['goal_tries'])
   returns = np.asarray(metrics['goal_returns'])

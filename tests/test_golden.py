@@ -20,6 +20,8 @@ depend on the CPU and the compiler, so on a host other than the recorded
 one (first_iteration.json's `host`) the metric comparison is skipped.
 """
 
+import json
+
 import pytest
 
 from tests.golden import harness
@@ -53,6 +55,22 @@ def test_resolved_config_is_unchanged(name):
   assert not changed, f'{name}: field: (golden, now): {changed}'
 
 
+_FLAT = harness.read(harness.FLAT_CONFIGS)
+
+
+@pytest.mark.parametrize('name', sorted(_FLAT))
+def test_config_tree_gives_every_flat_key_its_old_value(name):
+  """Each key of the configs the flat presets resolved to reads the same
+  value from the preset's config now, through the short forms: the tree is
+  the same config."""
+  old = _FLAT[name]
+  got = harness.flat_view(name, harness.resolved_config(name), old)
+  changed = {k: (old[k], got.get(k, '<absent>')) for k in old
+             if json.dumps(got.get(k)) != json.dumps(old[k])
+             or type(got.get(k)) is not type(old[k])}
+  assert not changed, f'{name}: key: (flat, tree): {changed}'
+
+
 def test_every_family_has_a_representative():
   families = {harness.family(n) for n in harness.preset_names()}
   assert {harness.family(n) for n in REPRESENTATIVES} == families
@@ -69,14 +87,17 @@ def _check_first_iteration(name):
   want.pop('seconds', None)
   got = harness.first_iteration(name)
   # What config.json wrote is the golden config with the small overrides.
-  expected = dict(_CONFIGS[name], **got['overrides'])
+  expected = harness.with_overrides(name, _CONFIGS[name], got['overrides'])
   for key in ('skill_run', 'skill_checkpoint', 'iterations'):
     expected.pop(key, None)
   written = {k: v for k, v in got['config'].items() if k in expected}
   assert written == expected, f'{name}: config.json differs from the golden ' \
       'config plus the small overrides'
-  for key in ('overrides', 'config', 'env_steps_per_iteration',
-              'task_metric'):
+  # The record may predate the config trees: its flat keys are read through
+  # the tree's short forms.
+  assert harness.flat_view(name, got['config'], want['config']) == \
+      want['config'], f'{name}: config changed'
+  for key in ('overrides', 'env_steps_per_iteration', 'task_metric'):
     assert got[key] == want[key], f'{name}: {key} changed'
   got_bits = harness.float_bits(got['metrics'])
   want_bits = harness.float_bits(want['metrics'])

@@ -490,14 +490,17 @@ def test_list_and_help():
   assert 'comma list of int, default 4' in out
 
 
-def test_preset_help_lists_its_own_fields_before_the_optimisers(capsys):
+def test_preset_help_lists_its_own_fields_before_the_groups(capsys):
   from train import cli, presets  # pylint: disable=g-import-not-at-top
   cli._preset_help('point_ppo', presets.PRESETS['point_ppo'])  # pylint: disable=protected-access
   out = capsys.readouterr().out
-  own, shared = out.split('optimiser fields')
-  assert '--task ' in own and '--seed ' in own and '--algo ' not in own
-  assert '--algo ' in shared and '--ppo_epochs ' in shared
-  assert '--task ' not in shared
+  own, groups = out.split('env group:')
+  assert '--seed ' in own and '--iterations ' in own
+  assert '--optimizer.algo ' not in own
+  groups, short = groups.split('short forms')
+  assert '--env.task ' in groups and '--optimizer.ppo.epochs ' in groups
+  assert 'optimizer group:' in groups and 'training group:' in groups
+  assert '--ppo_epochs ' in short and '--optimizer.ppo.epochs' in short
 
 def test_override_parsing():
   from train import configs  # pylint: disable=g-import-not-at-top

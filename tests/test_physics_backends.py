@@ -296,7 +296,7 @@ def test_killed_c_run_resumes_bit_identical(tmp_path):
   straight = tmp_path / 'straight'
   assert _launch('point_ppo', *flags, *common, '--run-dir', str(straight)) == 0
   record = json.loads((straight / 'config.json').read_text())
-  assert record['config']['physics'] == 'c'
+  assert record['config']['env']['physics'] == 'c'
 
   killed = tmp_path / 'killed'
   config = configs.apply_overrides(
@@ -368,7 +368,7 @@ def test_sigkilled_c_launcher_resumes_bit_identical(tmp_path):
   assert resumed.returncode == 0, err.decode()
   launches = json.loads((killed / 'config.json').read_text())['launches']
   assert launches[1]['start_iteration'] >= 2
-  assert json.loads((killed / 'config.json').read_text())['config'][
+  assert json.loads((killed / 'config.json').read_text())['config']['env'][
       'physics'] == 'c'
   assert _records(killed) == _records(straight)
   (step_a, state_a), (step_b, state_b) = (_final_state(killed),

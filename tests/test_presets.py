@@ -16,26 +16,30 @@ from train import start_presets
 @pytest.mark.parametrize('n', range(2, 7))
 def test_point_nd_goal_gan_matches_appendix_a3(n):
   config = presets.PRESETS[f'goalgan_point{n}d']()
+  training, curriculum = config.training, config.curriculum
+  nets, optimizer = config.networks, config.optimizer
   assert config.task == f'point_{n}d'
-  assert config.algo == 'trpo' and config.max_kl == 0.01  # TRPO, step 0.01
-  assert (config.gamma, config.gae_lambda) == (0.998, 0.995)  # A.3
-  assert config.policy_iterations == 5  # 5 policy iterations per outer one
-  assert config.num_envs == 100  # "each of which consists of 100 episodes"
-  assert config.hidden == (32, 32) and config.activation == 'tanh'
+  # TRPO, step 0.01
+  assert optimizer.algo == 'trpo' and optimizer.trpo.max_kl == 0.01
+  assert (training.gamma, training.gae_lambda) == (0.998, 0.995)  # A.3
+  assert training.policy_iterations == 5  # 5 policy iterations per outer one
+  assert training.num_envs == 100  # "each of which consists of 100 episodes"
+  assert nets.hidden == (32, 32) and nets.activation == 'tanh'
   # rllab's GaussianMLPPolicy (docs/reference-facts.md)
-  assert config.init_std == 1.0
-  assert config.gan_iterations == 200
+  assert nets.init_std == 1.0
+  assert curriculum.gan_iterations == 200
   # Eq. 3.5: c = 0; N = 4 departs on measurement (docs/experiment_log.md): the
   # original code's c = 1.
-  assert config.gan_generator_target == (1.0 if n == 4 else 0.0)
-  assert (config.num_goals, config.num_new_goals) == (300, 200)  # 2/3, 1/3
-  assert (config.r_min, config.r_max) == (0.1, 0.9)
+  assert curriculum.gan_generator_target == (1.0 if n == 4 else 0.0)
+  assert (curriculum.num_goals, curriculum.num_new_goals) == (300, 200)
+  assert (curriculum.r_min, curriculum.r_max) == (0.1, 0.9)
   assert config.iterations == 200  # Fig. 3.7: after 200 outer iterations
-  assert config.curriculum == 'goal_gan' and config.label_source == 'training'
+  assert curriculum.method == 'goal_gan'
+  assert training.label_source == 'training'
   # A.3's "at most four attempts" per goal; N = 5 and 6 also depart from
   # A.3's unit goal noise on measurement (docs/experiment_log.md): 0.1.
-  assert config.episodes_per_env == 4
-  assert config.goal_noise == (0.1 if n >= 5 else 1.0)
+  assert training.episodes_per_env == 4
+  assert curriculum.goal_noise == (0.1 if n >= 5 else 1.0)
 
 
 @pytest.mark.parametrize('n', range(2, 7))
@@ -75,19 +79,20 @@ def test_multipath_gives_each_goal_up_to_four_attempts():
   # most four attempts"; measured better (docs/experiment_log.md, 2026-12-14).
   for method in ('goalgan', 'uniform', 'sagg_riac'):
     config = presets.PRESETS[f'{method}_multipath']()
-    assert config.episodes_per_env == 4 and config.num_envs == 100
-    assert not config.learn_std  # docs/reference-facts.md: fixed std
+    assert config.training.episodes_per_env == 4
+    assert config.training.num_envs == 100
+    assert not config.networks.learn_std  # docs/reference-facts.md: fixed std
 
 
 def test_every_preset_validates_and_cites_the_thesis():
-  for name, cls in presets.PRESETS.items():
-    required = getattr(cls, 'required_fields', ())
+  for name, entry in presets.PRESETS.items():
+    required = getattr(entry, 'required_fields', ())
     if required:  # e.g. a manager's skill run: named in one clear line
       with pytest.raises(ValueError, match=required[0]):
-        cls().validate()
+        entry().validate()
     else:
-      cls().validate()
-    assert cls.thesis_ref and ('ch.' in cls.thesis_ref), name
+      entry().validate()
+    assert entry.thesis_ref and ('ch.' in entry.thesis_ref), name
 
 
 def test_inconsistent_goal_budget_is_rejected_before_building():
@@ -102,19 +107,23 @@ def test_generator_target_reaches_the_gan(target):
   config = presets.PRESETS['goalgan_point2d'](gan_generator_target=target,
                                                 gan_pretrain_iterations=1)
   env = goal_presets.make_env(config)
-  curriculum, _, _ = goal_presets.make_curriculum(config, env)
+  curriculum, _, _ = config.curriculum.build(env, horizon=100)
   state = curriculum.init(jax.random.PRNGKey(0), np.zeros((8, 2), np.float32))
   assert state.gan.config.c == target
 
 
 def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
-  for name, cls in presets.PRESETS.items():
-    if not issubclass(cls, goal_presets.PolicyTraining):
+  for name, entry in presets.PRESETS.items():
+    if not isinstance(entry.config if hasattr(entry, 'config') else None,
+                      goal_presets.GoalExperiment):
       continue  # off-policy presets have no Gaussian mean to bound
-    want = 1.0 if issubclass(cls, start_presets.StartReach) else 0.0
-    assert cls().mean_bound_coef == want, name
+    want = 1.0 if isinstance(entry.config,
+                             start_presets.StartExperiment) else 0.0
+    optimizer = entry.config.optimizer
+    assert optimizer.trpo.mean_bound_coef == want, name
+    assert optimizer.ppo.mean_bound_coef == want, name
   # Runs older than the field ran without the penalty: the base default.
-  assert start_presets.StartReach().mean_bound_coef == 0.0
+  assert start_presets.BASE.optimizer.trpo.mean_bound_coef == 0.0
 
 
 def test_a_tasks_gan_settings_reach_only_the_methods_with_a_gan():
@@ -124,14 +133,16 @@ def test_a_tasks_gan_settings_reach_only_the_methods_with_a_gan():
     if not name.endswith('_point4d'):
       continue
     config = cls()
-    want = 1.0 if config.curriculum in goal_presets.GAN_CURRICULA else 0.0
-    assert config.gan_generator_target == want, name
+    want = (1.0 if config.curriculum.method in goal_presets.GAN_CURRICULA
+            else 0.0)
+    assert config.curriculum.gan_generator_target == want, name
 
 
 def test_the_distance_penalty_is_added_to_the_indicator_not_swapped_for_it():
   # Fig. A.17: reward = 1[d <= eps] - d, on the arm's own distance.
-  assert presets.PRESETS['brownian_distance_key']().reward == 'indicator_l2'
-  assert presets.PRESETS['brownian_key']().reward == 'indicator'
+  assert presets.PRESETS['brownian_distance_key']().env.reward == (
+      'indicator_l2')
+  assert presets.PRESETS['brownian_key']().env.reward == 'indicator'
   env = envs.make('point_2d', reward='indicator_l2')
   plain = envs.make('point_2d')
   key = jax.random.PRNGKey(0)

@@ -226,13 +226,18 @@ def test_start_baselines_step(method):
 
 def test_start_presets_follow_appendix_a4():
   config = presets.PRESETS['brownian_gmaze']()
-  assert (config.num_new_starts, config.num_old_starts) == (200, 100)
-  assert config.brownian_horizon * config.brownian_rollouts == 10000  # M
-  assert config.brownian_horizon == 50 and config.brownian_std == 1.0
-  assert (config.r_min, config.r_max, config.gamma) == (0.1, 0.9, 0.998)
-  assert config.hidden == (64, 64) and config.value_hidden == (32, 32)
-  assert config.max_kl == 0.01 and config.algo == 'trpo'
-  assert presets.PRESETS['brownian_all_gmaze']().curriculum == 'brownian_all'
+  curriculum = config.curriculum
+  assert (curriculum.num_new_starts, curriculum.num_old_starts) == (200, 100)
+  assert curriculum.brownian_horizon * curriculum.brownian_rollouts == 10000
+  assert curriculum.brownian_horizon == 50 and curriculum.brownian_std == 1.0
+  assert (curriculum.r_min, curriculum.r_max, config.training.gamma) == (
+      0.1, 0.9, 0.998)
+  assert config.networks.hidden == (64, 64)
+  assert config.networks.value_hidden == (32, 32)
+  assert config.optimizer.trpo.max_kl == 0.01
+  assert config.optimizer.algo == 'trpo'
+  assert presets.PRESETS['brownian_all_gmaze']().curriculum.method == (
+      'brownian_all')
   env = envs.make('point_g_maze')
   np.testing.assert_allclose(env.default_goal(), [4.0, 4.0])
   assert env.goal_eps == 0.3 and env.config.episode_length == 500

@@ -317,7 +317,9 @@ def _devices(config: dict[str, Any] | None) -> str:
       names.append(name)
   if 'CPU' in names and any(n.startswith('CPU, ') for n in names):
     names.remove('CPU')  # a launch recorded before host_cpus was
-  physics = (config.get('config') or {}).get('physics')
+  saved = config.get('config') or {}
+  # A config tree keeps it in its env group.
+  physics = saved.get('physics') or (saved.get('env') or {}).get('physics')
   return ', '.join(names) + (f' (physics {physics})' if physics else '')
 
 

@@ -15,6 +15,9 @@ iteration (a baseline run to 100 beside Goal GAN runs to 200).
 from __future__ import annotations
 
 import collections
+import contextlib
+import functools
+import io
 import json
 import os
 import re
@@ -27,8 +30,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from train import arguments  # noqa: E402
+from train import configs  # noqa: E402
 from train import learning_curve  # noqa: E402
 from train import metrics_log  # noqa: E402
+from train.errors import UsageError  # noqa: E402
 
 
 # Fields that tell seeds and run lengths apart, not variants.
@@ -55,8 +60,45 @@ def load_run(run_dir: str):
           # Carried from the last evaluation, not measured here.
           row.pop(task_metric, None)
         per_seed[(run_dir, row.get('seed', 0))][row['iteration']] = row
-  return (config.get('preset', os.path.basename(run_dir)),
-          config.get('config', {}), per_seed)
+  preset = config.get('preset', os.path.basename(run_dir))
+  return preset, comparable_config(preset, config.get('config', {})), per_seed
+
+
+def comparable_config(preset: str, config: dict) -> dict:
+  """config.json's `config` as {key: value}, one key per setting, so that
+  runs saved flat and runs saved as a config tree compare field by field.
+
+  A tree's leaf is keyed by its last component where no other leaf shares
+  it, else by its dotted path; a flat record of a preset that is now a tree
+  is first read onto the tree through its short forms.
+  """
+  cls = None
+  if not any(isinstance(v, dict) for v in config.values()):
+    cls = _tree_class(preset)
+    if cls is None:
+      return config
+    try:
+      config = configs.as_tree_data(cls, config)
+    except UsageError:  # predates the tree: compare it as it is
+      return config
+  leaves = configs._flatten(config)  # pylint: disable=protected-access
+  last = collections.Counter(k.rsplit('.', 1)[-1] for k in leaves)
+  return {(k.rsplit('.', 1)[-1] if last[k.rsplit('.', 1)[-1]] == 1 else k): v
+          for k, v in leaves.items()}
+
+
+@functools.lru_cache(maxsize=None)
+def _tree_class(preset: str):
+  """The config-tree class of preset `preset`, or None (a flat preset, or
+  one this version does not have)."""
+  from train import registry  # pylint: disable=import-outside-toplevel
+  # The presets import envs, whose dependencies print import chatter.
+  with contextlib.redirect_stdout(io.StringIO()):
+    from train import presets  # pylint: disable=import-outside-toplevel
+  entries = presets.PRESETS
+  if preset not in entries or isinstance(entries[preset], type):
+    return None
+  return registry.config_type(entries[preset])
 
 
 def _variant_labels(runs):
@@ -67,7 +109,8 @@ def _variant_labels(runs):
   """
   keys = collections.defaultdict(set)
   for preset, config, _ in runs:
-    keys[preset].update(k for k in config if k not in _NOT_A_VARIANT)
+    keys[preset].update(k for k in config
+                        if k.rsplit('.', 1)[-1] not in _NOT_A_VARIANT)
   fields = collections.defaultdict(dict)
   for preset, config, _ in runs:
     for key in keys[preset]:
@@ -91,14 +134,13 @@ def _introduced_default(key):
 
   A new config field enters with the base config's default, which keeps the
   old behaviour; a preset may change it later (point6d's episodes_per_env),
-  so the base class's value is used, not the preset's.
+  so the base config's value is used, not the preset's.
   """
-  import dataclasses  # pylint: disable=import-outside-toplevel
   from train import goal_presets, start_presets  # pylint: disable=import-outside-toplevel
-  for base in (goal_presets.GoalReach, start_presets.StartReach):
-    for field in dataclasses.fields(base):
-      if field.name == key:
-        return field.default
+  for base in (goal_presets.BASE, start_presets.BASE):
+    values = comparable_config('', configs.to_json(base))
+    if key in values:
+      return values[key]
   return None
 
 

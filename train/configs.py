@@ -266,6 +266,17 @@ def get_path(config: Any, path: str) -> Any:
   return value
 
 
+def value_of(config: Any, key: str, default: Any = None) -> Any:
+  """The value `key` (a dotted path or short form) names in `config`, or
+  `default` where it names none: a reader that serves flat configs and
+  config trees alike."""
+  try:
+    paths = resolve_key(type(config), key)
+  except UsageError:
+    return default
+  return get_path(config, paths[0])
+
+
 def is_tree(cls: type) -> bool:
   """Whether config class `cls` nests groups (a config tree)."""
   return any(_is_dataclass_type(tp) for tp in field_types(cls).values())

@@ -23,6 +23,7 @@ import sys
 from typing import Any, Sequence
 
 from train import arguments
+from train import configs
 from train import metrics_log
 from train import run_folder
 from train import run_state
@@ -164,7 +165,7 @@ def evaluate_run(run_dir: pathlib.Path, checkpoint: int | None,
   from train import runner  # pylint: disable=import-outside-toplevel
   measure = jax.jit(exp.evaluate, static_argnums=(2, 3))
   logged = _logged(run_dir, step, exp.task_metric,
-                   getattr(config, 'eval_every', None))
+                   configs.value_of(config, 'eval_every'))
   rows = []
   for i, seed in enumerate(runner.seed_list(options)):
     one = state if options.seeds == 1 else jax.tree.map(lambda x: x[i], state)

@@ -1,11 +1,15 @@
 """Goal-reaching presets: the point-mass quick start and the Goal GAN
 experiments of ch. 3.3-3.5, each citing the thesis section it reproduces.
 
-A preset is a frozen dataclass whose defaults are the experiment; command-line
-overrides replace fields (`--num_envs 128`). `build_experiment(config)` turns
-one into the launcher's `Experiment`. `PolicyTraining` and the helpers below
-it are shared with the reverse-curriculum presets (train/start_presets.py);
-train/presets.py gathers every family into the registry.
+A preset is a named instance of one config tree, `GoalExperiment`, whose
+groups are the library's own configs (env, networks, optimizer.trpo /
+optimizer.ppo, curriculum, training: goal_training.GoalTrainingConfig);
+command-line overrides set leaves by dotted path or short form
+(`--training.num_envs 128`, `--num_envs 128`). `build_experiment(config)`
+turns one into the launcher's `Experiment`, passing the library configs
+through as they are. The groups and the helpers below are shared with the
+reverse-curriculum presets (train/start_presets.py); train/presets.py
+gathers every family into the registry.
 """
 
 import dataclasses
@@ -15,9 +19,9 @@ import numpy as np
 
 import envs
 from envs import c_physics
-from mjx_scales import agent, goal_training, networks, task_spaces
+from mjx_scales import agent, goal_training, networks, ppo, task_spaces
 from mjx_scales import curricula
-from train import goal_plots, on_policy, registry
+from train import configs, goal_plots, on_policy, registry
 from train.experiment import Acting, Experiment, cycled
 
 # 'uniform_feasible' samples the feasible goals directly (a sanity baseline,
@@ -27,74 +31,31 @@ CURRICULA = ('uniform_feasible', 'uniform', 'goal_gan', 'gan_fit_all',
 
 
 @dataclasses.dataclass(frozen=True)
-class PolicyTraining(on_policy.OnPolicyFields):
-  """What every curriculum experiment shares: the task, rollouts, networks
-  and the policy optimiser (TRPO, the thesis's, or PPO)."""
-
-  thesis_ref: ClassVar[str] = 'ch. 3.3'
-  description: ClassVar[str] = 'policy training'
+class TaskSpec:
+  """The env group: which task, its reward, and who steps its physics."""
 
   task: str = 'point_2d'
   reward: str = 'indicator'
-  seed: int = 0
   # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
   # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
   physics: str = 'auto'
-  iterations: int = 40
-  # Rollouts: episodes per policy iteration and policy iterations per outer
-  # iteration (A.3: 5). 64 episodes x 400 steps is close to rllab's 20k batch.
-  num_envs: int = 64
-  horizon: int = 0  # 0: the task's own episode length.
-  # Episodes queued per env: one that ends early starts the next, as in
-  # rllab's batch of env steps. 1: exactly num_envs episodes per iteration.
-  episodes_per_env: int = 1
-  policy_iterations: int = 5
-  # Networks (A.3: policy 32x32 tanh).
-  hidden: tuple[int, ...] = (32, 32)
-  value_hidden: tuple[int, ...] = (64, 64)
-  init_std: float = 0.5
-  learn_std: bool = True
-  normalize_obs: bool = True
-  gae_lambda: float = 0.95
-  eval_every: int = 5
-  # PPO: without the entropy bonus PPO shrinks its std before the sparse
-  # reward is found and stalls near 0.3 coverage (measured on point_2d).
-  learning_rate: float = 1e-3
-  entropy_coef: float = 0.005
-  # Good / GOID bounds on the success rate (ch. 3.4, 3.6: 0.1 and 0.9).
-  r_min: float = 0.1
-  r_max: float = 0.9
 
   def validate(self) -> None:
     _check_choice('task', self.task, envs.ALL_ENVS)
     _check_choice('reward', self.reward, ('indicator', 'l2', 'indicator_l2'))
     c_physics.check(self.physics)
-    self.validate_optimizer()
-    for name in ('iterations', 'num_envs', 'episodes_per_env',
-                 'policy_iterations', 'eval_every'):
-      _check_positive(name, getattr(self, name))
-    if self.horizon < 0:
-      raise ValueError(f'horizon must be >= 0 (0: task default), got '
-                       f'{self.horizon}')
-    if not self.hidden or any(w <= 0 for w in self.hidden):
-      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
-    if not self.init_std > 0.0:
-      raise ValueError(f'init_std must be > 0, got {self.init_std}')
-    if self.ppo_minibatches > self.num_envs * max(self.horizon, 1):
-      raise ValueError('ppo_minibatches exceeds the samples per iteration')
-    if not 0.0 <= self.r_min < self.r_max <= 1.0:
-      raise ValueError(f'need 0 <= r_min < r_max <= 1, got {self.r_min}, '
-                       f'{self.r_max}')
+
+  def make(self):
+    return envs.make(self.task, physics=self.physics, reward=self.reward)
 
 
 @dataclasses.dataclass(frozen=True)
-class GoalReach(PolicyTraining):
-  """Goal-conditioned reaching with a sparse indicator reward (ch. 3.3)."""
+class GoalCurriculum:
+  """The curriculum group of the goal presets (ch. 3.4-3.5, A.3)."""
 
-  thesis_ref: ClassVar[str] = 'ch. 3.3, Eq. 3.1-3.3'
-  description: ClassVar[str] = 'goal reaching, uniform feasible goals'
-
-  curriculum: str = 'uniform_feasible'
+  # 'uniform_feasible' samples the feasible goals directly (a sanity
+  # baseline, not in the thesis); the rest are ch. 3.5 / A.3's methods.
+  method: str = 'uniform_feasible'
   num_goals: int = 300  # A.3: 200 generated + 100 replayed.
   # Goal GAN (ch. 3.4, A.3).
   num_new_goals: int = 200  # generated; num_goals - num_new_goals replayed.
@@ -103,50 +64,120 @@ class GoalReach(PolicyTraining):
   gan_pretrain_iterations: int = 500
   gan_generator_target: float = 0.0  # c of Eq. 3.5 (a = -1, b = 1).
   replay_eps: float = 0.0  # 0: the task's success radius (A.3).
-  # 'training' (the thesis's approximation) or 'fresh' (A.3's true labels).
-  label_source: str = 'training'
-  label_episodes: int = 3
+  # Good / GOID bounds on the success rate (ch. 3.4, 3.6: 0.1 and 0.9).
+  r_min: float = 0.1
+  r_max: float = 0.9
   # Asymmetric self-play: Alice's step budget (the thesis gives none; the
   # task's horizon halved leaves Bob room to be slower than her).
   alice_horizon: int = 200
 
   def validate(self) -> None:
-    super().validate()
     _check_positive('alice_horizon', self.alice_horizon)
-    _check_choice('curriculum', self.curriculum, CURRICULA)
+    _check_choice('curriculum', self.method, CURRICULA)
     _check_positive('num_goals', self.num_goals)
-    _check_choice('label_source', self.label_source, ('training', 'fresh'))
-    if self.num_envs * self.policy_iterations < self.num_goals:
-      raise ValueError(
-          f'num_envs * policy_iterations = {self.num_envs} * '
-          f'{self.policy_iterations} must be >= num_goals = {self.num_goals} '
-          'so that every proposed goal gets an episode')
     if not 0 < self.num_new_goals <= self.num_goals:
       raise ValueError('num_new_goals must be in 1..num_goals')
     if self.goal_noise < 0 or self.replay_eps < 0:
       raise ValueError('goal_noise and replay_eps must be >= 0')
     _check_positive('gan_iterations', self.gan_iterations)
-    _check_positive('label_episodes', self.label_episodes)
+    _check_bounds(self.r_min, self.r_max)
+
+  def build(self, env, horizon: int):
+    """(curriculum, update_inputs, propose_inputs) for `env`, whose
+    episodes last `horizon` steps."""
+    return make_curriculum(self, env, horizon)
 
 
 @dataclasses.dataclass(frozen=True)
-class PointMassPPO(GoalReach):
-  thesis_ref: ClassVar[str] = 'ch. 3.3 (Eq. 3.3 coverage), A.3 point mass'
-  description: ClassVar[str] = ('PPO, 2-D point mass, goals uniform over the '
-                                'feasible strip: the quick-start run')
-  algo: str = 'ppo'
-  # Seed 0 reached 0.98 at 40 on one CPU kind and 0.58 at 40 (0.90 at 50,
-  # 1.0 at 60) on another, whose float rounding differs; seeds 1-3 there
-  # reached 1.0 by 30. 60 leaves margin on both.
-  iterations: int = 60
+class GoalExperiment:
+  """Goal-conditioned reaching with a sparse indicator reward (ch. 3.3),
+  goals from a curriculum (ch. 3.4-3.5): one config tree whose groups are
+  the library's own configs, passed to it as they are."""
+
+  # The flat preset fields' names whose leaf name differs (train/configs.py
+  # `short_forms`): old commands and old run folders read through these.
+  SHORT_FORMS: ClassVar[dict[str, tuple[str, ...]]] = {
+      'curriculum': ('curriculum.method',),
+      'normalize_obs': ('training.normalize_observations',),
+      **on_policy.OPTIMIZER_SHORT_FORMS}
+
+  seed: int = 0
+  iterations: int = 40
+  env: TaskSpec = dataclasses.field(default_factory=TaskSpec)
+  networks: on_policy.ActorCriticNets = dataclasses.field(
+      default_factory=on_policy.ActorCriticNets)
+  # PPO: without the entropy bonus PPO shrinks its std before the sparse
+  # reward is found and stalls near 0.3 coverage (measured on point_2d).
+  optimizer: on_policy.OnPolicyOptimizer = dataclasses.field(
+      default_factory=lambda: on_policy.OnPolicyOptimizer(
+          ppo=ppo.PPOConfig(learning_rate=1e-3, entropy_coef=0.005)))
+  curriculum: GoalCurriculum = dataclasses.field(
+      default_factory=GoalCurriculum)
+  # Rollouts: episodes per policy iteration and policy iterations per outer
+  # iteration (A.3: 5). 64 episodes x 400 steps is close to rllab's 20k
+  # batch. Horizon 0: the task's own episode length.
+  training: goal_training.GoalTrainingConfig = dataclasses.field(
+      default_factory=lambda: goal_training.GoalTrainingConfig(
+          horizon=0, gamma=0.99, gae_lambda=0.95))
+
+  @property
+  def task(self) -> str:
+    return self.env.task
+
+  @property
+  def physics(self) -> str:
+    return self.env.physics
+
+  def validate(self) -> None:
+    _check_positive('iterations', self.iterations)
+    self.env.validate()
+    self.networks.validate()
+    self.optimizer.validate()
+    self.training.validate()
+    self.curriculum.validate()
+    check_batch(self, self.curriculum.num_goals, 'num_goals')
+
+  def validate_fed_inputs(self) -> None:
+    if self.training.update_inputs or self.training.propose_inputs:
+      raise ValueError('training.update_inputs and training.propose_inputs '
+                       'are set by the curriculum, not by hand')
 
 
-@dataclasses.dataclass(frozen=True)
-class PointMassTRPO(GoalReach):
-  thesis_ref: ClassVar[str] = 'ch. 3.3-3.4 (TRPO+GAE), A.3 point mass'
-  description: ClassVar[str] = ('TRPO (KL 0.01, CG, line search), 2-D point '
-                                'mass, goals uniform over the feasible strip')
-  algo: str = 'trpo'
+def check_batch(config, points: int, what: str) -> None:
+  """The checks that tie the rollouts to the optimiser and curriculum."""
+  training = config.training
+  config.validate_fed_inputs()
+  if config.optimizer.ppo.num_minibatches > training.num_envs * max(
+      training.horizon, 1):
+    raise ValueError('ppo_minibatches exceeds the samples per iteration')
+  if training.num_envs * training.policy_iterations < points:
+    raise ValueError(
+        f'num_envs * policy_iterations = {training.num_envs} * '
+        f'{training.policy_iterations} must be >= {what} = {points} so that '
+        f'every proposed {"goal" if what == "num_goals" else "start"} gets '
+        'an episode')
+
+
+def _check_bounds(r_min, r_max):
+  if not 0.0 <= r_min < r_max <= 1.0:
+    raise ValueError(f'need 0 <= r_min < r_max <= 1, got {r_min}, {r_max}')
+
+
+BASE = GoalExperiment()
+# The point-mass quick start. PPO: seed 0 reached 0.98 at 40 on one CPU kind
+# and 0.58 at 40 (0.90 at 50, 1.0 at 60) on another, whose float rounding
+# differs; seeds 1-3 there reached 1.0 by 30. 60 leaves margin on both.
+_QUICK_START = {
+    'point_ppo': registry.Preset(
+        configs.replace_keys(BASE, dict(algo='ppo', iterations=60)),
+        'ch. 3.3 (Eq. 3.3 coverage), A.3 point mass',
+        'PPO, 2-D point mass, goals uniform over the feasible strip: the '
+        'quick-start run'),
+    'point_trpo': registry.Preset(
+        configs.replace_keys(BASE, dict(algo='trpo')), 'ch. 3.3-3.4 (TRPO+GAE), A.3 point mass',
+        'TRPO (KL 0.01, CG, line search), 2-D point mass, goals uniform over '
+        'the feasible strip'),
+}
 
 
 # Goal GAN experiments of ch. 3.5: one config per task (values from A.3, or
@@ -237,8 +268,7 @@ def _goal_preset(task_name, method_name):
   gan_settings = spec.pop('gan', {})
   if spec['curriculum'] in GAN_CURRICULA:
     spec.update(gan_settings)
-  return registry.derive_preset(GoalReach, f'{method_name}_{task_name}', spec, ref,
-                         f'{what}, {spec["task"]}')
+  return registry.Preset(configs.replace_keys(BASE, spec), ref, f'{what}, {spec["task"]}')
 
 
 def _check_choice(name, value, choices):
@@ -253,95 +283,78 @@ def _check_positive(name, value):
 
 
 def make_env(config):
-  """The task env of any preset's config (its reward and physics step, if
-  the config sets them)."""
-  overrides = {}
-  if hasattr(config, 'physics'):
-    overrides['physics'] = config.physics
-  if hasattr(config, 'reward'):
-    overrides['reward'] = config.reward
-  if getattr(config, 'sim_dt', 0.0):
-    overrides['sim_dt'] = config.sim_dt
-  return envs.make(config.task, **overrides)
+  """The task env of a config tree's env group."""
+  return config.env.make()
 
 
-def make_curriculum(config: GoalReach, env):
+def make_curriculum(curriculum: GoalCurriculum, env, horizon: int):
   """The curriculum and the extra inputs its update/propose take."""
-  num = config.num_goals
+  num = curriculum.num_goals
   low, high = env.goal_bounds()
-  if config.curriculum == 'uniform_feasible':
+  method = curriculum.method
+  if method == 'uniform_feasible':
     return curricula.make_uniform(env.sample_goals, num), (), ()
-  if config.curriculum == 'uniform':
+  if method == 'uniform':
     return curricula.make_uniform(env.sample_goal_space, num), (), ()
-  if config.curriculum == 'rejection':
+  if method == 'rejection':
     return curricula.make_rejection_oracle(env.sample_goals, num), (), (
         'estimate_returns',)
-  if config.curriculum == 'self_play':
+  if method == 'self_play':
     # Alice starts where Bob does and proposes where she stops (A.3).
     from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
-    horizon = config.horizon or env.config.episode_length
     return alice.make_alice(env, task_spaces.goal_space(env), num_points=num,
-                            alice_horizon=config.alice_horizon,
+                            alice_horizon=curriculum.alice_horizon,
                             reward_scale=1.0 / horizon), (
                                 'episode_steps',), ()
-  if config.curriculum == 'sagg_riac':
+  if method == 'sagg_riac':
     start = np.asarray(env.achieved_goal_of_start())
     return curricula.make_sagg_riac(
         low, high, num_goals=num, start=start,
         reach_eps=env.goal_eps), ('achieved',), ()
-  label_mode = _GAN_LABEL_MODES[config.curriculum]
+  label_mode = _GAN_LABEL_MODES[method]
   gan = curricula.make_goal_gan(
-      low, high, num_new=config.num_new_goals,
-      num_replay=num - config.num_new_goals, r_min=config.r_min,
-      r_max=config.r_max, goal_noise=config.goal_noise,
-      gan_iterations=config.gan_iterations,
-      pretrain_iterations=config.gan_pretrain_iterations,
-      generator_target=config.gan_generator_target,
-      replay_eps=config.replay_eps or env.goal_eps, label_mode=label_mode)
+      low, high, num_new=curriculum.num_new_goals,
+      num_replay=num - curriculum.num_new_goals, r_min=curriculum.r_min,
+      r_max=curriculum.r_max, goal_noise=curriculum.goal_noise,
+      gan_iterations=curriculum.gan_iterations,
+      pretrain_iterations=curriculum.gan_pretrain_iterations,
+      generator_target=curriculum.gan_generator_target,
+      replay_eps=curriculum.replay_eps or env.goal_eps,
+      label_mode=label_mode)
   update_inputs = ('returns_before',) if label_mode == 'learning_progress' \
       else ()
   return gan, update_inputs, ()
 
 
-def make_nets(config: PolicyTraining, env) -> networks.ActorCritic:
-  return networks.ActorCritic(
-      networks.gaussian_policy(env.observation_size, env.action_size,
-                               config.hidden, config.activation,
-                               config.init_std, config.learn_std),
-      networks.value_net(env.observation_size, config.value_hidden,
-                         config.activation))
+def make_nets(config, env) -> networks.ActorCritic:
+  return config.networks.build(env)
 
 
-def training_config(config: PolicyTraining, horizon: int,
-                    update_inputs: tuple[str, ...],
-                    propose_inputs: tuple[str, ...],
-                    **extra) -> goal_training.GoalTrainingConfig:
-  """The curriculum trainer's settings from a goal or start preset."""
-  return goal_training.GoalTrainingConfig(
-      num_envs=config.num_envs, horizon=horizon,
-      episodes_per_env=config.episodes_per_env,
-      policy_iterations=config.policy_iterations, gamma=config.gamma,
-      gae_lambda=config.gae_lambda, eval_every=config.eval_every,
-      label_episodes=config.label_episodes,
-      normalize_observations=config.normalize_obs,
-      update_inputs=update_inputs, propose_inputs=propose_inputs, **extra)
+def trainer_parts(config, env):
+  """(training, nets, optimizer, curriculum) of a goal or start config tree:
+  its library configs as they are, with the horizon resolved and the
+  curriculum's inputs filled in."""
+  training = goal_training.resolve_horizon(config.training, env)
+  nets = config.networks.build(env)
+  curriculum, update_inputs, propose_inputs = config.curriculum.build(
+      env, training.horizon)
+  training = dataclasses.replace(training, update_inputs=update_inputs,
+                                 propose_inputs=propose_inputs)
+  return training, nets, config.optimizer.make(nets), curriculum
 
 
-def build_experiment(config: GoalReach, name: str = '') -> Experiment:
+def build_experiment(config: GoalExperiment, name: str = '') -> Experiment:
   """The launcher's Experiment for a goal (Goal GAN) preset."""
   config.validate()
-  env = make_env(config)
-  horizon = config.horizon or env.config.episode_length
-  nets = make_nets(config, env)
-  curriculum, update_inputs, propose_inputs = make_curriculum(config, env)
-  training = training_config(config, horizon, update_inputs, propose_inputs,
-                             label_source=config.label_source)
-  trainer = goal_training.make_goal_trainer(
-      env, nets, on_policy.make_optimizer(config, nets), curriculum, training)
+  env = config.env.make()
+  training, nets, optimizer, curriculum = trainer_parts(config, env)
+  trainer = goal_training.make_goal_trainer(env, nets, optimizer, curriculum,
+                                            training)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations, plot=goal_plots.goal_plotter(env),
-      acting=flat_acting(env, nets, task_spaces.goal_space(env), horizon))
+      acting=flat_acting(env, nets, task_spaces.goal_space(env),
+                         training.horizon))
 
 
 def flat_acting(env, nets, space, horizon: int) -> Acting:
@@ -355,7 +368,7 @@ def flat_acting(env, nets, space, horizon: int) -> Acting:
 
 
 FAMILY = registry.Family(
-    base=GoalReach, build=build_experiment,
-    presets={'point_ppo': PointMassPPO, 'point_trpo': PointMassTRPO,
+    base=GoalExperiment, build=build_experiment,
+    presets={**_QUICK_START,
              **{f'{method}_{task}': _goal_preset(task, method)
                 for task in _GOAL_TASKS for method in _GOAL_METHODS}})

@@ -10,8 +10,6 @@ maze) and asymmetric self-play.
 from __future__ import annotations
 
 import dataclasses
-from typing import ClassVar
-
 import jax
 import jax.numpy as jp
 import numpy as np
@@ -19,7 +17,7 @@ import numpy as np
 from mjx_scales import curricula, goal_training, task_spaces
 from mjx_scales.curricula import brownian
 from train import goal_presets as presets_lib
-from train import on_policy, registry, start_plots
+from train import configs, on_policy, registry, start_plots
 from train.experiment import Experiment
 
 START_CURRICULA = ('brownian', 'brownian_all', 'uniform', 'rejection',
@@ -27,36 +25,24 @@ START_CURRICULA = ('brownian', 'brownian_all', 'uniform', 'rejection',
 
 
 @dataclasses.dataclass(frozen=True)
-class StartReach(presets_lib.PolicyTraining):
-  """Reach one goal from any start in rho_0 (ch. 3.6), values from A.4."""
-
-  thesis_ref: ClassVar[str] = 'ch. 3.6-3.7, Algorithm 5, A.4'
-  description: ClassVar[str] = 'reverse curriculum'
+class StartTaskSpec(presets_lib.TaskSpec):
+  """The env group of a reverse-curriculum preset: the task, and its fixed
+  rho_0 test starts."""
 
   task: str = 'point_g_maze'
-  curriculum: str = 'brownian'
-  iterations: int = 200
-  # A.4: a 50k-timestep batch with T = 500. Episodes end at the goal, so
-  # rllab's batch held several episodes per start; a fixed 300 episodes per
-  # policy iteration gives each of the 300 starts 5 episodes per outer
-  # iteration, enough to tell R_min < R < R_max apart from 0 and 1.
-  num_envs: int = 300
-  policy_iterations: int = 5  # A.4: 5 TRPO iterations per outer iteration.
-  # A.4: (64, 64) Gaussian MLP policy, (32, 32) MLP baseline; the original
-  # code keeps the std fixed at 1 (docs/reference-facts.md).
-  hidden: tuple[int, ...] = (64, 64)
-  value_hidden: tuple[int, ...] = (32, 32)
-  init_std: float = 1.0
-  learn_std: bool = False
-  # Raw observations, as rllab's TRPO saw them. Starts near s_g give
-  # episodes of a few steps, so the first far starts' long episodes swing
-  # running obs statistics, and the policy with them, outside the trust
-  # region. Measured on the G maze (docs/experiment_log.md): with normalization,
-  # train success fell from 0.98 to 0.31 in one outer iteration; without,
-  # the same run reached success 1.0 from rho_0.
-  normalize_obs: bool = False
-  gamma: float = 0.998  # A.4.
-  gae_lambda: float = 0.995
+  num_eval_starts: int = 500  # rho_0 test starts (A.4).
+
+  def validate(self) -> None:
+    super().validate()
+    presets_lib._check_positive('num_eval_starts', self.num_eval_starts)  # pylint: disable=protected-access
+
+
+@dataclasses.dataclass(frozen=True)
+class StartCurriculum:
+  """The curriculum group: Algorithm 5 / Procedure 6 (A.4) and the
+  baselines of Sec. 3.7."""
+
+  method: str = 'brownian'
   # Algorithm 5 / Procedure 6 (A.4): N_new = 200, N_old = 100, M = 10000
   # states from Brownian rollouts of T_B = 50 steps with Sigma = I.
   num_new_starts: int = 200
@@ -70,33 +56,77 @@ class StartReach(presets_lib.PolicyTraining):
   # (recording every k-th state, so the pool keeps M states); 1: never.
   brownian_escape_factor: int = 10
   replay_capacity: int = 10000
-  num_eval_starts: int = 500  # rho_0 test starts (A.4).
   # The oracle: uniform rho_0 candidates per iteration, each labelled by
   # `label_episodes` fresh rollouts (the thesis gives neither number).
   oracle_candidates: int = 3000
-  label_episodes: int = 3
+  # Good starts' bounds on the success rate (ch. 3.6: 0.1 and 0.9).
+  r_min: float = 0.1
+  r_max: float = 0.9
   alice_horizon: int = 100  # self-play: Alice's step budget.
 
   def validate(self) -> None:
-    super().validate()
-    presets_lib._check_choice('curriculum', self.curriculum, START_CURRICULA)  # pylint: disable=protected-access
+    presets_lib._check_choice('curriculum', self.method, START_CURRICULA)  # pylint: disable=protected-access
     for name in ('num_new_starts', 'num_old_starts', 'brownian_horizon',
                  'brownian_rollouts', 'brownian_rounds',
                  'brownian_escape_factor', 'replay_capacity',
-                 'num_eval_starts', 'oracle_candidates', 'label_episodes',
-                 'alice_horizon'):
+                 'oracle_candidates', 'alice_horizon'):
       presets_lib._check_positive(name, getattr(self, name))  # pylint: disable=protected-access
     if self.brownian_rollouts % self.brownian_rounds:
       raise ValueError('brownian_rollouts must be a multiple of '
                        'brownian_rounds')
     if not self.brownian_std > 0:
       raise ValueError(f'brownian_std must be > 0, got {self.brownian_std}')
-    starts = self.num_new_starts + self.num_old_starts
-    if self.num_envs * self.policy_iterations < starts:
-      raise ValueError(
-          f'num_envs * policy_iterations = {self.num_envs} * '
-          f'{self.policy_iterations} must be >= num_new_starts + '
-          f'num_old_starts = {starts} so that every start gets an episode')
+    presets_lib._check_bounds(self.r_min, self.r_max)  # pylint: disable=protected-access
+
+  @property
+  def num_starts(self) -> int:
+    return self.num_new_starts + self.num_old_starts
+
+
+@dataclasses.dataclass(frozen=True)
+class StartExperiment(presets_lib.GoalExperiment):
+  """Reach one goal from any start in rho_0 (ch. 3.6), values from A.4."""
+
+  iterations: int = 200
+  env: StartTaskSpec = dataclasses.field(default_factory=StartTaskSpec)
+  # A.4: (64, 64) Gaussian MLP policy, (32, 32) MLP baseline; the original
+  # code keeps the std fixed at 1 (docs/reference-facts.md).
+  networks: on_policy.ActorCriticNets = dataclasses.field(
+      default_factory=lambda: on_policy.ActorCriticNets(
+          hidden=(64, 64), value_hidden=(32, 32), init_std=1.0,
+          learn_std=False))
+  curriculum: StartCurriculum = dataclasses.field(
+      default_factory=StartCurriculum)
+  # A.4: a 50k-timestep batch with T = 500. Episodes end at the goal, so
+  # rllab's batch held several episodes per start; a fixed 300 episodes per
+  # policy iteration gives each of the 300 starts 5 episodes per outer
+  # iteration, enough to tell R_min < R < R_max apart from 0 and 1; 5 TRPO
+  # iterations per outer iteration, gamma 0.998 (A.4). Raw observations, as
+  # rllab's TRPO saw them: starts near s_g give episodes of a few steps, so
+  # the first far starts' long episodes swing running obs statistics, and
+  # the policy with them, outside the trust region. Measured on the G maze
+  # (docs/experiment_log.md): with normalization, train success fell from
+  # 0.98 to 0.31 in one outer iteration; without, the same run reached
+  # success 1.0 from rho_0. One bootstrap point: the curriculum seeds
+  # itself from s_g.
+  training: goal_training.GoalTrainingConfig = dataclasses.field(
+      default_factory=lambda: goal_training.GoalTrainingConfig(
+          num_envs=300, horizon=0, policy_iterations=5, gamma=0.998,
+          gae_lambda=0.995, normalize_observations=False,
+          bootstrap_points=1))
+
+  def validate(self) -> None:
+    presets_lib._check_positive('iterations', self.iterations)  # pylint: disable=protected-access
+    self.env.validate()
+    self.networks.validate()
+    self.optimizer.validate()
+    self.training.validate()
+    self.curriculum.validate()
+    presets_lib.check_batch(self, self.curriculum.num_starts,
+                            'num_new_starts + num_old_starts')
+
+
+BASE = StartExperiment()
 
 
 # One entry per task of Sec. 3.7 (A.4 values; docs/reference-facts.md where
@@ -134,8 +164,8 @@ _START_METHODS = {
 }
 
 
-def presets(derive) -> dict[str, type]:
-  """{name: config class} for every task x method of Sec. 3.7."""
+def presets() -> dict[str, registry.Preset]:
+  """{name: Preset} for every task x method of Sec. 3.7."""
   out = {}
   for task_name, task_spec in _START_TASKS.items():
     for method_name, method_spec in _START_METHODS.items():
@@ -151,7 +181,8 @@ def presets(derive) -> dict[str, type]:
       spec.setdefault('mean_bound_coef', 1.0)
       ref, what = spec.pop('ref'), spec.pop('what')
       name = f'{method_name}_{task_name}'
-      out[name] = derive(StartReach, name, spec, ref, f'{what}, {spec["task"]}')
+      out[name] = registry.Preset(configs.replace_keys(BASE, spec), ref,
+                                  f'{what}, {spec["task"]}')
   return out
 
 
@@ -180,61 +211,62 @@ def eval_starts(env, num: int) -> np.ndarray:
   return starts[:num]
 
 
-def make_curriculum(config: StartReach, env, space):
-  """(curriculum, update_inputs, propose_inputs) for a start preset."""
-  num = config.num_new_starts + config.num_old_starts
-  if config.curriculum in ('brownian', 'brownian_all'):
+def make_curriculum(curriculum: StartCurriculum, env, space, horizon: int):
+  """(curriculum, update_inputs, propose_inputs) for a start preset whose
+  episodes last `horizon` steps."""
+  num = curriculum.num_starts
+  method = curriculum.method
+  if method in ('brownian', 'brownian_all'):
     def nearby(factor):
       return brownian.make_sample_nearby(
-          env, horizon=config.brownian_horizon * factor,
-          num_rollouts=config.brownian_rollouts,
-          rounds=config.brownian_rounds, action_std=config.brownian_std,
-          record_every=factor)
+          env, horizon=curriculum.brownian_horizon * factor,
+          num_rollouts=curriculum.brownian_rollouts,
+          rounds=curriculum.brownian_rounds,
+          action_std=curriculum.brownian_std, record_every=factor)
 
-    factor = config.brownian_escape_factor
+    factor = curriculum.brownian_escape_factor
     escapes = () if factor == 1 else (nearby(factor), nearby(factor ** 2))
     return brownian.make_brownian(
         nearby(1), escape_nearby=escapes,
-        num_new=config.num_new_starts,
-        num_old=config.num_old_starts,
-        replay_capacity=config.replay_capacity,
-        select='good' if config.curriculum == 'brownian' else 'all',
-        r_min=config.r_min, r_max=config.r_max), (), ()
-  if config.curriculum == 'uniform':
+        num_new=curriculum.num_new_starts,
+        num_old=curriculum.num_old_starts,
+        replay_capacity=curriculum.replay_capacity,
+        select='good' if method == 'brownian' else 'all',
+        r_min=curriculum.r_min, r_max=curriculum.r_max), (), ()
+  if method == 'uniform':
     return curricula.make_uniform(rho0_sampler(env), num), (), ()
-  if config.curriculum == 'rejection':
+  if method == 'rejection':
     return curricula.make_rejection_oracle(
-        rho0_sampler(env), num, num_candidates=config.oracle_candidates,
-        r_min=config.r_min, r_max=config.r_max), (), ('estimate_returns',)
+        rho0_sampler(env), num, num_candidates=curriculum.oracle_candidates,
+        r_min=curriculum.r_min, r_max=curriculum.r_max), (), (
+            'estimate_returns',)
   # Asymmetric self-play: Alice starts at s_g and proposes where she stops.
   from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
-  horizon = config.horizon or env.config.episode_length
   return alice.make_alice(env, space, num_points=num,
-                          alice_horizon=config.alice_horizon,
+                          alice_horizon=curriculum.alice_horizon,
                           reward_scale=1.0 / horizon), (
                               'episode_steps',), ()
 
 
-def build_experiment(config: StartReach, name: str = '') -> Experiment:
+def build_experiment(config: StartExperiment, name: str = '') -> Experiment:
   config.validate()
-  env = presets_lib.make_env(config)
-  horizon = config.horizon or env.config.episode_length
-  nets = presets_lib.make_nets(config, env)
-  space = task_spaces.start_space(env, eval_starts(env,
-                                                   config.num_eval_starts))
+  env = config.env.make()
+  space = task_spaces.start_space(env, eval_starts(
+      env, config.env.num_eval_starts))
+  training = goal_training.resolve_horizon(config.training, env)
+  nets = config.networks.build(env)
   curriculum, update_inputs, propose_inputs = make_curriculum(
-      config, env, space)
-  training = presets_lib.training_config(config, horizon, update_inputs,
-                                         propose_inputs, bootstrap_points=1)
+      config.curriculum, env, space, training.horizon)
+  training = dataclasses.replace(training, update_inputs=update_inputs,
+                                 propose_inputs=propose_inputs)
   trainer = goal_training.make_goal_trainer(
-      env, nets, on_policy.make_optimizer(config, nets), curriculum,
-      training, space)
+      env, nets, config.optimizer.make(nets), curriculum, training, space)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations,
       plot=start_plots.start_plotter(env, space),
-      acting=presets_lib.flat_acting(env, nets, space, horizon))
+      acting=presets_lib.flat_acting(env, nets, space, training.horizon))
 
 
-FAMILY = registry.Family(base=StartReach, build=build_experiment,
-                         presets=presets(registry.derive_preset))
+FAMILY = registry.Family(base=StartExperiment, build=build_experiment,
+                         presets=presets())

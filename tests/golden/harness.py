@@ -11,7 +11,6 @@ metrics.jsonl.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import io
 import json
 import os
@@ -23,6 +22,9 @@ from typing import Any
 
 HERE = pathlib.Path(__file__).resolve().parent
 CONFIGS = HERE / 'configs.json'
+# configs.json as the flat presets wrote it, before the config trees: each of
+# its keys must read the same through the trees' short forms.
+FLAT_CONFIGS = HERE / 'flat_configs.json'
 FIRST_ITERATION = HERE / 'first_iteration.json'
 
 # metrics.jsonl fields that time the run: never the same twice.
@@ -56,8 +58,8 @@ def resolved_config(name: str) -> dict[str, Any]:
     faster = (task in envs.ALL_ENVS
               and envs.registry.env_class(task).mjx_faster_on_cpu)
     # c_physics.resolve on a CPU host (jax.default_backend() == 'cpu').
-    config = dataclasses.replace(config,
-                                 physics='mjx' if faster else 'c')
+    config = configs.replace_keys(config,
+                                  {'physics': 'mjx' if faster else 'c'})
   else:
     c_physics.check(physics or 'mjx')
   return configs.to_json(config)
@@ -85,15 +87,22 @@ _HIER = dict(num_envs=2, horizon=2)
 _HIPPO = dict(num_envs=2, horizon=30)
 _GUAPO = dict(num_envs=2, horizon=30, updates_per_iteration=4, batch_size=16,
               replay_capacity=256, num_hypotheses=8)
-_FAMILIES = (('GoalReach', _GOAL), ('StartReach', _START),
+# A config tree that extends another comes first (StartExperiment is a
+# GoalExperiment).
+_FAMILIES = (('StartExperiment', _START), ('GoalExperiment', _GOAL),
              ('HERGoalReach', _HER), ('SNNPretrain', _SKILL),
              ('HierarchicalTask', _HIER), ('HiPPOTask', _HIPPO),
              ('PegInsertionTask', _GUAPO))
 
 
+def config_type(name: str) -> type:
+  from train import registry as registry_lib  # pylint: disable=import-outside-toplevel
+  return registry_lib.config_type(registry().PRESETS[name])
+
+
 def family(name: str) -> str:
   """The base config class of preset `name` (its method family)."""
-  mro = [c.__name__ for c in registry().PRESETS[name].__mro__]
+  mro = [c.__name__ for c in config_type(name).__mro__]
   for base, _ in _FAMILIES:
     if base in mro:
       return base
@@ -102,12 +111,50 @@ def family(name: str) -> str:
 
 def small_overrides(name: str) -> dict[str, Any]:
   """The overrides that shrink preset `name` to a seconds-long iteration."""
+  from train import configs  # pylint: disable=import-outside-toplevel
   config = registry().PRESETS[name]()
   small = dict(_FAMILIES)[family(name)]
-  out = {k: v for k, v in small.items() if hasattr(config, k)}
+  cls = type(config)
+  settable = set(configs.flat_fields(cls)) | set(configs.short_forms(cls))
+  out = {k: v for k, v in small.items() if k in settable}
   # Demonstrations shrink, but only where the preset has some.
   if getattr(config, 'num_demos', 0):
     out['num_demos'] = 2
+  return out
+
+
+def flat_view(name: str, config: dict[str, Any],
+              keys) -> dict[str, Any]:
+  """{key: value} of saved config data `config` of preset `name` for flat
+  preset keys `keys`: a config tree's value through its short forms (where
+  a key sets several leaves that disagree, the list of their values)."""
+  from train import configs  # pylint: disable=import-outside-toplevel
+  cls = config_type(name)
+  if not configs.is_tree(cls):
+    return {k: config[k] for k in keys if k in config}
+  out = {}
+  for key in keys:
+    values = [configs.get_path(config, p)
+              for p in configs.resolve_key(cls, key, name)]
+    out[key] = values[0] if all(
+        json.dumps(v) == json.dumps(values[0]) for v in values) else values
+  return out
+
+
+def with_overrides(name: str, config: dict[str, Any],
+                   overrides: dict[str, Any]) -> dict[str, Any]:
+  """Saved config data `config` of preset `name` with `overrides` (flat keys
+  or short forms -> JSON values) set where the launcher sets them."""
+  from train import configs  # pylint: disable=import-outside-toplevel
+  cls = config_type(name)
+  out = json.loads(json.dumps(config))
+  for key, value in overrides.items():
+    for path in configs.resolve_key(cls, key, name):
+      *groups, leaf = path.split('.')
+      node = out
+      for group in groups:
+        node = node[group]
+      node[leaf] = value
   return out
 
 
