@@ -28,7 +28,7 @@ from train import xla_workarounds  # noqa: E402
 import jax  # noqa: E402
 
 from benchmarks import throughput  # noqa: E402
-from mjx_scales import goal_training  # noqa: E402
+from mjx_scales import trainer as trainer_lib  # noqa: E402
 from train import configs  # noqa: E402
 from train import presets  # noqa: E402
 from train import runner  # noqa: E402
@@ -81,7 +81,7 @@ def bench_preset(name: str, config, seeds: int, repeats: int):
   first_s = time.perf_counter() - start
   state, metrics, iter_s = steady_iterations(step, state, repeats)
   env = config.env.make()
-  training = goal_training.resolve_horizon(config.training, env)
+  training = trainer_lib.resolve_horizon(config.training, env)
   horizon = training.horizon
   raw = throughput.bench_raw(env, training.num_envs * seeds, horizon,
                              jax.random.PRNGKey(0))

@@ -77,14 +77,6 @@ class GoalTrainingConfig:
                        'from training, fresh')
 
 
-def resolve_horizon(config: GoalTrainingConfig, env) -> GoalTrainingConfig:
-  """`config` with horizon 0 replaced by the env's own episode length: the
-  one place that reading of 0 is made."""
-  if config.horizon:
-    return config
-  return dataclasses.replace(config, horizon=env.config.episode_length)
-
-
 def last_eval_iteration(iteration, eval_every: int):
   """The iteration whose evaluation a record at `iteration` carries.
 

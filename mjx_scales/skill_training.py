@@ -36,6 +36,26 @@ class SkillTrainingConfig:
   normalize_observations: bool = False
   path_stride: int = 5  # CoM paths kept for the visitation plot.
 
+  def validate(self) -> None:
+    """Raises ValueError, one line, on a setting out of range (horizon 0
+    stands for the task's own episode length)."""
+    for name in ('num_envs', 'num_skills', 'path_stride'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.horizon < 0:
+      raise ValueError('horizon and sim_dt must be >= 0 (0: task default)')
+    for name in ('gamma', 'gae_lambda'):
+      if not 0.0 < getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in (0, 1], got '
+                         f'{getattr(self, name)}')
+    if self.mi_bonus < 0:
+      raise ValueError(f'mi_bonus must be >= 0, got {self.mi_bonus}')
+    if not self.mesh_density > 0 or not self.grid_half > 0:
+      raise ValueError('mesh_density and grid_half must be > 0')
+    if self.mesh_density * self.grid_half > 2000:
+      raise ValueError('the MI grid would exceed 4000 x 4000 cells')
+
 
 def com_xy(traj: rollout.Trajectory) -> jax.Array:
   """[T, B, 2] the CoM after each step (the env's com_x, com_y metrics)."""

@@ -37,6 +37,20 @@ class TaskTrainingConfig:
   # rllab ends the return at the time limit.
   bootstrap_truncation: bool = False
 
+  def validate(self) -> None:
+    """Raises ValueError, one line, on a setting out of range (horizon 0
+    stands for the task's own episode length)."""
+    if self.num_envs <= 0:
+      raise ValueError(f'num_envs must be a positive integer, got '
+                       f'{self.num_envs}')
+    if self.horizon < 0:
+      raise ValueError('horizon and sim_dt must be >= 0 (0: the task '
+                       'default)')
+    for name in ('gamma', 'gae_lambda'):
+      if not 0.0 < getattr(self, name) <= 1.0:
+        raise ValueError(f'{name} must be in (0, 1], got '
+                         f'{getattr(self, name)}')
+
 
 @struct.dataclass
 class TaskTrainState:

@@ -17,6 +17,8 @@ The optimiser contract the trainers take (`PolicyOptimizer`) sits beside it.
 
 from __future__ import annotations
 
+import dataclasses
+
 from typing import Any, Callable, Mapping, NamedTuple
 
 import jax
@@ -81,3 +83,12 @@ def on_params(evaluate: Callable[..., jax.Array],
     return evaluate(state.params, key, episodes, deterministic)
 
   return on_state
+
+
+def resolve_horizon(config, env):
+  """`config` (a trainer's config with a `horizon` field) with horizon 0
+  replaced by the env's own episode length: the one place that reading of
+  0 is made."""
+  if config.horizon:
+    return config
+  return dataclasses.replace(config, horizon=env.config.episode_length)

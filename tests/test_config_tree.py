@@ -12,9 +12,9 @@ from typing import ClassVar
 
 import pytest
 
-from mjx_scales import goal_training, ppo, trpo
+from mjx_scales import goal_training, ppo, trainer, trpo
 from train import cli, configs, goal_presets, presets, registry, runner
-from train import start_presets
+from train import hippo_presets, skill_presets, start_presets
 from train.errors import UsageError
 
 FLAT_RUN = (pathlib.Path(__file__).parent / 'fixtures' /
@@ -90,12 +90,14 @@ def _tree_presets():
                 if not isinstance(p, type))
 
 
-def test_goal_and_start_presets_are_instances_of_one_tree():
+def test_the_converted_families_are_instances_of_one_tree_each():
   names = _tree_presets()
   kinds = {type(presets.PRESETS[n].config) for n in names}
   assert kinds == {goal_presets.GoalExperiment,
-                   start_presets.StartExperiment}
-  assert len(names) == 74 + 19
+                   start_presets.StartExperiment,
+                   skill_presets.SkillExperiment,
+                   hippo_presets.HiPPOExperiment}
+  assert len(names) == 74 + 19 + 5 + 17
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)
@@ -242,9 +244,9 @@ def test_horizon_zero_is_resolved_once_to_the_task_default():
   env = types.SimpleNamespace(config=types.SimpleNamespace(
       episode_length=500))
   training = goal_training.GoalTrainingConfig(horizon=0)
-  assert goal_training.resolve_horizon(training, env).horizon == 500
+  assert trainer.resolve_horizon(training, env).horizon == 500
   kept = dataclasses.replace(training, horizon=30)
-  assert goal_training.resolve_horizon(kept, env) is kept
+  assert trainer.resolve_horizon(kept, env) is kept
 
 
 def test_compare_reads_flat_and_tree_run_folders_alike():

@@ -13,7 +13,7 @@ import pytest
 import envs
 import tolerances
 from mjx_scales import agent, hippo, rollout
-from train import hippo_presets, presets
+from train import configs, hippo_presets, presets
 
 B, H = 6, 40
 
@@ -248,11 +248,9 @@ def test_gather_adds_the_proxy_reward_only_when_asked():
 
 def test_hippo_and_flat_presets_train_a_step():
   for method in hippo_presets.METHODS:
-    config = dataclasses.replace(
-        presets.PRESETS['hippo_snake_gather'](), task='swimmer',
-        method=method, num_envs=3, horizon=12, ppo_epochs=1,
-        skill_hidden=(8,),
-        manager_hidden=(8,), value_hidden=(8,))
+    config = presets.PRESETS['hippo_snake_gather'](
+        task='swimmer', method=method, num_envs=3, horizon=12, ppo_epochs=1,
+        skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,))
     exp = presets.build_experiment(config)
     state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
         jax.random.PRNGKey(0)))
@@ -264,43 +262,51 @@ def test_hippo_and_flat_presets_train_a_step():
 
 def test_presets_carry_appendix_a2():
   h = presets.PRESETS['hippo_snake_gather']()
-  assert (h.algo, h.learning_rate, h.value_learning_rate, h.clip_eps,
-          h.ppo_epochs, h.ppo_minibatches, h.gamma) == (
-              'ppo', 3e-3, 3e-3, 0.1, 10, 1, 0.999)
-  assert (h.p_min, h.p_max, h.num_skills) == (5, 15, 6)
-  assert (h.skill_hidden, h.manager_hidden) == ((64, 64), (32, 32))
-  assert h.num_envs * envs.get_config('snake_gather').episode_length >= 96_000
-  fixed = presets.PRESETS['hippo_fixed_p_snake_gather']()
+  # HiPPO's own PPO and the flat method's, both at A.2's values.
+  for ppo_like in (h.hippo, h.optimizer.ppo):
+    assert (ppo_like.learning_rate, ppo_like.value_learning_rate,
+            ppo_like.clip_eps, ppo_like.epochs, ppo_like.num_minibatches) == (
+                3e-3, 3e-3, 0.1, 10, 1)
+  assert (h.optimizer.algo, h.training.gamma) == ('ppo', 0.999)
+  assert (h.hippo.p_min, h.hippo.p_max, h.hippo.num_skills) == (5, 15, 6)
+  assert (h.networks.skill_hidden, h.networks.manager_hidden) == (
+      (64, 64), (32, 32))
+  assert h.training.num_envs * envs.get_config(
+      'snake_gather').episode_length >= 96_000
+  fixed = presets.PRESETS['hippo_fixed_p_snake_gather']().hippo
   assert fixed.p_min == fixed.p_max == 10
   assert not presets.PRESETS['hippo_no_skill_baseline_snake_gather'](
-  ).skill_baseline
+  ).hippo.skill_baseline
   flat = presets.PRESETS['ppo_snake_gather']()
-  assert (flat.method, flat.algo) == ('flat', 'ppo')
+  assert (flat.method, flat.optimizer.algo) == ('flat', 'ppo')
   # Ant Gather (A.2): 5000 steps, the same batch and settings.
   for name in ('hippo_ant_gather', 'hippo_fixed_p_ant_gather',
                'hippo_no_skill_baseline_ant_gather', 'ppo_ant_gather'):
     a = presets.PRESETS[name]()
     assert a.task == 'ant_gather'
-    assert a.num_envs * envs.get_config(a.task).episode_length == 100_000
-    assert (a.learning_rate, a.clip_eps, a.gamma) == (3e-3, 0.1, 0.999)
-  assert presets.PRESETS['hippo_fixed_p_ant_gather']().p_min == 10
+    assert a.training.num_envs * envs.get_config(
+        a.task).episode_length == 100_000
+    assert (a.hippo.learning_rate, a.hippo.clip_eps, a.training.gamma) == (
+        3e-3, 0.1, 0.999)
+  assert presets.PRESETS['hippo_fixed_p_ant_gather']().hippo.p_min == 10
   assert not presets.PRESETS['hippo_no_skill_baseline_ant_gather'](
-  ).skill_baseline
+  ).hippo.skill_baseline
   assert presets.PRESETS['ppo_ant_gather']().method == 'flat'
   com = presets.PRESETS['com_reward_swimmer_gather']()
-  assert (com.method, com.algo, com.com_reward, com.gamma,
-          com.value_learning_rate) == ('flat', 'trpo', 1.0, 0.99, 1e-3)
+  assert (com.method, com.optimizer.algo, com.env.com_reward,
+          com.training.gamma, com.optimizer.trpo.value_learning_rate) == (
+              'flat', 'trpo', 1.0, 0.99, 1e-3)
   with pytest.raises(ValueError, match='p_min'):
-    dataclasses.replace(h, p_min=9, p_max=5).validate()
+    configs.replace_keys(h, dict(p_min=9, p_max=5)).validate()
   # HiPPO's own PPO (Algorithm 3) takes none of the flat optimisers' extras.
   for bad, match in ((dict(algo='trpo'), 'trains with PPO'),
                      (dict(normalize_obs=True), 'raw observations'),
                      (dict(ppo_epochs=0), 'ppo_epochs'),
                      (dict(method='ppo'), 'unknown method')):
     with pytest.raises(ValueError, match=match):
-      dataclasses.replace(h, **bad).validate()
-  dataclasses.replace(h, method='flat', algo='trpo',
-                      normalize_obs=True).validate()
+      configs.replace_keys(h, bad).validate()
+  configs.replace_keys(h, dict(method='flat', algo='trpo',
+                               normalize_obs=True)).validate()
 
 
 def test_dynamics_multipliers_scale_the_robot():
@@ -318,8 +324,7 @@ def test_dynamics_multipliers_scale_the_robot():
   with pytest.raises(ValueError, match='multipliers'):
     envs.make('swimmer', mass_scale=0.0)
   with pytest.raises(ValueError, match='mass_scale'):
-    dataclasses.replace(presets.PRESETS['hippo_ant_gather'](),
-                        mass_scale=-1.0).validate()
+    presets.PRESETS['hippo_ant_gather'](mass_scale=-1.0).validate()
 
 
 def test_transfer_table_evaluates_a_checkpoint_under_each_perturbation(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 
@@ -13,7 +12,7 @@ import pytest
 
 import envs
 from mjx_scales import agent, networks, rollout, skill_training, skills
-from train import presets, skill_presets
+from train import configs, presets, skill_presets
 
 
 @functools.cache
@@ -153,9 +152,9 @@ def test_posterior_counts_only_valid_steps():
 
 
 def _tiny_experiment(**overrides):
-  cls = presets.PRESETS['snn_swimmer']
-  config = dataclasses.replace(cls(), num_envs=8, horizon=12, sim_dt=0.01,
-                               hidden=(16,), value_hidden=(16,), **overrides)
+  config = presets.PRESETS['snn_swimmer'](
+      num_envs=8, horizon=12, sim_dt=0.01, hidden=(16,), value_hidden=(16,),
+      **overrides)
   return skill_presets.build_experiment(config)
 
 
@@ -190,16 +189,19 @@ def test_normalised_observations_leave_the_latent_raw():
 
 def test_presets_carry_the_thesis_and_original_settings():
   snn = presets.PRESETS['snn_swimmer']()
-  assert (snn.num_skills, snn.integration, snn.mi_bonus, snn.mesh_density) \
-      == (6, 'bilinear', 0.05, 5.0)
-  assert (snn.num_envs * 500, snn.iterations, snn.gamma, snn.max_kl,
-          snn.hidden) == (50_000, 500, 0.99, 0.01, (64, 64))
-  assert presets.PRESETS['snn_concat_swimmer']().integration == 'concat'
-  assert presets.PRESETS['snn_no_mi_swimmer']().mi_bonus == 0.0
-  single = presets.PRESETS['single_policy_swimmer']()
+  training = snn.training
+  assert (training.num_skills, snn.networks.integration, training.mi_bonus,
+          training.mesh_density) == (6, 'bilinear', 0.05, 5.0)
+  assert (training.num_envs * 500, snn.iterations, training.gamma,
+          snn.optimizer.trpo.max_kl, snn.networks.hidden) == (
+              50_000, 500, 0.99, 0.01, (64, 64))
+  assert presets.PRESETS['snn_concat_swimmer']().networks.integration == (
+      'concat')
+  assert presets.PRESETS['snn_no_mi_swimmer']().training.mi_bonus == 0.0
+  single = presets.PRESETS['single_policy_swimmer']().training
   assert (single.num_skills, single.mi_bonus) == (1, 0.0)
   assert presets.PRESETS['snn_snake']().task == 'snake'
   for bad in (dict(task='point_2d'), dict(integration='sum'),
               dict(mi_bonus=-1.0), dict(num_skills=0)):
     with pytest.raises(ValueError):
-      dataclasses.replace(snn, **bad).validate()
+      configs.replace_keys(snn, bad).validate()

@@ -112,7 +112,7 @@ def test_a_preset_of_each_family_is_built_from_a_trainer(name):
     exp = presets.build_experiment(config, name)
   _check_exposes_a_trainer(exp)
   # Everything but skill pretraining (mutual information) evaluates afresh.
-  assert (exp.evaluate is None) == (_family(config) == 'SNNPretrain')
+  assert (exp.evaluate is None) == (_family(config) == 'SkillExperiment')
 
 
 @pytest.mark.slow
@@ -135,4 +135,4 @@ def test_every_preset_is_built_from_a_trainer(tmp_path):
     with contextlib.redirect_stdout(io.StringIO()):
       exp = presets.build_experiment(config, name)
     _check_exposes_a_trainer(exp)
-    assert (exp.evaluate is None) == (_family(config) == 'SNNPretrain'), name
+    assert (exp.evaluate is None) == (_family(config) == 'SkillExperiment'), name

@@ -21,6 +21,7 @@ import envs
 from envs import c_physics
 from mjx_scales import agent, goal_training, networks, ppo, task_spaces
 from mjx_scales import curricula
+from mjx_scales import trainer as trainer_lib
 from train import configs, goal_plots, on_policy, registry
 from train.experiment import Acting, Experiment, cycled
 
@@ -154,7 +155,7 @@ def check_batch(config, points: int, what: str) -> None:
     raise ValueError(
         f'num_envs * policy_iterations = {training.num_envs} * '
         f'{training.policy_iterations} must be >= {what} = {points} so that '
-        f'every proposed {"goal" if what == "num_goals" else "start"} gets '
+        f'every {"proposed goal" if what == "num_goals" else "start"} gets '
         'an episode')
 
 
@@ -174,7 +175,8 @@ _QUICK_START = {
         'PPO, 2-D point mass, goals uniform over the feasible strip: the '
         'quick-start run'),
     'point_trpo': registry.Preset(
-        configs.replace_keys(BASE, dict(algo='trpo')), 'ch. 3.3-3.4 (TRPO+GAE), A.3 point mass',
+        configs.replace_keys(BASE, dict(algo='trpo')),
+        'ch. 3.3-3.4 (TRPO+GAE), A.3 point mass',
         'TRPO (KL 0.01, CG, line search), 2-D point mass, goals uniform over '
         'the feasible strip'),
 }
@@ -268,7 +270,8 @@ def _goal_preset(task_name, method_name):
   gan_settings = spec.pop('gan', {})
   if spec['curriculum'] in GAN_CURRICULA:
     spec.update(gan_settings)
-  return registry.Preset(configs.replace_keys(BASE, spec), ref, f'{what}, {spec["task"]}')
+  return registry.Preset(configs.replace_keys(BASE, spec), ref,
+                         f'{what}, {spec["task"]}')
 
 
 def _check_choice(name, value, choices):
@@ -334,7 +337,7 @@ def trainer_parts(config, env):
   """(training, nets, optimizer, curriculum) of a goal or start config tree:
   its library configs as they are, with the horizon resolved and the
   curriculum's inputs filled in."""
-  training = goal_training.resolve_horizon(config.training, env)
+  training = trainer_lib.resolve_horizon(config.training, env)
   nets = config.networks.build(env)
   curriculum, update_inputs, propose_inputs = config.curriculum.build(
       env, training.horizon)

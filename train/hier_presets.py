@@ -127,13 +127,14 @@ def load_skills(config: HierarchicalTask):
     raise UsageError(f'{config.skill_run} is not a skill-pretraining run')
   _, skill_config, _, step, state, options = run_state.load_run_state(
       run_dir, checkpoint, _SKILL_REGISTRY, verb)
-  if not isinstance(skill_config, skill_presets.SNNPretrain):
+  if not isinstance(skill_config, skill_presets.SkillExperiment):
     raise UsageError(f'{config.skill_run} is not a skill-pretraining run')
   robot = skill_presets.make_env(skill_config)
   nets = skill_presets.make_nets(skill_config, robot)
   params = state.params
+  num_skills = skill_config.training.num_skills
   if config.skill_kind == 'multi_policy':
-    if skill_config.num_skills != 1 or options.seeds < 2:
+    if num_skills != 1 or options.seeds < 2:
       raise UsageError('multi_policy skills need a sweep (--seeds K) of '
                        'single-skill runs (num_skills 1)')
     return (hierarchy.multi_policy_skill(nets, params,
@@ -144,14 +145,15 @@ def load_skills(config: HierarchicalTask):
       raise UsageError(f'skill_seed {config.skill_seed} is not in the '
                        f'sweep of {options.seeds} seeds')
     params = jax.tree.map(lambda x: x[config.skill_seed], params)
-  return (hierarchy.snn_skill(nets, params, skill_config.num_skills,
+  return (hierarchy.snn_skill(nets, params, num_skills,
                               config.skill_deterministic),
-          skill_config.num_skills, skill_config, step, robot)
+          num_skills, skill_config, step, robot)
 
 
 def make_env(config: HierarchicalTask, skill_config=None):
   """The task at the skills' physics step, unless `sim_dt` sets one."""
-  sim_dt = config.sim_dt or (skill_config.sim_dt if skill_config else 0.0)
+  sim_dt = config.sim_dt or (skill_config.env.sim_dt if skill_config
+                             else 0.0)
   return envs.make(config.task, physics=config.physics,
                    **({'sim_dt': sim_dt} if sim_dt else {}))
 

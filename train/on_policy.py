@@ -106,7 +106,12 @@ class OnPolicyOptimizer:
       raise ValueError(f'unknown algo {self.algo!r}; choose from '
                        f'{", ".join(ALGOS)}')
     _check_positive(self.trpo, ('cg_iterations', 'value_epochs'))
-    _check_positive(self.ppo, ('epochs', 'num_minibatches'))
+    # Named as the flags users type (--ppo_epochs, --ppo_minibatches).
+    for name, flag in (('epochs', 'ppo_epochs'),
+                       ('num_minibatches', 'ppo_minibatches')):
+      if getattr(self.ppo, name) <= 0:
+        raise ValueError(f'{flag} must be a positive integer, got '
+                         f'{getattr(self.ppo, name)}')
     for owner, names in ((self.trpo, ('max_kl', 'value_learning_rate')),
                          (self.ppo, ('value_learning_rate', 'learning_rate',
                                      'clip_eps'))):

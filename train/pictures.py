@@ -39,6 +39,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from train import configs  # noqa: E402
 from train import evaluate, learning_curve, run_folder, skill_plots  # noqa: E402
 from train import video  # noqa: E402
 from train.errors import UsageError  # noqa: E402
@@ -274,13 +275,14 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
   horizon = args.horizon or None
   out.mkdir(parents=True, exist_ok=True)
   written = []
-  if isinstance(config, skill_presets.SNNPretrain):
+  if isinstance(config, skill_presets.SkillExperiment):
+    num_skills = config.training.num_skills
     path = out / f'skills_{step:05d}.png'
-    skill_visitation(path, acting, state, config.num_skills, args.episodes,
+    skill_visitation(path, acting, state, num_skills, args.episodes,
                      key, horizon, f'{preset}: {args.episodes} episodes per '
                      f'skill, checkpoint {step}')
     written.append(path)
-    if args.exploration_steps and config.num_skills > 1:
+    if args.exploration_steps and num_skills > 1:
       from train import skill_exploration  # pylint: disable=import-outside-toplevel
       path = out / f'exploration_{step:05d}.png'
       skill_exploration.main([
@@ -291,11 +293,11 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
           '--rollouts', '1', '--seed', str(args.key)])
       written.append(path)
   elif (isinstance(config, hier_presets.HierarchicalTask)
-        or (isinstance(config, hippo_presets.HiPPOTask)
+        or (isinstance(config, hippo_presets.HiPPOExperiment)
             and config.method == 'hippo')):
     played = video.play(acting, state, key, args.episodes, horizon=horizon)
     num_skills = int(np.max(played['latent'])) + 1
-    num_skills = getattr(config, 'num_skills', num_skills)
+    num_skills = configs.value_of(config, 'num_skills', num_skills)
     path = out / f'switches_{step:05d}.png'
     plot_switch_timeline(path, played['latent'], played['decision'],
                          played['valid'], num_skills, acting.env.dt,

@@ -1,8 +1,10 @@
 """Every preset, one registry: the method families of train/*_presets.py.
 
-`PRESETS` maps a name to its config class (a frozen dataclass whose defaults
-are the experiment, citing the thesis section it reproduces);
-`build_experiment(config)` turns a config into the launcher's `Experiment`.
+`PRESETS` maps a name to its preset: a `registry.Preset` (a named instance
+of the family's config tree, citing the thesis section it reproduces) or,
+for the families still flat, a config class whose defaults are the
+experiment; either called returns the config. `build_experiment(config)`
+turns a config into the launcher's `Experiment`.
 The families: goal reaching and Goal GAN (ch. 3.3-3.5,
 train/goal_presets.py), reverse curriculum (ch. 3.6-3.7,
 train/start_presets.py), hindsight replay and goalGAIL (ch. 4.4-4.5,
@@ -19,7 +21,7 @@ REGISTRY = registry.Registry((
     goal_presets.FAMILY, start_presets.FAMILY, her_presets.FAMILY,
     skill_presets.FAMILY, hier_presets.FAMILY, hippo_presets.FAMILY,
     guapo_presets.FAMILY))
-PRESETS: dict[str, type] = REGISTRY.PRESETS
+PRESETS: dict = REGISTRY.PRESETS
 DEFAULT_PRESET = 'point_ppo'
 
 

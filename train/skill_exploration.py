@@ -16,7 +16,6 @@ summarised (the farthest CoM distance and the area of 1 m cells visited).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import pathlib
 import sys
@@ -27,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_scales import hierarchy, rollout
-from train import hier_presets, presets, skill_plots, skill_presets
+from train import configs, hier_presets, presets, skill_plots, skill_presets
 
 
 def parse_args(argv=None):
@@ -58,7 +57,8 @@ def main(argv=None) -> int:
     print('error: need 1 <= --switch-time <= --steps', file=sys.stderr)
     return 2
   if args.gaussian:
-    config = skill_presets.SNNPretrain(task=args.task, sim_dt=args.sim_dt)
+    config = configs.replace_keys(skill_presets.BASE,
+                                  {'task': args.task, 'sim_dt': args.sim_dt})
     robot = skill_presets.make_env(config)
     env = robot
     num_skills, horizon = 1, args.steps
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     skill, num_skills, skill_config, _, robot = hier_presets.load_skills(hier)
     if args.sim_dt:
       robot = skill_presets.make_env(
-          dataclasses.replace(skill_config, sim_dt=args.sim_dt))
+          configs.replace_keys(skill_config, {'sim_dt': args.sim_dt}))
     env = hierarchy.SkillEnv(robot, skill, num_skills, args.switch_time)
     horizon = args.steps // args.switch_time
 

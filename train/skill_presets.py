@@ -15,39 +15,22 @@ from typing import ClassVar
 import envs
 from envs import c_physics
 from mjx_scales import networks, skill_training, skills
-from train import on_policy, registry, skill_plots
+from mjx_scales import trainer as trainer_lib
+from train import configs, on_policy, registry, skill_plots
 from train.experiment import Acting, Experiment, own_tasks
 
 
 @dataclasses.dataclass(frozen=True)
-class SNNPretrain(on_policy.OnPolicyFields):
-  """Skills from an SNN in the CoM-speed pretraining task (Algorithm 1)."""
-
-  thesis_ref: ClassVar[str] = 'ch. 2.4, Algorithm 1'
-  description: ClassVar[str] = 'SNN skill pretraining'
+class RobotSpec:
+  """The env group: the robot of the CoM-speed pretraining task."""
 
   task: str = 'swimmer'
-  seed: int = 0
   # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
   # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
   physics: str = 'auto'
-  iterations: int = 500
-  # Batch 50,000 steps: 100 episodes of 500.
-  num_envs: int = 100
-  horizon: int = 0  # 0: the task's own episode length (500).
   # 0: the task's 1 ms physics step; larger values trade accuracy for
   # speed (CoM paths within 5% at 2.5 ms over 20 s, envs/swimmer.py).
   sim_dt: float = 0.0
-  num_skills: int = 6
-  integration: str = 'bilinear'
-  mi_bonus: float = 0.05  # alpha_H.
-  mesh_density: float = 5.0
-  grid_half: float = 20.0
-  hidden: tuple[int, ...] = (64, 64)
-  # rllab fits a linear baseline; a value MLP stands in for it.
-  value_hidden: tuple[int, ...] = (64, 64)
-  init_std: float = 1.0
-  learn_std: bool = True
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
@@ -57,31 +40,95 @@ class SNNPretrain(on_policy.OnPolicyFields):
     if envs.get_config(self.task).reward != 'com_speed':
       raise ValueError(f'task {self.task!r} is not a skill-pretraining '
                        'robot; use swimmer, snake or low_gear_ant')
-    self.validate_optimizer()
+    if self.sim_dt < 0:
+      raise ValueError('horizon and sim_dt must be >= 0 (0: task default)')
+
+  def make(self):
+    overrides = {'sim_dt': self.sim_dt} if self.sim_dt else {}
+    overrides['physics'] = self.physics
+    return envs.make(self.task, **overrides)
+
+
+@dataclasses.dataclass(frozen=True)
+class SNNNets:
+  """The networks group: the SNN policy (latent integrated into the MLP's
+  input) and a value MLP that sees the latent too."""
+
+  integration: str = 'bilinear'
+  hidden: tuple[int, ...] = (64, 64)
+  # rllab fits a linear baseline; a value MLP stands in for it.
+  value_hidden: tuple[int, ...] = (64, 64)
+  activation: str = 'tanh'
+  init_std: float = 1.0
+  learn_std: bool = True
+
+  def validate(self) -> None:
     if self.integration not in networks.INTEGRATIONS:
       raise ValueError(f'unknown integration {self.integration!r}; choose '
                        f'from {", ".join(networks.INTEGRATIONS)}')
-    for name in ('iterations', 'num_envs', 'num_skills'):
-      if getattr(self, name) <= 0:
-        raise ValueError(f'{name} must be a positive integer, got '
-                         f'{getattr(self, name)}')
-    if self.horizon < 0 or self.sim_dt < 0:
-      raise ValueError('horizon and sim_dt must be >= 0 (0: task default)')
-    if self.mi_bonus < 0:
-      raise ValueError(f'mi_bonus must be >= 0, got {self.mi_bonus}')
-    if not self.mesh_density > 0 or not self.grid_half > 0:
-      raise ValueError('mesh_density and grid_half must be > 0')
-    if self.mesh_density * self.grid_half > 2000:
-      raise ValueError('the MI grid would exceed 4000 x 4000 cells')
+    if self.activation not in on_policy.ACTIVATIONS:
+      raise ValueError(f'unknown activation {self.activation!r}; choose '
+                       f'from {", ".join(on_policy.ACTIVATIONS)}')
     if not self.hidden or any(w <= 0 for w in self.hidden):
       raise ValueError(f'hidden must be positive widths, got {self.hidden}')
     if not self.init_std > 0.0:
       raise ValueError(f'init_std must be > 0, got {self.init_std}')
 
+  def build(self, env, num_skills: int) -> networks.ActorCritic:
+    obs_size = env.observation_size
+    return networks.ActorCritic(
+        networks.snn_policy(obs_size, env.action_size, num_skills,
+                            self.integration, self.hidden, self.activation,
+                            self.init_std, self.learn_std),
+        # The value sees the latent too: each skill has its own returns.
+        networks.value_net(obs_size + num_skills, self.value_hidden,
+                           self.activation))
 
-def presets(derive) -> dict[str, type]:
-  """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.registry.derive_preset`)."""
+
+@dataclasses.dataclass(frozen=True)
+class SkillExperiment:
+  """Skills from an SNN in the CoM-speed pretraining task (Algorithm 1):
+  one config tree whose optimizer and training groups are the library's
+  own configs (skill_training.SkillTrainingConfig)."""
+
+  SHORT_FORMS: ClassVar[dict[str, tuple[str, ...]]] = {
+      'normalize_obs': ('training.normalize_observations',),
+      **on_policy.OPTIMIZER_SHORT_FORMS}
+
+  seed: int = 0
+  iterations: int = 500
+  env: RobotSpec = dataclasses.field(default_factory=RobotSpec)
+  networks: SNNNets = dataclasses.field(default_factory=SNNNets)
+  optimizer: on_policy.OnPolicyOptimizer = dataclasses.field(
+      default_factory=on_policy.OnPolicyOptimizer)
+  # Batch 50,000 steps: 100 episodes of 500; horizon 0: the task's own
+  # episode length (500).
+  training: skill_training.SkillTrainingConfig = dataclasses.field(
+      default_factory=lambda: skill_training.SkillTrainingConfig(horizon=0))
+
+  @property
+  def task(self) -> str:
+    return self.env.task
+
+  @property
+  def physics(self) -> str:
+    return self.env.physics
+
+  def validate(self) -> None:
+    if self.iterations <= 0:
+      raise ValueError(f'iterations must be a positive integer, got '
+                       f'{self.iterations}')
+    self.env.validate()
+    self.optimizer.validate()
+    self.networks.validate()
+    self.training.validate()
+
+
+BASE = SkillExperiment()
+
+
+def presets() -> dict[str, registry.Preset]:
+  """{name: Preset}, one per row of Fig. 2.5 (and Fig. A.3's Snake)."""
   rows = {
       # Fig. 2.5d: bilinear SNN with the MI bonus (the released scripts'
       # alpha_H 0.05, 5 cells per metre).
@@ -104,56 +151,36 @@ def presets(derive) -> dict[str, type]:
       'snn_snake': (dict(task='snake'), 'ch. 2.5, A.1 Fig. A.3',
                     'SNN, bilinear latent, MI bonus 0.05, Snake'),
   }
-  return {name: derive(SNNPretrain, name, spec, ref, what)
+  return {name: registry.Preset(configs.replace_keys(BASE, spec), ref, what)
           for name, (spec, ref, what) in rows.items()}
 
 
-def make_env(config: SNNPretrain):
-  overrides = {'sim_dt': config.sim_dt} if config.sim_dt else {}
-  overrides['physics'] = config.physics
-  return envs.make(config.task, **overrides)
+def make_env(config: SkillExperiment):
+  return config.env.make()
 
 
-def make_nets(config: SNNPretrain, env) -> networks.ActorCritic:
-  obs_size = env.observation_size
-  return networks.ActorCritic(
-      networks.snn_policy(obs_size, env.action_size, config.num_skills,
-                          config.integration, config.hidden,
-                          config.activation, config.init_std,
-                          config.learn_std),
-      # The value sees the latent too: each skill has its own returns.
-      networks.value_net(obs_size + config.num_skills, config.value_hidden,
-                         config.activation))
+def make_nets(config: SkillExperiment, env) -> networks.ActorCritic:
+  return config.networks.build(env, config.training.num_skills)
 
 
-def training_config(config: SNNPretrain,
-                    horizon: int) -> skill_training.SkillTrainingConfig:
-  return skill_training.SkillTrainingConfig(
-      num_skills=config.num_skills, num_envs=config.num_envs,
-      horizon=horizon, gamma=config.gamma, gae_lambda=config.gae_lambda,
-      mi_bonus=config.mi_bonus, mesh_density=config.mesh_density,
-      grid_half=config.grid_half,
-      normalize_observations=config.normalize_obs)
-
-
-def build_experiment(config: SNNPretrain, name: str = '') -> Experiment:
+def build_experiment(config: SkillExperiment, name: str = '') -> Experiment:
   config.validate()
-  env = make_env(config)
-  horizon = config.horizon or env.config.episode_length
-  nets = make_nets(config, env)
-  training = training_config(config, horizon)
+  env = config.env.make()
+  training = trainer_lib.resolve_horizon(config.training, env)
+  num_skills = training.num_skills
+  nets = config.networks.build(env, num_skills)
   trainer = skill_training.make_skill_trainer(
-      env, nets, on_policy.make_optimizer(config, nets), training)
+      env, nets, config.optimizer.make(nets), training)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations,
-      plot=skill_plots.skill_plotter(config.num_skills),
+      plot=skill_plots.skill_plotter(num_skills),
       # Episode b plays skill b mod K: every skill in turn.
       acting=Acting(env=env, policy=lambda d: skills.latent_policy(
-          nets, config.num_skills, d, assign='cycle'),
+          nets, num_skills, d, assign='cycle'),
                     params=lambda state, num: state.params,
-                    test_tasks=own_tasks(env), horizon=horizon))
+                    test_tasks=own_tasks(env), horizon=training.horizon))
 
 
-FAMILY = registry.Family(base=SNNPretrain, build=build_experiment,
-                         presets=presets(registry.derive_preset))
+FAMILY = registry.Family(base=SkillExperiment, build=build_experiment,
+                         presets=presets())

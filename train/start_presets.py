@@ -15,6 +15,7 @@ import jax.numpy as jp
 import numpy as np
 
 from mjx_scales import curricula, goal_training, task_spaces
+from mjx_scales import trainer as trainer_lib
 from mjx_scales.curricula import brownian
 from train import goal_presets as presets_lib
 from train import configs, on_policy, registry, start_plots
@@ -253,7 +254,7 @@ def build_experiment(config: StartExperiment, name: str = '') -> Experiment:
   env = config.env.make()
   space = task_spaces.start_space(env, eval_starts(
       env, config.env.num_eval_starts))
-  training = goal_training.resolve_horizon(config.training, env)
+  training = trainer_lib.resolve_horizon(config.training, env)
   nets = config.networks.build(env)
   curriculum, update_inputs, propose_inputs = make_curriculum(
       config.curriculum, env, space, training.horizon)

@@ -20,7 +20,7 @@ import sys
 from train import evaluate
 from train.errors import UsageError
 
-# (column, the HiPPOTask field it raises).
+# (column, the HiPPO config's setting it raises, by its short form).
 PERTURBATIONS = (('mass', 'mass_scale'), ('dampening', 'damping_scale'),
                  ('inertia', 'inertia_scale'), ('friction', 'friction_scale'))
 

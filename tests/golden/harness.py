@@ -90,8 +90,8 @@ _GUAPO = dict(num_envs=2, horizon=30, updates_per_iteration=4, batch_size=16,
 # A config tree that extends another comes first (StartExperiment is a
 # GoalExperiment).
 _FAMILIES = (('StartExperiment', _START), ('GoalExperiment', _GOAL),
-             ('HERGoalReach', _HER), ('SNNPretrain', _SKILL),
-             ('HierarchicalTask', _HIER), ('HiPPOTask', _HIPPO),
+             ('HERGoalReach', _HER), ('SkillExperiment', _SKILL),
+             ('HierarchicalTask', _HIER), ('HiPPOExperiment', _HIPPO),
              ('PegInsertionTask', _GUAPO))
 
 
