@@ -259,3 +259,19 @@ def test_compare_reads_flat_and_tree_run_folders_alike():
   assert flat == {k: v for k, v in tree.items() if k in flat}
   assert (flat['goal_noise'], flat['num_envs'], flat['method']) == (
       0.5, 200, 'goal_gan')
+
+
+def test_a_flat_checkpoint_stamp_is_read_onto_the_tree():
+  """A checkpoint of a flat run records the flat config: the resume's stamp
+  check reads it onto the tree, and still refuses a changed value."""
+  record = _flat_record()
+  config = presets.PRESETS[record['preset']](physics='c')
+  stamp = {'preset_config': configs.to_json(config), 'seed': 0, 'seeds': 3,
+           'env_steps_per_iteration': record['env_steps_per_iteration']}
+  flat = dict(stamp, preset_config=record['config'])
+  runner._check_stamp(types.SimpleNamespace(stamp=lambda step: flat), 70,  # pylint: disable=protected-access
+                      stamp, type(config))
+  edited = dict(flat, preset_config=dict(record['config'], max_kl=0.02))
+  with pytest.raises(UsageError, match=r'optimizer\.trpo\.max_kl'):
+    runner._check_stamp(types.SimpleNamespace(stamp=lambda step: edited),  # pylint: disable=protected-access
+                        70, stamp, type(config))

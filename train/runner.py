@@ -345,9 +345,10 @@ def _stamp(exp: Experiment, options: RunOptions) -> dict[str, Any]:
 
 
 def _check_stamp(ckpts: checkpoints_lib.Checkpoints, step: int,
-                 stamp: dict[str, Any]) -> None:
+                 stamp: dict[str, Any], config_class: type) -> None:
   """Refuses a resume whose config.json no longer says what the checkpoint
-  was written with (a hand edit).
+  was written with (a hand edit). A checkpoint of a flat preset config is
+  read onto its config tree (`config_class`) first.
 
   Raises:
     UsageError: a field differs.
@@ -356,7 +357,8 @@ def _check_stamp(ckpts: checkpoints_lib.Checkpoints, step: int,
   if not saved:
     return  # the restore's checksum check refuses it with its own message
   changed = [(f'config field {key}', old, new) for key, old, new in
-             configs.diff(saved.get('preset_config', {}),
+             configs.diff(configs.as_tree_data(
+                 config_class, saved.get('preset_config', {})),
                           stamp['preset_config'])
              if old is not configs.UNSET]
   changed += [(key, saved.get(key), stamp[key])
@@ -540,7 +542,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       if start > options.iterations:
         raise UsageError(f'cannot resume: the checkpoint is at iteration '
                          f'{start}, past --iterations {options.iterations}')
-      _check_stamp(ckpts, start, stamp)
+      _check_stamp(ckpts, start, stamp, type(exp.config))
     mesh, block = resolve_mesh(options)
     enable_compilation_cache()
     seeds = seed_list(options)
