@@ -34,25 +34,33 @@ from mjx_scales import task_training
 from mjx_scales.trainer import Trainer
 
 
+class GoalSpace(NamedTuple):
+  """Where the goals live: observation entries `dims`, and the half-width of
+  the high level's goals in each (its tanh output is scaled by it)."""
+
+  dims: tuple[int, ...]
+  scale: tuple[float, ...]
+
+  def check(self) -> None:
+    if len(self.dims) != len(self.scale) or not self.dims:
+      raise ValueError('a goal space needs one scale per goal dimension')
+    if min(self.scale) <= 0:
+      raise ValueError('goal scales must be positive')
+
+
 @dataclasses.dataclass(frozen=True)
 class HIROConfig:
   """HIRO's settings (the original's Ant tasks where the thesis is silent)."""
 
-  # Observation entries the goals live in, and the half-width of the high
-  # level's goals in each (its tanh output is scaled by it).
-  goal_dims: tuple[int, ...] = (0, 1)
-  goal_range: tuple[float, ...] = (10.0, 10.0)
   goal_period: int = 10  # c: steps between the high level's goals.
-  num_envs: int = 8
-  horizon: int = 500  # steps per episode; a multiple of goal_period.
-  # Low-level gradient steps per outer iteration; the high level takes one
-  # every goal_period of them.
-  updates: int = 500
+  # Low-level gradient steps per outer iteration (0: one per step of an
+  # episode); the high level takes one every goal_period of them.
+  updates: int = 0
   batch_size: int = 100
   low_capacity: int = 200_000  # transitions
   high_capacity: int = 20_000  # periods
   # Gaussian exploration on the low level's actions ([-1, 1] units) and on
-  # the high level's goals (in units of goal_range).
+  # the high level's goals (in units of the goal scale).
   low_noise: float = 0.1
   high_noise: float = 0.1
   correction: bool = True
@@ -65,15 +73,14 @@ class HIROConfig:
       actor_learning_rate=1e-4, critic_learning_rate=1e-3, gamma=0.99,
       target_rate=0.005, action_l2=0.0, clip_return=1e6, min_return=-1e6)
 
-  def __post_init__(self):
-    if len(self.goal_dims) != len(self.goal_range) or not self.goal_dims:
-      raise ValueError('goal_dims and goal_range need one entry per goal '
-                       'dimension')
-    if self.horizon % self.goal_period:
-      raise ValueError(f'horizon {self.horizon} must be a multiple of '
-                       f'goal_period {self.goal_period}')
-    if min(self.goal_range) <= 0:
-      raise ValueError('goal_range must be positive')
+  def validate(self) -> None:
+    for name in ('goal_period', 'batch_size', 'low_capacity',
+                 'high_capacity', 'candidates'):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    if self.updates < 0 or self.low_noise < 0 or self.high_noise < 0:
+      raise ValueError('updates and the exploration noises must be >= 0')
 
 
 class HIRONets(NamedTuple):
@@ -81,10 +88,9 @@ class HIRONets(NamedTuple):
   high: ddpg.DDPGNets  # obs -> goal over goal_range
 
 
-def make_nets(obs_size: int, action_size: int, config: HIROConfig,
+def make_nets(obs_size: int, action_size: int, goal_size: int,
               hidden=(300, 300), act: str = 'relu') -> HIRONets:
   """The original's 300 x 300 ReLU actors and critics for both levels."""
-  goal_size = len(config.goal_dims)
   level = lambda inputs, outputs: ddpg.DDPGNets(
       networks.deterministic_policy(inputs, outputs, hidden, act),
       networks.q_network(inputs, outputs, hidden, act))
@@ -129,36 +135,36 @@ class HIROState:
   env_steps: jax.Array  # shape=(), float32
 
 
-def _scale(config: HIROConfig) -> jax.Array:
-  return jp.asarray(config.goal_range, jp.float32)
+def _scale(goals: GoalSpace) -> jax.Array:
+  return jp.asarray(goals.scale, jp.float32)
 
 
-def _position(config: HIROConfig, obs: jax.Array) -> jax.Array:
-  return obs[..., jp.asarray(config.goal_dims)]
+def _position(goals: GoalSpace, obs: jax.Array) -> jax.Array:
+  return obs[..., jp.asarray(goals.dims)]
 
 
-def low_input(config: HIROConfig, obs: jax.Array, goal: jax.Array):
-  """What the low level sees: the observation and the goal over its range."""
-  return jp.concatenate([obs, goal / _scale(config)], -1)
+def low_input(goals: GoalSpace, obs: jax.Array, goal: jax.Array):
+  """What the low level sees: the observation and the goal over its scale."""
+  return jp.concatenate([obs, goal / _scale(goals)], -1)
 
 
-def hiro_policy(nets: HIRONets, config: HIROConfig,
+def hiro_policy(nets: HIRONets, config: HIROConfig, goals: GoalSpace,
                 explore: bool) -> rollout.Policy:
   """Both levels acting; params are `HIROParams`. extras: 'goal' [d] (the
   goal the step's action pursued) and 'decision' (1 where the high level
   proposed it)."""
-  scale = _scale(config)
+  scale = _scale(goals)
 
   def init_carry(key, batch):
     del key
-    d = len(config.goal_dims)
+    d = len(goals.dims)
     return (jp.zeros((batch, d)), jp.zeros((batch,), jp.int32),
             jp.zeros((batch, d)))
 
   def step(params: HIROParams, carry, obs, key):
     goal, left, previous = carry
     high_key, low_key = jax.random.split(key)
-    position = _position(config, obs)
+    position = _position(goals, obs)
     proposed = ddpg.act(nets.high, params.high, obs)
     if explore:
       proposed = proposed + config.high_noise * jax.random.normal(
@@ -166,7 +172,7 @@ def hiro_policy(nets: HIRONets, config: HIROConfig,
     proposed = jp.clip(proposed, -1.0, 1.0) * scale
     decide = left <= 0
     goal = jp.where(decide[:, None], proposed, previous + goal - position)
-    action = ddpg.act(nets.low, params.low, low_input(config, obs, goal))
+    action = ddpg.act(nets.low, params.low, low_input(goals, obs, goal))
     if explore:
       action = action + config.low_noise * jax.random.normal(low_key,
                                                              action.shape)
@@ -178,20 +184,20 @@ def hiro_policy(nets: HIRONets, config: HIROConfig,
   return rollout.Policy(init_carry, step)
 
 
-def transitions(config: HIROConfig, traj: rollout.Trajectory,
-                final_obs: jax.Array):
+def transitions(config: HIROConfig, goals: GoalSpace,
+                traj: rollout.Trajectory, final_obs: jax.Array):
   """The low level's transitions [T * B] and the high level's periods
   [T / c * B], each with its valid mask."""
   next_obs = jp.concatenate([traj.obs[1:], final_obs[None]], 0)
   goal = traj.extras['goal']
-  position, next_position = (_position(config, traj.obs),
-                             _position(config, next_obs))
+  position, next_position = (_position(goals, traj.obs),
+                             _position(goals, next_obs))
   next_goal = position + goal - next_position
   flat = lambda x: x.reshape((-1,) + x.shape[2:])
   low = replay.Transitions(
-      obs=flat(low_input(config, traj.obs, goal)), action=flat(traj.action),
+      obs=flat(low_input(goals, traj.obs, goal)), action=flat(traj.action),
       reward=flat(-jp.linalg.norm(position + goal - next_position, axis=-1)),
-      next_obs=flat(low_input(config, next_obs, next_goal)),
+      next_obs=flat(low_input(goals, next_obs, next_goal)),
       terminal=flat(traj.done))
   c = config.goal_period
   periods = lambda x: x.reshape((x.shape[0] // c, c) + x.shape[1:])
@@ -204,7 +210,7 @@ def transitions(config: HIROConfig, traj: rollout.Trajectory,
   last = jp.maximum(jp.sum(seg_valid, 1).astype(jp.int32) - 1, 0)
   end_obs = jp.take_along_axis(seg_next, last[:, None, None], 1)[:, 0]
   high = HighTransitions(
-      obs=seg_obs[:, 0], action=by_period(goal)[:, 0] / _scale(config),
+      obs=seg_obs[:, 0], action=by_period(goal)[:, 0] / _scale(goals),
       reward=config.high_reward_scale * jp.sum(by_period(traj.reward), 1),
       next_obs=end_obs, terminal=jp.max(by_period(traj.done), 1),
       segment_obs=seg_obs, segment_action=by_period(traj.action),
@@ -212,24 +218,25 @@ def transitions(config: HIROConfig, traj: rollout.Trajectory,
   return (low, flat(traj.valid)), (high, seg_valid[:, 0])
 
 
-def relabel(nets: HIRONets, config: HIROConfig, low_params: ddpg.DDPGParams,
-            batch: HighTransitions, key: jax.Array) -> HighTransitions:
+def relabel(nets: HIRONets, config: HIROConfig, goals: GoalSpace,
+            low_params: ddpg.DDPGParams, batch: HighTransitions,
+            key: jax.Array) -> HighTransitions:
   """The off-policy correction: each period's goal becomes the candidate
   under which today's low level best explains its stored actions."""
-  scale = _scale(config)
-  start = _position(config, batch.obs)  # [N, d]
-  achieved = _position(config, batch.next_obs) - start
+  scale = _scale(goals)
+  start = _position(goals, batch.obs)  # [N, d]
+  achieved = _position(goals, batch.next_obs) - start
   noise = 0.5 * scale * jax.random.normal(
       key, (config.candidates,) + achieved.shape)
   candidates = jp.concatenate([
       batch.action[None] * scale, achieved[None], achieved[None] + noise], 0)
   candidates = jp.clip(candidates, -scale, scale)  # [K, N, d]
-  along = start[:, None] - _position(config, batch.segment_obs)  # [N, c, d]
+  along = start[:, None] - _position(goals, batch.segment_obs)  # [N, c, d]
 
   def action_error(goal0):  # [N, d] -> [N]
-    goals = goal0[:, None] + along
+    goal_path = goal0[:, None] + along
     actions = ddpg.act(nets.low, low_params, low_input(
-        config, batch.segment_obs, goals))
+        goals, batch.segment_obs, goal_path))
     error = jp.sum(jp.square(actions - batch.segment_action), -1)
     return jp.sum(error * batch.segment_valid, -1)
 
@@ -239,8 +246,9 @@ def relabel(nets: HIRONets, config: HIROConfig, low_params: ddpg.DDPGParams,
   return batch.replace(action=best / scale)
 
 
-def _empty_high(config: HIROConfig, obs_size: int, action_size: int):
-  n, c, d = config.high_capacity, config.goal_period, len(config.goal_dims)
+def _empty_high(config: HIROConfig, goal_size: int, obs_size: int,
+                action_size: int):
+  n, c, d = config.high_capacity, config.goal_period, goal_size
   zeros = lambda *shape: jp.zeros((n,) + shape)
   data = HighTransitions(zeros(obs_size), zeros(d), zeros(), zeros(obs_size),
                          zeros(), zeros(c, obs_size), zeros(c, action_size),
@@ -249,16 +257,25 @@ def _empty_high(config: HIROConfig, obs_size: int, action_size: int):
                                  jp.zeros((), jp.int32))
 
 
-def make_hiro_trainer(env, nets: HIRONets, config: HIROConfig) -> Trainer:
+def make_hiro_trainer(env, nets: HIRONets, config: HIROConfig,
+                      goals: GoalSpace, num_envs: int,
+                      horizon: int) -> Trainer:
   """The `Trainer` of HIRO on the env's own tasks: each outer iteration plays
-  `num_envs` episodes exploring, stores both levels' transitions, then takes
-  `updates` low-level and `updates // goal_period` high-level DDPG steps.
-  evaluate: the mean return of fresh episodes (noise off, or on)."""
+  `num_envs` episodes of `horizon` steps (a multiple of goal_period)
+  exploring, stores both levels' transitions, then takes `updates`
+  low-level and `updates // goal_period` high-level DDPG steps. evaluate:
+  the mean return of fresh episodes (noise off, or on)."""
+  config.validate()
+  goals.check()
+  if horizon % config.goal_period:
+    raise ValueError(f'horizon {horizon} must be a multiple of goal_period '
+                     f'{config.goal_period}')
   obs_size, action_size = env.observation_size, env.action_size
-  d = len(config.goal_dims)
+  d = len(goals.dims)
+  updates = config.updates or horizon
   low_opt, high_opt = ddpg.make_ddpg(nets.low, config.low), ddpg.make_ddpg(
       nets.high, config.high)
-  explore = hiro_policy(nets, config, explore=True)
+  explore = hiro_policy(nets, config, goals, explore=True)
 
   def init_level(level, size, key):
     return ddpg.init_params(level, size, key).replace(
@@ -272,16 +289,15 @@ def make_hiro_trainer(env, nets: HIRONets, config: HIROConfig) -> Trainer:
         params, low_opt.init(params.low), high_opt.init(params.high),
         replay.init_transitions(config.low_capacity, obs_size + d,
                                 action_size),
-        _empty_high(config, obs_size, action_size), key,
+        _empty_high(config, d, obs_size, action_size), key,
         jp.zeros((), jp.int32), jp.zeros(()))
 
   def step(state: HIROState):
     key, task_key, run_key, low_key, high_key = jax.random.split(state.key, 5)
-    tasks = jax.vmap(env.sample_task)(jax.random.split(task_key,
-                                                       config.num_envs))
+    tasks = jax.vmap(env.sample_task)(jax.random.split(task_key, num_envs))
     traj, final, _ = rollout.run_episodes(env, explore, state.params, tasks,
-                                          run_key, config.horizon)
-    (low, low_valid), (high, high_valid) = transitions(config, traj,
+                                          run_key, horizon)
+    (low, low_valid), (high, high_valid) = transitions(config, goals, traj,
                                                        final.obs)
     low_replay = replay.add_transitions(state.low_replay, low, low_valid)
     high_replay = replay.add_transitions(state.high_replay, high, high_valid)
@@ -301,7 +317,7 @@ def make_hiro_trainer(env, nets: HIRONets, config: HIROConfig) -> Trainer:
       batch = replay.sample_transitions(high_replay, sample_key,
                                         config.batch_size)
       if config.correction:
-        batch = relabel(nets, config, low_params, batch, relabel_key)
+        batch = relabel(nets, config, goals, low_params, batch, relabel_key)
       params, opt, metrics = high_opt.update(
           params, opt, replay.Transitions(batch.obs, batch.action,
                                           batch.reward, batch.next_obs,
@@ -311,12 +327,11 @@ def make_hiro_trainer(env, nets: HIRONets, config: HIROConfig) -> Trainer:
 
     (low_params, low_opt_state), low_metrics = jax.lax.scan(
         low_update, (state.params.low, state.low_opt),
-        jax.random.split(low_key, config.updates))
+        jax.random.split(low_key, updates))
     (high_params, high_opt_state, _), high_metrics = jax.lax.scan(
         high_update, (state.params.high, state.high_opt, low_params),
-        jax.random.split(high_key, max(config.updates // config.goal_period,
-                                       1)))
-    env_steps = state.env_steps + config.num_envs * config.horizon
+        jax.random.split(high_key, max(updates // config.goal_period, 1)))
+    env_steps = state.env_steps + num_envs * horizon
     iteration = state.iteration + 1
     metrics = {f'low_{k}': jp.mean(v) for k, v in low_metrics.items()}
     metrics.update({f'high_{k}': jp.mean(v) for k, v in high_metrics.items()})
@@ -331,8 +346,8 @@ def make_hiro_trainer(env, nets: HIRONets, config: HIROConfig) -> Trainer:
                      env_steps), metrics
 
   evaluate = task_training.make_return_evaluator(
-      env, {True: hiro_policy(nets, config, explore=False),
-            False: explore}, config.horizon)
+      env, {True: hiro_policy(nets, config, goals, explore=False),
+            False: explore}, horizon)
   return Trainer(init=init, step=step, evaluate=evaluate,
-                 env_steps_per_iteration=config.num_envs * config.horizon,
+                 env_steps_per_iteration=num_envs * horizon,
                  task_metric='return')

@@ -39,10 +39,9 @@ from mjx_scales.trainer import Trainer
 
 @dataclasses.dataclass(frozen=True)
 class OptionCriticConfig:
-  """The PPO settings of both levels (HiPPO's, A.2), the number of options
-  (`hippo.num_skills`) and the terminations'."""
+  """The terminations' settings; both levels' PPO settings and the number of
+  options are a `hippo.HiPPOConfig` beside it (`num_skills`)."""
 
-  hippo: hippo.HiPPOConfig = hippo.HiPPOConfig()
   # xi: the deliberation cost added to the termination advantage.
   margin: float = 0.01
   termination_hidden: tuple[int, ...] = (32, 32)
@@ -86,14 +85,15 @@ class OptionCriticBatch:
 
 
 def make_nets(obs_size: int, agent_obs_size: int, action_size: int,
-              config: OptionCriticConfig, **level_kwargs) -> OptionCriticNets:
+              levels_config: hippo.HiPPOConfig, config: OptionCriticConfig,
+              **level_kwargs) -> OptionCriticNets:
   """HiPPO's two levels (`hippo.make_nets`' keywords) and beta's MLP."""
-  if not config.hippo.skill_baseline:
+  if not levels_config.skill_baseline:
     raise ValueError('the terminations read Q_O(s, w): the skill-conditioned '
                      'baseline must be on')
   levels = hippo.make_nets(obs_size, agent_obs_size, action_size,
-                           config.hippo, **level_kwargs)
-  termination = networks.mlp(obs_size, config.hippo.num_skills,
+                           levels_config, **level_kwargs)
+  termination = networks.mlp(obs_size, levels_config.num_skills,
                              config.termination_hidden)
   return OptionCriticNets(levels, termination)
 
@@ -113,7 +113,8 @@ def termination_probs(nets: OptionCriticNets, weights, obs: jax.Array):
   return jax.nn.sigmoid(nets.termination.apply(weights, obs))
 
 
-def option_critic_policy(nets: OptionCriticNets, config: OptionCriticConfig,
+def option_critic_policy(nets: OptionCriticNets,
+                         levels_config: hippo.HiPPOConfig,
                          agent_obs_size: int,
                          deterministic: bool = False) -> rollout.Policy:
   """Options run until beta fires; params are `OptionCriticParams`.
@@ -122,7 +123,7 @@ def option_critic_policy(nets: OptionCriticNets, config: OptionCriticConfig,
   'time' = 0) and 'previous', the option running when the step began, with
   'running' 1 where one was (every step but an episode's first).
   """
-  k = config.hippo.num_skills
+  k = levels_config.num_skills
   levels = nets.levels
 
   def init_carry(key, batch):
@@ -145,7 +146,8 @@ def option_critic_policy(nets: OptionCriticNets, config: OptionCriticConfig,
               else levels.manager.dist.sample(m_dist, z_key))
     option = jp.where(decide, chosen.astype(jp.int32), previous)
     s_dist = agent.dist_params(levels.skills, params.skills, hippo.skill_input(
-        obs, time, option, agent_obs_size, k, config.hippo.skill_time_feature))
+        obs, time, option, agent_obs_size, k,
+        levels_config.skill_time_feature))
     action = (levels.skills.dist.mode(s_dist) if deterministic
               else levels.skills.dist.sample(s_dist, a_key))
     extras = {'log_prob': levels.skills.dist.log_prob(s_dist, action),
@@ -159,13 +161,13 @@ def option_critic_policy(nets: OptionCriticNets, config: OptionCriticConfig,
   return rollout.Policy(init_carry, step)
 
 
-def make_batch(nets: OptionCriticNets, config: OptionCriticConfig,
+def make_batch(nets: OptionCriticNets, levels_config: hippo.HiPPOConfig,
                agent_obs_size: int, params: OptionCriticParams,
                traj: rollout.Trajectory, final_obs: jax.Array,
                bootstrap: jax.Array, gamma: float,
                lam: float) -> OptionCriticBatch:
-  k = config.hippo.num_skills
-  levels = hippo.make_batch(nets.levels, config.hippo, agent_obs_size,
+  k = levels_config.num_skills
+  levels = hippo.make_batch(nets.levels, levels_config, agent_obs_size,
                             params.levels(), traj, final_obs, bootstrap,
                             gamma, lam)
   ex = traj.extras
@@ -196,10 +198,12 @@ class OptionCriticState:
   opt: Any
 
 
-def make_option_critic(nets: OptionCriticNets, config: OptionCriticConfig):
+def make_option_critic(nets: OptionCriticNets,
+                       levels_config: hippo.HiPPOConfig,
+                       config: OptionCriticConfig):
   """Adam over both levels (HiPPO's losses and step sizes) and beta (the
   policies' step size), epochs x minibatches as HiPPO's."""
-  h = config.hippo
+  h = levels_config
   tx = optax.chain(
       optax.clip_by_global_norm(h.max_grad_norm),
       optax.multi_transform(
@@ -246,6 +250,7 @@ def make_option_critic(nets: OptionCriticNets, config: OptionCriticConfig):
 
 
 def make_option_critic_trainer(env, nets: OptionCriticNets,
+                               levels_config: hippo.HiPPOConfig,
                                config: OptionCriticConfig, training,
                                agent_obs_size: int | None = None) -> Trainer:
   """The `Trainer` of Option-Critic on the env's own tasks: `task_training`'s
@@ -254,8 +259,9 @@ def make_option_critic_trainer(env, nets: OptionCriticNets,
   obs_size = env.observation_size
 
   def batch(params, traj, final_obs, bootstrap):
-    return make_batch(nets, config, agent_obs_size, params, traj, final_obs,
-                      bootstrap, training.gamma, training.gae_lambda)
+    return make_batch(nets, levels_config, agent_obs_size, params, traj,
+                      final_obs, bootstrap, training.gamma,
+                      training.gae_lambda)
 
   def transform(traj, final_obs):
     decisions = jp.sum(traj.extras['decision'] * traj.valid)
@@ -264,13 +270,13 @@ def make_option_critic_trainer(env, nets: OptionCriticNets,
 
   def init(key):
     return init_params(nets, obs_size, agent_obs_size,
-                       config.hippo.num_skills, key,
-                       config.hippo.skill_time_feature)
+                       levels_config.num_skills, key,
+                       levels_config.skill_time_feature)
 
   return task_training.make_task_trainer(
-      env, None, make_option_critic(nets, config), training,
-      policy=option_critic_policy(nets, config, agent_obs_size),
+      env, None, make_option_critic(nets, levels_config, config), training,
+      policy=option_critic_policy(nets, levels_config, agent_obs_size),
       transform=transform, init_params=init, make_batch=batch,
-      eval_policies={d: option_critic_policy(nets, config, agent_obs_size,
-                                             deterministic=d)
+      eval_policies={d: option_critic_policy(nets, levels_config,
+                                             agent_obs_size, deterministic=d)
                      for d in (False, True)})

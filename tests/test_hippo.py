@@ -13,7 +13,7 @@ import pytest
 import envs
 import tolerances
 from mjx_scales import agent, hippo, networks, rollout, skills
-from train import hippo_presets, presets
+from train import configs, hippo_presets, presets
 
 B, H = 6, 40
 
@@ -312,13 +312,11 @@ def test_gather_adds_the_proxy_reward_only_when_asked():
 
 def test_hippo_and_flat_presets_train_a_step():
   for method in hippo_presets.METHODS:
-    # HIRO proposes a goal every p_min = p_max steps.
-    period = dict(p_min=4, p_max=4, hiro_updates=3) if method == 'hiro' else {}
-    config = dataclasses.replace(
-        presets.PRESETS['hippo_snake_gather'](), task='swimmer',
-        method=method, num_envs=3, horizon=12, ppo_epochs=1,
-        skill_hidden=(8,),
-        manager_hidden=(8,), value_hidden=(8,), **period)
+    # HIRO's horizon is a multiple of its goal period.
+    period = dict(goal_period=4, hiro_updates=3) if method == 'hiro' else {}
+    config = presets.PRESETS['hippo_snake_gather'](
+        task='swimmer', method=method, num_envs=3, horizon=12, ppo_epochs=1,
+        skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,), **period)
     exp = presets.build_experiment(config)
     state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
         jax.random.PRNGKey(0)))
@@ -330,43 +328,51 @@ def test_hippo_and_flat_presets_train_a_step():
 
 def test_presets_carry_appendix_a2():
   h = presets.PRESETS['hippo_snake_gather']()
-  assert (h.algo, h.learning_rate, h.value_learning_rate, h.clip_eps,
-          h.ppo_epochs, h.ppo_minibatches, h.gamma) == (
-              'ppo', 3e-3, 3e-3, 0.1, 10, 1, 0.999)
-  assert (h.p_min, h.p_max, h.num_skills) == (5, 15, 6)
-  assert (h.skill_hidden, h.manager_hidden) == ((64, 64), (32, 32))
-  assert h.num_envs * envs.get_config('snake_gather').episode_length >= 96_000
-  fixed = presets.PRESETS['hippo_fixed_p_snake_gather']()
+  # HiPPO's own PPO and the flat method's, both at A.2's values.
+  for ppo_like in (h.hippo, h.optimizer.ppo):
+    assert (ppo_like.learning_rate, ppo_like.value_learning_rate,
+            ppo_like.clip_eps, ppo_like.epochs, ppo_like.num_minibatches) == (
+                3e-3, 3e-3, 0.1, 10, 1)
+  assert (h.optimizer.algo, h.training.gamma) == ('ppo', 0.999)
+  assert (h.hippo.p_min, h.hippo.p_max, h.hippo.num_skills) == (5, 15, 6)
+  assert (h.networks.skill_hidden, h.networks.manager_hidden) == (
+      (64, 64), (32, 32))
+  assert h.training.num_envs * envs.get_config(
+      'snake_gather').episode_length >= 96_000
+  fixed = presets.PRESETS['hippo_fixed_p_snake_gather']().hippo
   assert fixed.p_min == fixed.p_max == 10
   assert not presets.PRESETS['hippo_no_skill_baseline_snake_gather'](
-  ).skill_baseline
+  ).hippo.skill_baseline
   flat = presets.PRESETS['ppo_snake_gather']()
-  assert (flat.method, flat.algo) == ('flat', 'ppo')
+  assert (flat.method, flat.optimizer.algo) == ('flat', 'ppo')
   # Ant Gather (A.2): 5000 steps, the same batch and settings.
   for name in ('hippo_ant_gather', 'hippo_fixed_p_ant_gather',
                'hippo_no_skill_baseline_ant_gather', 'ppo_ant_gather'):
     a = presets.PRESETS[name]()
     assert a.task == 'ant_gather'
-    assert a.num_envs * envs.get_config(a.task).episode_length == 100_000
-    assert (a.learning_rate, a.clip_eps, a.gamma) == (3e-3, 0.1, 0.999)
-  assert presets.PRESETS['hippo_fixed_p_ant_gather']().p_min == 10
+    assert a.training.num_envs * envs.get_config(
+        a.task).episode_length == 100_000
+    assert (a.hippo.learning_rate, a.hippo.clip_eps, a.training.gamma) == (
+        3e-3, 0.1, 0.999)
+  assert presets.PRESETS['hippo_fixed_p_ant_gather']().hippo.p_min == 10
   assert not presets.PRESETS['hippo_no_skill_baseline_ant_gather'](
-  ).skill_baseline
+  ).hippo.skill_baseline
   assert presets.PRESETS['ppo_ant_gather']().method == 'flat'
   com = presets.PRESETS['com_reward_swimmer_gather']()
-  assert (com.method, com.algo, com.com_reward, com.gamma,
-          com.value_learning_rate) == ('flat', 'trpo', 1.0, 0.99, 1e-3)
+  assert (com.method, com.optimizer.algo, com.env.com_reward,
+          com.training.gamma, com.optimizer.trpo.value_learning_rate) == (
+              'flat', 'trpo', 1.0, 0.99, 1e-3)
   with pytest.raises(ValueError, match='p_min'):
-    dataclasses.replace(h, p_min=9, p_max=5).validate()
+    configs.replace_keys(h, dict(p_min=9, p_max=5)).validate()
   # HiPPO's own PPO (Algorithm 3) takes none of the flat optimisers' extras.
   for bad, match in ((dict(algo='trpo'), 'trains with PPO'),
                      (dict(normalize_obs=True), 'raw observations'),
                      (dict(ppo_epochs=0), 'ppo_epochs'),
                      (dict(method='ppo'), 'unknown method')):
     with pytest.raises(ValueError, match=match):
-      dataclasses.replace(h, **bad).validate()
-  dataclasses.replace(h, method='flat', algo='trpo',
-                      normalize_obs=True).validate()
+      configs.replace_keys(h, bad).validate()
+  configs.replace_keys(h, dict(method='flat', algo='trpo',
+                               normalize_obs=True)).validate()
 
 
 def test_fig_2_9_and_2_11_variants_are_their_methods_and_train_a_step():
@@ -377,8 +383,8 @@ def test_fig_2_9_and_2_11_variants_are_their_methods_and_train_a_step():
       'mlsh': dict(method='hippo', mlsh_period=60, mlsh_warmup=20, p_min=10,
                    p_max=10),
       'option_critic': dict(method='option_critic', num_skills=6),
-      'hiro': dict(method='hiro', hiro_goal='xy', p_min=10, p_max=10,
-                   gamma=0.99),
+      'hiro': dict(method='hiro', hiro_goal='xy', goal_period=10,
+                   **{'training.gamma': 0.99, 'hiro.low.gamma': 0.99}),
       'hiro_no_xy': dict(method='hiro', hiro_goal='proprioceptive'),
   }
   for prefix, fields in expected.items():
@@ -387,17 +393,18 @@ def test_fig_2_9_and_2_11_variants_are_their_methods_and_train_a_step():
              else ('snake_gather', 'ant_gather'))
     for task in tasks:
       config = presets.PRESETS[f'{prefix}_{task}']()
-      assert config.task == task
-      assert {k: getattr(config, k) for k in fields} == fields, prefix
+      value = lambda key, c=config: configs.value_of(c, key)
+      assert value('task') == task
+      assert {k: value(k) for k in fields} == fields, prefix
       # A.2's settings are HiPPO's for every on-policy variant.
-      if config.method != 'hiro':
-        assert (config.learning_rate, config.gamma, config.ppo_epochs) == (
-            3e-3, 0.999, 10)
-    small = dataclasses.replace(
-        config, task='swimmer', num_envs=3, horizon=0, ppo_epochs=2,
+      if value('method') != 'hiro':
+        assert (value('hippo.learning_rate'), value('training.gamma'),
+                value('hippo.epochs')) == (3e-3, 0.999, 10)
+    small = configs.replace_keys(config, dict(
+        task='swimmer', num_envs=3, horizon=0, ppo_epochs=2,
         skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,),
-        sim_dt=0.01, mlsh_period=min(config.mlsh_period, 2),
-        mlsh_warmup=min(config.mlsh_warmup, 1), hiro_updates=5)
+        sim_dt=0.01, mlsh_period=min(value('mlsh_period'), 2),
+        mlsh_warmup=min(value('mlsh_warmup'), 1), hiro_updates=5))
     exp = presets.build_experiment(small)
     state, metrics = jax.jit(exp.step)(jax.jit(exp.init)(
         jax.random.PRNGKey(0)))
@@ -421,12 +428,10 @@ def test_fig_2_9_and_2_11_variants_are_their_methods_and_train_a_step():
                      (dict(mlsh_period=5, mlsh_warmup=5), 'mlsh_warmup'),
                      (dict(method='option_critic', skill_baseline=False),
                       'skill_baseline'),
-                     (dict(method='hiro'), 'p_min = p_max'),
-                     (dict(method='hiro', p_min=10, p_max=10,
-                           hiro_goal='joints'), 'unknown hiro_goal')):
+                     (dict(method='hiro', hiro_goal='joints'),
+                      'unknown hiro_goal')):
     with pytest.raises(ValueError, match=match):
-      dataclasses.replace(presets.PRESETS['hippo_snake_gather'](),
-                          **bad).validate()
+      presets.PRESETS['hippo_snake_gather'](**bad).validate()
 
 
 def test_dynamics_multipliers_scale_the_robot():
@@ -444,8 +449,7 @@ def test_dynamics_multipliers_scale_the_robot():
   with pytest.raises(ValueError, match='multipliers'):
     envs.make('swimmer', mass_scale=0.0)
   with pytest.raises(ValueError, match='mass_scale'):
-    dataclasses.replace(presets.PRESETS['hippo_ant_gather'](),
-                        mass_scale=-1.0).validate()
+    presets.PRESETS['hippo_ant_gather'](mass_scale=-1.0).validate()
 
 
 def test_transfer_table_evaluates_a_checkpoint_under_each_perturbation(
@@ -514,11 +518,12 @@ def test_figs_a8_a9_presets_sweep_the_commitment_and_count_the_skills():
         (1, 5), (5, 15), (10, 20), (20, 30), (35, 45)]
     assert sweep_config.iterations == 1000
     for n in (3, 9, 12):
-      assert presets.PRESETS[f'hippo_skills{n}_{task}']().num_skills == n
-  small = dataclasses.replace(
-      sweep_config, task='swimmer', num_envs=2, horizon=60, ppo_epochs=1,
+      assert presets.PRESETS[f'hippo_skills{n}_{task}']().hippo.num_skills \
+          == n
+  small = configs.replace_keys(sweep_config, dict(
+      task='swimmer', num_envs=2, horizon=60, ppo_epochs=1,
       skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,),
-      sim_dt=0.01, p_min_sweep=(1, 5, 20), p_max_sweep=(1, 10, 30))
+      sim_dt=0.01, p_min_sweep=(1, 5, 20), p_max_sweep=(1, 10, 30)))
   exp = presets.build_experiment(small)
   assert exp.task_metric == 'return/p=1-1'
   _, metrics = jax.jit(exp.step)(jax.jit(exp.init)(jax.random.PRNGKey(0)))
@@ -530,7 +535,7 @@ def test_figs_a8_a9_presets_sweep_the_commitment_and_count_the_skills():
                       '1 <= p_min <= p_max'),
                      (dict(method='flat'), 'for --method hippo')):
     with pytest.raises(ValueError, match=match):
-      dataclasses.replace(sweep_config, **bad).validate()
+      configs.replace_keys(sweep_config, bad).validate()
 
 
 def test_pretrained_skills_load_into_hippo_and_act_as_before():

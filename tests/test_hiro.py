@@ -15,25 +15,25 @@ import envs
 from mjx_scales import hiro, rollout
 
 B, C, T = 4, 5, 40
+GOALS = hiro.GoalSpace(dims=(0, 1), scale=(2.0, 2.0))
 
 
 @functools.cache
 def _setup():
   env = envs.make('point_2d')  # obs: position (0, 1), velocity, goal
-  config = hiro.HIROConfig(goal_dims=(0, 1), goal_range=(2.0, 2.0),
-                           goal_period=C, num_envs=B, horizon=T, updates=10,
-                           batch_size=16, low_capacity=1000,
-                           high_capacity=200, high_noise=0.3, low_noise=0.3)
-  nets = hiro.make_nets(env.observation_size, env.action_size, config,
+  config = hiro.HIROConfig(goal_period=C, updates=10, batch_size=16,
+                           low_capacity=1000, high_capacity=200,
+                           high_noise=0.3, low_noise=0.3)
+  nets = hiro.make_nets(env.observation_size, env.action_size, 2,
                         hidden=(16,))
-  trainer = hiro.make_hiro_trainer(env, nets, config)
+  trainer = hiro.make_hiro_trainer(env, nets, config, GOALS, B, T)
   return env, config, nets, trainer
 
 
 def _rollout(params, explore=True, seed=2):
   env, config, nets, _ = _setup()
   tasks = jax.vmap(env.sample_task)(jax.random.split(jax.random.PRNGKey(1), B))
-  policy = hiro.hiro_policy(nets, config, explore=explore)
+  policy = hiro.hiro_policy(nets, config, GOALS, explore=explore)
   run = jax.jit(lambda p, t, k: rollout.run_episodes(env, policy, p, t, k, T))
   return run(params, tasks, jax.random.PRNGKey(seed))
 
@@ -60,22 +60,23 @@ def test_the_correction_recovers_the_goal_that_made_the_actions():
   # A greedy low level: its actions are exactly mu_lo(s, g) for the goals
   # the periods pursued, so those goals explain them with zero error.
   traj, final, _ = _rollout(state.params, explore=False)
-  _, (high, valid) = hiro.transitions(config, traj, final.obs)
+  _, (high, valid) = hiro.transitions(config, GOALS, traj, final.obs)
   assert high.obs.shape[0] == B * T // C and float(valid.min()) == 1.0
   true = high.action
   wrong = high.replace(action=-true + 0.5)
   error = lambda batch: jax.vmap(
       lambda g, o, so, sa, sv: jnp.sum(jnp.sum(jnp.square(
           hiro.ddpg.act(nets.low, state.params.low, hiro.low_input(
-              config, so, g * 2.0 + o[:2] - so[:, :2])) - sa), -1) * sv))(
+              GOALS, so, g * 2.0 + o[:2] - so[:, :2])) - sa), -1) * sv))(
                   batch.action, batch.obs, batch.segment_obs,
                   batch.segment_action, batch.segment_valid)
-  fixed = jax.jit(lambda b, k: hiro.relabel(nets, config, state.params.low,
-                                            b, k))(wrong, jax.random.PRNGKey(3))
+  fixed = jax.jit(lambda b, k: hiro.relabel(nets, config, GOALS,
+                                            state.params.low, b, k))(
+                                                wrong, jax.random.PRNGKey(3))
   assert (np.asarray(error(fixed)) <= np.asarray(error(wrong)) + 1e-6).all()
   assert float(jnp.mean(error(fixed))) < 0.5 * float(jnp.mean(error(wrong)))
   # Given the true goal among the candidates, it is kept.
-  kept = hiro.relabel(nets, config, state.params.low, high,
+  kept = hiro.relabel(nets, config, GOALS, state.params.low, high,
                       jax.random.PRNGKey(3))
   np.testing.assert_allclose(kept.action, true, atol=1e-6)
 
@@ -98,7 +99,8 @@ def test_the_hiro_trainer_fills_both_replays_and_learns():
   assert trainer.env_steps_per_iteration == B * T
   # Without the correction the same step trains on the stored goals.
   plain = hiro.make_hiro_trainer(_setup()[0], _setup()[2],
-                                 dataclasses.replace(config, correction=False))
+                                 dataclasses.replace(config, correction=False),
+                                 GOALS, B, T)
   _, plain_metrics = jax.jit(plain.step)(state)
   assert float(plain_metrics['high_critic_loss']) != float(
       metrics['high_critic_loss'])

@@ -19,16 +19,16 @@ B, H = 4, 30
 @functools.cache
 def _setup():
   env = envs.make('swimmer', sim_dt=0.01)
-  config = option_critic.OptionCriticConfig(
-      hippo=hippo.HiPPOConfig(num_skills=3, epochs=2),
-      termination_hidden=(8,))
+  levels = hippo.HiPPOConfig(num_skills=3, epochs=2)
+  config = option_critic.OptionCriticConfig(termination_hidden=(8,))
   nets = option_critic.make_nets(env.observation_size, env.agent_obs_size,
-                                 env.action_size, config, skill_hidden=(16,),
-                                 manager_hidden=(8,), value_hidden=(16,))
+                                 env.action_size, levels, config,
+                                 skill_hidden=(16,), manager_hidden=(8,),
+                                 value_hidden=(16,))
   params = option_critic.init_params(nets, env.observation_size,
                                      env.agent_obs_size, 3,
                                      jax.random.PRNGKey(0))
-  return env, config, nets, params
+  return env, (levels, config), nets, params
 
 
 def _with_termination_logit(params, logit):
@@ -42,10 +42,10 @@ def _with_termination_logit(params, logit):
 
 
 def _rollout(params):
-  env, config, nets, _ = _setup()
+  env, (levels, _), nets, _ = _setup()
   tasks = jax.vmap(env.sample_task)(jax.random.split(jax.random.PRNGKey(1), B))
   run = jax.jit(lambda p, t, k: rollout.run_episodes(
-      env, option_critic.option_critic_policy(nets, config,
+      env, option_critic.option_critic_policy(nets, levels,
                                               env.agent_obs_size),
       p, t, k, H))
   return jax.device_get(run(params, tasks, jax.random.PRNGKey(2)))
@@ -69,9 +69,9 @@ def test_an_option_runs_until_its_termination_fires():
 
 
 def test_the_termination_loss_ends_options_worse_than_the_state():
-  env, config, nets, params = _setup()
+  env, (levels, config), nets, params = _setup()
   traj, final, _ = _rollout(_with_termination_logit(params, 0.0))
-  batch = option_critic.make_batch(nets, config, env.agent_obs_size, params,
+  batch = option_critic.make_batch(nets, levels, env.agent_obs_size, params,
                                    traj, final.obs, jnp.zeros((B,)), 0.99,
                                    1.0)
   n = batch.valid.shape[0]
@@ -88,11 +88,11 @@ def test_the_termination_loss_ends_options_worse_than_the_state():
 
 
 def test_the_option_critic_trainer_runs_and_moves_every_part():
-  env, config, nets, _ = _setup()
+  env, (levels, config), nets, _ = _setup()
   training = task_training.TaskTrainingConfig(
       num_envs=B, horizon=H, gamma=0.99, gae_lambda=1.0,
       normalize_observations=False)
-  trainer = option_critic.make_option_critic_trainer(env, nets, config,
+  trainer = option_critic.make_option_critic_trainer(env, nets, levels, config,
                                                      training)
   state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
   new, metrics = jax.jit(trainer.step)(state)

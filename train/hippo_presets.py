@@ -22,9 +22,10 @@ import jax.numpy as jp
 import envs
 from envs import c_physics
 from envs import locomotion, wrappers
-from mjx_scales import agent, hippo, hiro, networks, option_critic
-from mjx_scales import sweep, task_training
-from train import learning_curve, on_policy, registry, skill_plots
+from mjx_scales import agent, hippo, hiro, networks, option_critic, ppo
+from mjx_scales import sweep, task_training, trpo
+from mjx_scales import trainer as trainer_lib
+from train import configs, learning_curve, on_policy, registry, skill_plots
 from train.experiment import Acting, Experiment, own_tasks
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
@@ -33,63 +34,23 @@ from train.experiment import Acting, Experiment, own_tasks
 # 'hiro': mjx_scales/hiro.py's two off-policy levels (Figs. 2.11, A.7).
 METHODS = ('hippo', 'flat', 'option_critic', 'hiro')
 # HIRO's goal spaces (Fig. A.7): the ground-truth (x, y) of the centre of
-# mass, added to the observation, or the robot's own joint positions
-# (qpos[2:], the first entries of its egocentric observation).
+# mass, added to the observation (scale +-10 m, the original Ant's), or the
+# robot's own joint positions (qpos[2:], the first entries of its
+# egocentric observation; scale +-1).
 HIRO_GOALS = ('xy', 'proprioceptive')
 # The env's dynamics multipliers, passed on when not 1.
 DYNAMICS = tuple(f.name for f in dataclasses.fields(locomotion.DynamicsFields))
 
 
 @dataclasses.dataclass(frozen=True)
-class HiPPOTask(on_policy.OnPolicyFields):
-  """End-to-end hierarchical PPO (Algorithm 3), or a flat PPO or TRPO
-  policy, on a task."""
-
-  thesis_ref: ClassVar[str] = 'ch. 2.6, Algorithms 2-3'
-  description: ClassVar[str] = 'HiPPO'
+class GatherTaskSpec:
+  """The env group: the task, its physics, and the robot's dynamics."""
 
   task: str = 'snake_gather'
-  method: str = 'hippo'
-  seed: int = 0
   # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
   # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
   physics: str = 'auto'
-  iterations: int = 2000  # the original's command (docs/reference-facts.md).
-  # Batch 100k low-level steps (A.2): 12 episodes of Snake Gather's 8000.
-  num_envs: int = 12
-  horizon: int = 0  # 0: the task's own episode length.
   sim_dt: float = 0.0  # 0: the task's physics step (1 ms).
-  num_skills: int = 6
-  p_min: int = 5
-  p_max: int = 15
-  skill_baseline: bool = True
-  # False: both levels' PPO ratios unclipped, HierVPG (Fig. 2.11).
-  clip_ratio: bool = True
-  # MLSH's schedule (Fig. 2.11) when mlsh_period > 0: the manager restarts
-  # every mlsh_period iterations and trains alone for mlsh_warmup of them.
-  mlsh_period: int = 0
-  mlsh_warmup: int = 0
-  # Option-Critic's deliberation cost on its termination advantage.
-  termination_margin: float = 0.01
-  # Fig. A.8 as one vmapped program: one HiPPO run per [p_min, p_max] pair
-  # of these equal-length lists (`mjx_scales.sweep.over_values`), replacing
-  # p_min and p_max; empty: one run.
-  p_min_sweep: tuple[int, ...] = ()
-  p_max_sweep: tuple[int, ...] = ()
-  # HIRO: the goal space, and low-level DDPG steps per iteration (0: one per
-  # step of an episode, a quarter of the original's one per env step at the
-  # presets' 4 envs). Its period is p_min (= p_max); skill_hidden sizes both
-  # levels' actors and critics.
-  hiro_goal: str = 'xy'
-  hiro_updates: int = 0
-  # Flat policies only: each action held for this many control steps
-  # (Fig. 2.9's "PPO with action repeat"); 1: none.
-  action_repeat: int = 1
-  skill_hidden: tuple[int, ...] = (64, 64)
-  manager_hidden: tuple[int, ...] = (32, 32)
-  value_hidden: tuple[int, ...] = (64, 64)
-  integration: str = 'bilinear'
-  init_std: float = 1.0
   # Gather's weight on the pretraining CoM-speed reward (0: sparse).
   com_reward: float = 0.0
   # envs/locomotion.DynamicsFields, listed here so that --help shows them
@@ -100,44 +61,179 @@ class HiPPOTask(on_policy.OnPolicyFields):
   damping_scale: float = 1.0
   inertia_scale: float = 1.0
   friction_scale: float = 1.0
-  # A.2, for HiPPO and flat PPO alike: one learning rate for policies and
-  # baselines, clip 0.1, 10 full-batch updates per iteration, discount
-  # 0.999; gae_lambda is rllab's default (A.2 is silent).
-  algo: str = 'ppo'
-  gamma: float = 0.999
-  learning_rate: float = 3e-3
-  value_learning_rate: float = 3e-3
-  clip_eps: float = 0.1
-  ppo_epochs: int = 10
-  ppo_minibatches: int = 1
+  # Each action held for this many control steps (Fig. 2.9's "PPO with
+  # action repeat", `envs.wrappers.ActionRepeat`); 1: none.
+  action_repeat: int = 1
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
     c_physics.check(self.physics)
-    if self.method not in METHODS:
-      raise ValueError(f'unknown method {self.method!r}; choose from '
-                       f'{", ".join(METHODS)}')
-    self.validate_optimizer()
+    if self.sim_dt < 0:
+      raise ValueError('horizon and sim_dt must be >= 0 (0: the task '
+                       'default)')
+    if self.com_reward < 0:
+      raise ValueError(f'com_reward must be >= 0, got {self.com_reward}')
+    for name in DYNAMICS:
+      if not getattr(self, name) > 0:
+        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
     if self.action_repeat < 1:
       raise ValueError(f'action_repeat must be a positive integer, got '
                        f'{self.action_repeat}')
-    if self.action_repeat > 1 and self.method != 'flat':
+
+  def make(self):
+    overrides = {'com_reward': self.com_reward} if self.com_reward else {}
+    overrides['physics'] = self.physics
+    overrides.update({name: getattr(self, name) for name in DYNAMICS
+                      if getattr(self, name) != 1.0})
+    if self.sim_dt:
+      overrides['sim_dt'] = self.sim_dt
+    env = envs.make(self.task, **overrides)
+    if self.action_repeat > 1:
+      env = wrappers.ActionRepeat(env, self.action_repeat)
+    return env
+
+
+@dataclasses.dataclass(frozen=True)
+class HiPPONetworks:
+  """The networks group: HiPPO's skills (an SNN) and manager, or, for the
+  flat method, one Gaussian policy of `skill_hidden`."""
+
+  skill_hidden: tuple[int, ...] = (64, 64)
+  manager_hidden: tuple[int, ...] = (32, 32)
+  value_hidden: tuple[int, ...] = (64, 64)
+  integration: str = 'bilinear'
+  activation: str = 'tanh'
+  init_std: float = 1.0
+
+  def validate(self) -> None:
+    if self.integration not in networks.INTEGRATIONS:
+      raise ValueError(f'unknown integration {self.integration!r}')
+    if self.activation not in on_policy.ACTIVATIONS:
+      raise ValueError(f'unknown activation {self.activation!r}; choose '
+                       f'from {", ".join(on_policy.ACTIVATIONS)}')
+    if not self.init_std > 0.0:
+      raise ValueError(f'init_std must be > 0, got {self.init_std}')
+
+
+# A.2, for HiPPO and flat PPO alike: one learning rate for policies and
+# baselines, clip 0.1, 10 full-batch updates per iteration (hippo.HiPPOConfig's
+# defaults); the flat names set both optimisers' leaves.
+_SHARED_PPO = ('learning_rate', 'value_learning_rate', 'clip_eps',
+               'entropy_coef')
+
+
+@dataclasses.dataclass(frozen=True)
+class HiPPOExperiment:
+  """End-to-end hierarchical PPO (Algorithm 3), or a flat PPO or TRPO
+  policy, on a task: one config tree whose optimizer, hippo and training
+  groups are the library's own configs."""
+
+  SHORT_FORMS: ClassVar[dict[str, tuple[str, ...]]] = {
+      'normalize_obs': ('training.normalize_observations',),
+      **on_policy.OPTIMIZER_SHORT_FORMS,
+      **{name: (f'optimizer.ppo.{name}', f'hippo.{name}')
+         for name in _SHARED_PPO},
+      'value_learning_rate': ('optimizer.trpo.value_learning_rate',
+                              'optimizer.ppo.value_learning_rate',
+                              'hippo.value_learning_rate'),
+      'ppo_epochs': ('optimizer.ppo.epochs', 'hippo.epochs'),
+      'ppo_minibatches': ('optimizer.ppo.num_minibatches',
+                          'hippo.num_minibatches'),
+      # The on-policy discount; HIRO's levels keep their own
+      # (hiro.low.gamma, hiro.high.gamma).
+      'gamma': ('training.gamma',),
+      'termination_margin': ('option_critic.margin',),
+      'hiro_updates': ('hiro.updates',),
+  }
+
+  seed: int = 0
+  # 'flat': one Gaussian policy trained by optimizer.algo.
+  method: str = 'hippo'
+  iterations: int = 2000  # the original's command (docs/reference-facts.md).
+  env: GatherTaskSpec = dataclasses.field(default_factory=GatherTaskSpec)
+  networks: HiPPONetworks = dataclasses.field(default_factory=HiPPONetworks)
+  # The flat method's optimiser, at A.2's values.
+  optimizer: on_policy.OnPolicyOptimizer = dataclasses.field(
+      default_factory=lambda: on_policy.OnPolicyOptimizer(
+          algo='ppo', trpo=trpo.TRPOConfig(value_learning_rate=3e-3),
+          ppo=ppo.PPOConfig(learning_rate=3e-3, value_learning_rate=3e-3,
+                            clip_eps=0.1, epochs=10, num_minibatches=1)))
+  hippo: hippo.HiPPOConfig = dataclasses.field(
+      default_factory=hippo.HiPPOConfig)
+  # Batch 100k low-level steps (A.2): 12 episodes of Snake Gather's 8000;
+  # discount 0.999 (A.2), gae_lambda rllab's default (A.2 is silent);
+  # horizon 0: the task's own episode length.
+  training: task_training.TaskTrainingConfig = dataclasses.field(
+      default_factory=lambda: task_training.TaskTrainingConfig(
+          num_envs=12, horizon=0, gamma=0.999))
+  # Option-Critic's terminations (both levels are `hippo`'s).
+  option_critic: option_critic.OptionCriticConfig = dataclasses.field(
+      default_factory=option_critic.OptionCriticConfig)
+  # HIRO's settings and its goal space (one of HIRO_GOALS); its networks are
+  # `networks.skill_hidden` wide, its envs and horizon `training`'s.
+  hiro: hiro.HIROConfig = dataclasses.field(default_factory=hiro.HIROConfig)
+  hiro_goal: str = 'xy'
+  # Fig. A.8 as one vmapped program: one HiPPO run per [p_min, p_max] pair
+  # of these equal-length lists (`mjx_scales.sweep.over_values`), replacing
+  # hippo.p_min and hippo.p_max; empty: one run.
+  p_min_sweep: tuple[int, ...] = ()
+  p_max_sweep: tuple[int, ...] = ()
+
+  @property
+  def task(self) -> str:
+    return self.env.task
+
+  @property
+  def physics(self) -> str:
+    return self.env.physics
+
+  def validate(self) -> None:
+    self.env.validate()
+    if self.method not in METHODS:
+      raise ValueError(f'unknown method {self.method!r}; choose from '
+                       f'{", ".join(METHODS)}')
+    self.optimizer.validate()
+    self.training.validate()
+    if self.method == 'hippo':
+      # Algorithm 3's own PPO on raw observations (rllab's), no mean bound.
+      if self.optimizer.algo != 'ppo':
+        raise ValueError('HiPPO trains with PPO (Algorithm 3); --algo '
+                         f'{self.optimizer.algo} is for --method flat')
+      if (self.training.normalize_observations
+          or self.optimizer.trpo.mean_bound_coef
+          or self.optimizer.ppo.mean_bound_coef):
+        raise ValueError('HiPPO feeds raw observations and bounds no means: '
+                         'normalize_obs and mean_bound_coef are for '
+                         '--method flat')
+    if self.iterations <= 0:
+      raise ValueError(f'iterations must be a positive integer, got '
+                       f'{self.iterations}')
+    for name in ('num_skills', 'p_min', 'epochs', 'num_minibatches'):
+      if getattr(self.hippo, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self.hippo, name)}')
+    if self.hippo.p_max < self.hippo.p_min:
+      raise ValueError(f'need p_min <= p_max, got {self.hippo.p_min} > '
+                       f'{self.hippo.p_max}')
+    self.networks.validate()
+    if self.env.action_repeat > 1 and self.method != 'flat':
       raise ValueError('action_repeat is for --method flat: a hierarchy '
                        'holds its skills itself')
-    if not 0 <= self.mlsh_warmup < max(self.mlsh_period, 1):
+    if not 0 <= self.hippo.mlsh_warmup < max(self.hippo.mlsh_period, 1):
       raise ValueError(f'need 0 <= mlsh_warmup < mlsh_period, got '
-                       f'{self.mlsh_warmup}, {self.mlsh_period}')
-    if self.termination_margin < 0:
+                       f'{self.hippo.mlsh_warmup}, {self.hippo.mlsh_period}')
+    if self.option_critic.margin < 0:
       raise ValueError(f'termination_margin must be >= 0, got '
-                       f'{self.termination_margin}')
-    if self.method == 'hiro':
-      if self.hiro_goal not in HIRO_GOALS:
-        raise ValueError(f'unknown hiro_goal {self.hiro_goal!r}; choose from '
-                         f'{", ".join(HIRO_GOALS)}')
-      if self.p_min != self.p_max:
-        raise ValueError('HIRO proposes a goal every p_min = p_max steps')
+                       f'{self.option_critic.margin}')
+    if self.method == 'option_critic' and not self.hippo.skill_baseline:
+      raise ValueError("Option-Critic's terminations read Q(s, w): "
+                       'skill_baseline must stay on')
+    if self.hiro_goal not in HIRO_GOALS:
+      raise ValueError(f'unknown hiro_goal {self.hiro_goal!r}; choose from '
+                       f'{", ".join(HIRO_GOALS)}')
+    self.hiro.validate()
     lows, highs = self.p_min_sweep, self.p_max_sweep
     if len(lows) != len(highs):
       raise ValueError('p_min_sweep and p_max_sweep need one entry per run, '
@@ -148,41 +244,9 @@ class HiPPOTask(on_policy.OnPolicyFields):
       raise ValueError('every swept range needs 1 <= p_min <= p_max')
     if len(set(zip(lows, highs))) != len(lows):
       raise ValueError('the time-commitment sweep repeats a range')
-    if self.hiro_updates < 0:
-      raise ValueError(f'hiro_updates must be >= 0, got {self.hiro_updates}')
-    if self.method == 'option_critic' and not self.skill_baseline:
-      raise ValueError("Option-Critic's terminations read Q(s, w): "
-                       'skill_baseline must stay on')
-    if self.method in ('hippo', 'option_critic'):
-      # Algorithm 3's own PPO on raw observations (rllab's), no mean bound.
-      if self.algo != 'ppo':
-        raise ValueError('HiPPO trains with PPO (Algorithm 3); --algo '
-                         f'{self.algo} is for --method flat')
-      if self.normalize_obs or self.mean_bound_coef:
-        raise ValueError('HiPPO feeds raw observations and bounds no means: '
-                         'normalize_obs and mean_bound_coef are for '
-                         '--method flat')
-    for name in ('iterations', 'num_envs', 'num_skills', 'p_min'):
-      if getattr(self, name) <= 0:
-        raise ValueError(f'{name} must be a positive integer, got '
-                         f'{getattr(self, name)}')
-    if self.p_max < self.p_min:
-      raise ValueError(f'need p_min <= p_max, got {self.p_min} > '
-                       f'{self.p_max}')
-    if self.horizon < 0 or self.sim_dt < 0:
-      raise ValueError('horizon and sim_dt must be >= 0 (0: the task '
-                       'default)')
-    if self.integration not in networks.INTEGRATIONS:
-      raise ValueError(f'unknown integration {self.integration!r}')
-    if self.com_reward < 0:
-      raise ValueError(f'com_reward must be >= 0, got {self.com_reward}')
-    for name in DYNAMICS:
-      if not getattr(self, name) > 0:
-        raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-    if not self.init_std > 0.0:
-      raise ValueError(f'init_std must be > 0, got {self.init_std}')
 
 
+BASE = HiPPOExperiment()
 # Fig. 2.9's four tasks and their batches (A.2): Block tasks 50 episodes of
 # 1000 steps, Snake Gather 12 of 8000 and Ant Gather 20 of 5000.
 _FIG_2_9_TASKS = (
@@ -192,15 +256,15 @@ _FIG_2_9_TASKS = (
     ('snake_gather', 'Snake Gather', dict(task='snake_gather')),
     ('ant_gather', 'Ant Gather', dict(task='ant_gather', num_envs=20)),
 )
-
-
+# HIRO at the original's settings: goals every 10 steps (hiro.goal_period),
+# 300 x 300 ReLU nets, discount 0.99, 4 envs of one episode each.
 _HIRO = dict(method='hiro', p_min=10, p_max=10, skill_hidden=(300, 300),
              gamma=0.99, num_envs=4)
 
 
-def presets(derive) -> dict[str, type]:
-  """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.registry.derive_preset`)."""
+def presets() -> dict[str, registry.Preset]:
+  """{name: Preset} for every task x method of ch. 2.7 (and Fig. 2.7d's
+  flat TRPO)."""
   rows = {
       'hippo_snake_gather': ({}, 'ch. 2.7 Figs. 2.9-2.11, A.2',
                              'HiPPO, p ~ U{5..15}, Snake Gather'),
@@ -261,8 +325,9 @@ def presets(derive) -> dict[str, type]:
       # Fig. 2.11's comparisons on Gather, in HiPPO's engine and at its
       # A.2 settings: HierVPG (both levels' ratios unclipped), MLSH's
       # schedule (the manager restarts every 60 iterations, 20 of them
-      # alone; fixed p = 10, as MLSH's sub-policy duration) and
-      # Option-Critic (PPOC: learned terminations, 6 options).
+      # alone; fixed p = 10, as MLSH's sub-policy duration), Option-Critic
+      # (PPOC: learned terminations, 6 options) and HIRO (Fig. A.7: goals
+      # in the ground-truth (x, y), or in the joint positions).
       **{f'{prefix}_{task}': (dict(task_spec, **spec), 'ch. 2.7 Fig. 2.11',
                               f'{what}, {title}')
          for task, title, task_spec in _FIG_2_9_TASKS[2:]
@@ -274,8 +339,6 @@ def presets(derive) -> dict[str, type]:
               'warm-up 20)'),
              ('option_critic', dict(method='option_critic'),
               'Option-Critic (PPOC)'),
-             # HIRO at the original's settings: goals every 10 steps,
-             # 300 x 300 ReLU nets, discount 0.99, 4 envs of one episode.
              ('hiro', dict(_HIRO, hiro_goal='xy'),
               'HIRO, goals in the ground-truth (x, y) (Fig. A.7)'),
              ('hiro_no_xy', dict(_HIRO, hiro_goal='proprioceptive'),
@@ -303,40 +366,22 @@ def presets(derive) -> dict[str, type]:
                gamma=0.99), 'ch. 2.5 Fig. 2.7d, A.1',
           'flat TRPO with the CoM proxy reward added, Swimmer Gather'),
   }
-  return {name: derive(HiPPOTask, name, spec, ref, what)
+  return {name: registry.Preset(configs.replace_keys(BASE, spec), ref, what)
           for name, (spec, ref, what) in rows.items()}
 
 
-def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
+def build_experiment(config: HiPPOExperiment, name: str = '') -> Experiment:
   config.validate()
-  overrides = {'com_reward': config.com_reward} if config.com_reward else {}
-  overrides['physics'] = config.physics
-  overrides.update({name: getattr(config, name) for name in DYNAMICS
-                    if getattr(config, name) != 1.0})
-  if config.sim_dt:
-    overrides['sim_dt'] = config.sim_dt
-  env = envs.make(config.task, **overrides)
-  if config.action_repeat > 1:
-    env = wrappers.ActionRepeat(env, config.action_repeat)
-  horizon = config.horizon or env.config.episode_length
-  training = task_training.TaskTrainingConfig(
-      num_envs=config.num_envs, horizon=horizon, gamma=config.gamma,
-      gae_lambda=config.gae_lambda,
-      normalize_observations=config.normalize_obs)
-  hippo_config = hippo.HiPPOConfig(
-      num_skills=config.num_skills, p_min=config.p_min, p_max=config.p_max,
-      clip_eps=config.clip_eps, clip_ratio=config.clip_ratio,
-      learning_rate=config.learning_rate,
-      value_learning_rate=config.value_learning_rate,
-      epochs=config.ppo_epochs, num_minibatches=config.ppo_minibatches,
-      entropy_coef=config.entropy_coef,
-      skill_baseline=config.skill_baseline, mlsh_period=config.mlsh_period,
-      mlsh_warmup=config.mlsh_warmup)
-  level_nets = dict(skill_hidden=config.skill_hidden,
-                    manager_hidden=config.manager_hidden,
-                    value_hidden=config.value_hidden,
-                    integration=config.integration,
-                    init_std=config.init_std, act=config.activation)
+  env = config.env.make()
+  training = trainer_lib.resolve_horizon(config.training, env)
+  nets_config = config.networks
+  hippo_config = config.hippo
+  level_nets = dict(skill_hidden=nets_config.skill_hidden,
+                    manager_hidden=nets_config.manager_hidden,
+                    value_hidden=nets_config.value_hidden,
+                    integration=nets_config.integration,
+                    init_std=nets_config.init_std,
+                    act=nets_config.activation)
   if config.method == 'hippo' and config.p_min_sweep:
     nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
                            env.action_size, hippo_config, **level_nets)
@@ -348,8 +393,8 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
         jp.asarray(list(zip(config.p_min_sweep, config.p_max_sweep))),
         labels)
     return Experiment(
-        name=name or config.__class__.__name__, config=config,
-        trainer=trainer, num_iterations=config.iterations,
+        name=name or type(config).__name__, config=config, trainer=trainer,
+        num_iterations=config.iterations,
         plot=lambda out, history, arrays: learning_curve.plot_lines(
             os.path.join(out, 'return_by_time_commitment.png'), history,
             [f'return/{label}' for label in labels], labels,
@@ -361,57 +406,51 @@ def build_experiment(config: HiPPOTask, name: str = '') -> Experiment:
     policies = {d: hippo.hippo_policy(nets, hippo_config, env.agent_obs_size,
                                       deterministic=d) for d in (False, True)}
   elif config.method == 'option_critic':
-    oc_config = option_critic.OptionCriticConfig(
-        hippo=hippo_config, margin=config.termination_margin)
     nets = option_critic.make_nets(env.observation_size, env.agent_obs_size,
-                                   env.action_size, oc_config, **level_nets)
-    trainer = option_critic.make_option_critic_trainer(env, nets, oc_config,
-                                                       training)
+                                   env.action_size, hippo_config,
+                                   config.option_critic, **level_nets)
+    trainer = option_critic.make_option_critic_trainer(
+        env, nets, hippo_config, config.option_critic, training)
     policies = {d: option_critic.option_critic_policy(
-        nets, oc_config, env.agent_obs_size, deterministic=d)
+        nets, hippo_config, env.agent_obs_size, deterministic=d)
                 for d in (False, True)}
   elif config.method == 'hiro':
     if config.hiro_goal == 'xy':
       env = wrappers.WithPosition(env)
       size = env.observation_size
-      dims, scale = (size - 2, size - 1), (10.0, 10.0)
+      goals = hiro.GoalSpace((size - 2, size - 1), (10.0, 10.0))
     else:
       dims = tuple(range(env.mj_model.nq - 2))
-      scale = (1.0,) * len(dims)
-    levels = {name: dataclasses.replace(getattr(hiro.HIROConfig, name),
-                                        gamma=config.gamma)
-              for name in ('low', 'high')}
-    hiro_config = hiro.HIROConfig(
-        goal_dims=dims, goal_range=scale, goal_period=config.p_min,
-        num_envs=config.num_envs, horizon=horizon,
-        updates=config.hiro_updates or horizon, **levels)
-    nets = hiro.make_nets(env.observation_size, env.action_size, hiro_config,
-                          config.skill_hidden)
-    trainer = hiro.make_hiro_trainer(env, nets, hiro_config)
-    policies = {d: hiro.hiro_policy(nets, hiro_config, explore=not d)
+      goals = hiro.GoalSpace(dims, (1.0,) * len(dims))
+    nets = hiro.make_nets(env.observation_size, env.action_size,
+                          len(goals.dims), nets_config.skill_hidden)
+    trainer = hiro.make_hiro_trainer(env, nets, config.hiro, goals,
+                                     training.num_envs, training.horizon)
+    policies = {d: hiro.hiro_policy(nets, config.hiro, goals, explore=not d)
                 for d in (False, True)}
   else:
     nets = networks.ActorCritic(
         networks.gaussian_policy(env.observation_size, env.action_size,
-                                 config.skill_hidden, config.activation,
-                                 init_std=config.init_std),
-        networks.value_net(env.observation_size, config.value_hidden,
-                           config.activation))
+                                 nets_config.skill_hidden,
+                                 nets_config.activation,
+                                 init_std=nets_config.init_std),
+        networks.value_net(env.observation_size, nets_config.value_hidden,
+                           nets_config.activation))
     trainer = task_training.make_task_trainer(
-        env, nets, on_policy.make_optimizer(config, nets), training,
-        steps_per_env_step=config.action_repeat)
+        env, nets, config.optimizer.make(nets), training,
+        steps_per_env_step=config.env.action_repeat)
     policies = {d: agent.make_policy(nets, deterministic=d)
                 for d in (False, True)}
   return Experiment(
-      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations,
       acting=Acting(env=env, policy=policies.__getitem__,
                     params=lambda state, num: state.params,
-                    test_tasks=own_tasks(env), horizon=horizon),
+                    test_tasks=own_tasks(env), horizon=training.horizon),
       plot=lambda out, history, arrays: skill_plots.plot_curves(
           os.path.join(out, 'return.png'), history,
           ('return', 'episode_steps')))
 
 
-FAMILY = registry.Family(base=HiPPOTask, build=build_experiment,
-                         presets=presets(registry.derive_preset))
+FAMILY = registry.Family(base=HiPPOExperiment, build=build_experiment,
+                         presets=presets())

@@ -335,8 +335,10 @@ def _config_record(exp: Experiment, preset: str, options: RunOptions,
   return {
       'preset': preset,
       'experiment': exp.name,
-      'thesis_ref': getattr(cls, 'thesis_ref', None),
-      'description': getattr(cls, 'description', None),
+      'thesis_ref': (exp.thesis_ref if exp.thesis_ref is not None
+                     else getattr(cls, 'thesis_ref', None)),
+      'description': (exp.description if exp.description is not None
+                      else getattr(cls, 'description', None)),
       'config_class': f'{cls.__module__}.{cls.__qualname__}',
       'config': configs.to_json(exp.config),
       'seed': options.base_seed,
@@ -366,9 +368,10 @@ def _stamp(exp: Experiment, options: RunOptions) -> dict[str, Any]:
 
 
 def _check_stamp(ckpts: checkpoints_lib.Checkpoints, step: int,
-                 stamp: dict[str, Any]) -> None:
+                 stamp: dict[str, Any], config_class: type) -> None:
   """Refuses a resume whose config.json no longer says what the checkpoint
-  was written with (a hand edit).
+  was written with (a hand edit). A checkpoint of a flat preset config is
+  read onto its config tree (`config_class`) first.
 
   Raises:
     UsageError: a field differs.
@@ -377,7 +380,8 @@ def _check_stamp(ckpts: checkpoints_lib.Checkpoints, step: int,
   if not saved:
     return  # the restore's checksum check refuses it with its own message
   changed = [(f'config field {key}', old, new) for key, old, new in
-             configs.diff(saved.get('preset_config', {}),
+             configs.diff(configs.as_tree_data(
+                 config_class, saved.get('preset_config', {})),
                           stamp['preset_config'])
              if old is not configs.UNSET]
   changed += [(key, saved.get(key), stamp[key])
@@ -410,13 +414,22 @@ def check_resume(record: dict[str, Any], exp: Experiment, preset: str,
   if record.get('preset') != preset:
     raise UsageError('cannot resume: the run is preset '
                      f"{record.get('preset')!r}, not {preset!r}")
-  warnings, changed = [], []
-  for key, old, new in configs.diff(record.get('config', {}), exp.config):
-    if old is configs.UNSET:
+  warnings, changed, lacking = [], [], []
+  saved = record.get('config', {})
+  flat = configs.is_flat_record(type(exp.config), saved)
+  for key, old, new in configs.diff(
+      configs.as_tree_data(type(exp.config), saved), exp.config):
+    if old is configs.UNSET and flat:
+      lacking.append(key)
+    elif old is configs.UNSET:
       warnings.append(f'the saved config lacks {key}; resuming with the '
                       f"preset's value {new!r}")
     else:
       changed.append(f'{key} {old!r} -> {new!r}')
+  if lacking:
+    warnings.append('the saved config predates the config tree; the '
+                    f"settings it lacks take the preset's values: "
+                    f'{", ".join(lacking)}')
   for key, new in (('seeds', options.seeds), ('seed', options.base_seed)):
     if record.get(key) != new:
       changed.append(f'{key} {record.get(key)!r} -> {new!r}')
@@ -560,7 +573,7 @@ def run(exp: Experiment, run_dir: str | os.PathLike, options: RunOptions, *,
       if start > options.iterations:
         raise UsageError(f'cannot resume: the checkpoint is at iteration '
                          f'{start}, past --iterations {options.iterations}')
-      _check_stamp(ckpts, start, stamp)
+      _check_stamp(ckpts, start, stamp, type(exp.config))
     mesh, block = resolve_mesh(options, exp.env_batch)
     enable_compilation_cache()
     seeds = seed_list(options)
