@@ -352,10 +352,12 @@ def presets() -> dict[str, registry.Preset]:
          for prefix, spec, ref, what in (
              ('hippo_period_sweep', dict(
                  p_min_sweep=(1, 5, 10, 20, 35),
-                 p_max_sweep=(5, 15, 20, 30, 45)), 'A.2 Fig. A.8',
+                 p_max_sweep=(5, 15, 20, 30, 45)),
+              'ch. 2.7, A.2 Fig. A.8',
               'HiPPO with p in [1, 5], [5, 15], [10, 20], [20, 30] and '
               '[35, 45] in one program'),
-             *((f'hippo_skills{n}', dict(num_skills=n), 'A.2 Fig. A.9',
+             *((f'hippo_skills{n}', dict(num_skills=n),
+                'ch. 2.7, A.2 Fig. A.9',
                 f'HiPPO with {n} skills') for n in (3, 9, 12)))},
       # SNN4HRL's baseline (Fig. 2.7d): a flat TRPO policy on Gather with
       # the pretraining CoM reward added, at the manager's A.1 batch, with
