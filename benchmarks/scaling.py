@@ -159,7 +159,6 @@ def main(argv=None) -> int:
   if max(counts) > jax.device_count():
     parser.error(f'--devices {max(counts)}: only {jax.device_count()} '
                  f'{jax.default_backend()} device(s) available')
-  import dataclasses  # pylint: disable=g-import-not-at-top
   splits = ('seeds', 'envs') if args.split == 'both' else (args.split,)
   rows = {mode: [] for mode in modes}
   for name in args.presets:  # each preset's rows complete before the next
@@ -174,8 +173,9 @@ def main(argv=None) -> int:
           else:
             seeds, env_devices = args.env_seeds, d
             if mode == 'weak':
-              config = dataclasses.replace(config,
-                                           num_envs=config.num_envs * d)
+              num_envs = configs.value_of(config, 'num_envs')
+              config = configs.replace_keys(config,
+                                            {'num_envs': num_envs * d})
           try:
             # With --split envs all d devices form one seed group.
             row = bench(name, config, d, seeds, args.repeats, env_devices)

@@ -79,19 +79,21 @@ def check_control() -> dict:
   config = presets.PRESETS['point_ppo'](**TINY)
   env = goal_presets.make_env(config)
   nets = goal_presets.make_nets(config, env)
+  training = config.training
   key = jax.random.PRNGKey(1)
   params = agent.init_params(nets, env.observation_size, key)
   goal_key, task_key, run_key = jax.random.split(key, 3)
   tasks = env.make_tasks(task_key, env.sample_goal_space(goal_key,
-                                                         config.num_envs))
+                                                         training.num_envs))
   traj, final, alive = jax.jit(
       lambda p, t, k: rollout.run_episodes(env, agent.make_policy(nets), p, t,
-                                           k, config.horizon))(
+                                           k, training.horizon))(
                                                params, tasks, run_key)
-  batch = agent.make_batch(nets, params, traj, final.obs, alive, config.gamma,
-                           config.gae_lambda, True)
+  batch = agent.make_batch(nets, params, traj, final.obs, alive,
+                           training.gamma, training.gae_lambda, True)
   # Some advantage to follow (the tiny rollout rarely reaches a goal).
-  flat = lambda x: x.reshape(config.horizon, config.num_envs, *x.shape[1:])
+  flat = lambda x: x.reshape(training.horizon, training.num_envs,
+                                *x.shape[1:])
   time_major = jax.tree.map(flat, batch)
   time_major = time_major.replace(
       advantage=jax.random.normal(key, time_major.advantage.shape))
