@@ -26,27 +26,35 @@ import jax.numpy as jp
 from envs import base
 
 
-class ActionRepeat:
+class Wrapper:
+  """An env whose every attribute not set here is the inner env's (tasks,
+  goals, sizes, the model); subclasses replace what they change."""
+
+  def __init__(self, env: base.MjxTaskEnv):
+    self.env = env
+    self.config = env.config
+
+  def __getattr__(self, name: str) -> Any:
+    return getattr(self.env, name)
+
+  @property
+  def unwrapped(self) -> base.MjxTaskEnv:
+    return self.env
+
+
+class ActionRepeat(Wrapper):
   """`env` with each action applied for `repeat` control steps."""
 
   def __init__(self, env: base.MjxTaskEnv, repeat: int):
     if not isinstance(repeat, int) or repeat < 1:
       raise ValueError(f'action repeat must be a positive integer, got '
                        f'{repeat!r}')
-    self.env = env
+    super().__init__(env)
     self.repeat = repeat
     self.config = dataclasses.replace(
         env.config, ctrl_dt=env.config.ctrl_dt * repeat,
         episode_length=math.ceil(env.config.episode_length / repeat))
     self._jit_step = jax.jit(self._step)
-
-  def __getattr__(self, name: str) -> Any:
-    # Everything but stepping is the inner env's (tasks, goals, sizes).
-    return getattr(self.env, name)
-
-  @property
-  def unwrapped(self) -> base.MjxTaskEnv:
-    return self.env
 
   @property
   def dt(self) -> float:
@@ -76,21 +84,13 @@ class ActionRepeat:
     return state.replace(reward=total, done=ended.astype(state.done.dtype))
 
 
-class WithPosition:
+class WithPosition(Wrapper):
   """`env` whose observation ends with the robot's (x, y) (`env.com`)."""
 
   def __init__(self, env: base.MjxTaskEnv):
     if not hasattr(env, 'com'):
       raise ValueError(f'{type(env).__name__} has no centre of mass to add')
-    self.env = env
-    self.config = env.config
-
-  def __getattr__(self, name: str) -> Any:
-    return getattr(self.env, name)
-
-  @property
-  def unwrapped(self) -> base.MjxTaskEnv:
-    return self.env
+    super().__init__(env)
 
   @property
   def observation_size(self) -> int:

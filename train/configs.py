@@ -277,6 +277,20 @@ def value_of(config: Any, key: str, default: Any = None) -> Any:
   return get_path(config, paths[0])
 
 
+class EnvGroup:
+  """A config tree's base for the two settings the launcher reads of every
+  preset (`config.task`, `config.physics`), which a tree keeps in its `env`
+  group: read-only views, so each stays declared once."""
+
+  @property
+  def task(self) -> str:
+    return self.env.task
+
+  @property
+  def physics(self) -> str:
+    return self.env.physics
+
+
 def is_tree(cls: type) -> bool:
   """Whether config class `cls` nests groups (a config tree)."""
   return any(_is_dataclass_type(tp) for tp in field_types(cls).values())

@@ -90,7 +90,7 @@ class GoalCurriculum:
 
 
 @dataclasses.dataclass(frozen=True)
-class GoalExperiment:
+class GoalExperiment(configs.EnvGroup):
   """Goal-conditioned reaching with a sparse indicator reward (ch. 3.3),
   goals from a curriculum (ch. 3.4-3.5): one config tree whose groups are
   the library's own configs, passed to it as they are."""
@@ -120,14 +120,6 @@ class GoalExperiment:
   training: goal_training.GoalTrainingConfig = dataclasses.field(
       default_factory=lambda: goal_training.GoalTrainingConfig(
           horizon=0, gamma=0.99, gae_lambda=0.95))
-
-  @property
-  def task(self) -> str:
-    return self.env.task
-
-  @property
-  def physics(self) -> str:
-    return self.env.physics
 
   def validate(self) -> None:
     _check_positive('iterations', self.iterations)

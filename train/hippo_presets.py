@@ -125,7 +125,7 @@ _SHARED_PPO = ('learning_rate', 'value_learning_rate', 'clip_eps',
 
 
 @dataclasses.dataclass(frozen=True)
-class HiPPOExperiment:
+class HiPPOExperiment(configs.EnvGroup):
   """End-to-end hierarchical PPO (Algorithm 3), or a flat PPO or TRPO
   policy, on a task: one config tree whose optimizer, hippo and training
   groups are the library's own configs."""
@@ -180,14 +180,6 @@ class HiPPOExperiment:
   # hippo.p_min and hippo.p_max; empty: one run.
   p_min_sweep: tuple[int, ...] = ()
   p_max_sweep: tuple[int, ...] = ()
-
-  @property
-  def task(self) -> str:
-    return self.env.task
-
-  @property
-  def physics(self) -> str:
-    return self.env.physics
 
   def validate(self) -> None:
     self.env.validate()

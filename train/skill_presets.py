@@ -86,7 +86,7 @@ class SNNNets:
 
 
 @dataclasses.dataclass(frozen=True)
-class SkillExperiment:
+class SkillExperiment(configs.EnvGroup):
   """Skills from an SNN in the CoM-speed pretraining task (Algorithm 1):
   one config tree whose optimizer and training groups are the library's
   own configs (skill_training.SkillTrainingConfig)."""
@@ -105,14 +105,6 @@ class SkillExperiment:
   # episode length (500).
   training: skill_training.SkillTrainingConfig = dataclasses.field(
       default_factory=lambda: skill_training.SkillTrainingConfig(horizon=0))
-
-  @property
-  def task(self) -> str:
-    return self.env.task
-
-  @property
-  def physics(self) -> str:
-    return self.env.physics
 
   def validate(self) -> None:
     if self.iterations <= 0:
