@@ -28,7 +28,10 @@ def _policy(obs_size, action_size, hidden, seed=0):
 # ---------------------------------------------------------------- PPO
 
 
-def test_ppo_objective_clips_both_signs_of_the_advantage():
+def _ratio_batch():
+  """A tiny policy and a batch of 8 samples whose probability ratios (new
+  over acting policy) are 0.5, 0.9, 1.1, 1.5 with advantage 1, then the
+  same with advantage -1: (nets, params, batch, ratio, adv, log_p)."""
   nets, params = _policy(3, 1, (4,))
   obs = jax.random.normal(jax.random.PRNGKey(1), (8, 3))
   dist = agent.dist_params(nets, params, obs)
@@ -40,6 +43,11 @@ def test_ppo_objective_clips_both_signs_of_the_advantage():
   adv = np.array([1.0] * 4 + [-1.0] * 4)
   batch = agent.Batch(obs, action, log_p - jp.log(jp.asarray(ratio)),
                       jp.asarray(adv), jp.zeros(8), jp.ones(8))
+  return nets, params, batch, ratio, adv, log_p
+
+
+def test_ppo_objective_clips_both_signs_of_the_advantage():
+  nets, params, batch, ratio, adv, log_p = _ratio_batch()
   eps = 0.2
   loss, metrics = ppo.surrogate_loss(nets, params.policy, params.obs_stats,
                                      batch, eps, 0.0)
@@ -70,15 +78,7 @@ def test_ppo_objective_clips_both_signs_of_the_advantage():
 
 
 def test_ppo_without_the_clip_is_the_importance_weighted_policy_gradient():
-  nets, params = _policy(3, 1, (4,))
-  obs = jax.random.normal(jax.random.PRNGKey(1), (8, 3))
-  dist = agent.dist_params(nets, params, obs)
-  action = nets.dist.sample(dist, jax.random.PRNGKey(2))
-  log_p = nets.dist.log_prob(dist, action)
-  ratio = np.array([0.5, 0.9, 1.1, 1.5] * 2)
-  adv = np.array([1.0] * 4 + [-1.0] * 4)
-  batch = agent.Batch(obs, action, log_p - jp.log(jp.asarray(ratio)),
-                      jp.asarray(adv), jp.zeros(8), jp.ones(8))
+  nets, params, batch, ratio, adv, log_p = _ratio_batch()
   loss, metrics = ppo.surrogate_loss(nets, params.policy, params.obs_stats,
                                      batch, None, 0.0)
   scale = float(jp.max(jp.abs(log_p))) + float(np.max(np.abs(np.log(ratio))))
