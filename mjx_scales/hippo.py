@@ -409,17 +409,34 @@ def adam_epochs(tx: optax.GradientTransformation, loss_fn, weights, opt,
   return weights, opt, jax.tree.map(jp.mean, metrics)
 
 
+def levels_adam(config: HiPPOConfig, extra_policy_parts: tuple[str, ...] = ()
+                ) -> optax.GradientTransformation:
+  """The two levels' step: global-norm clipping, then Adam at the policies'
+  rate on 'manager', 'skills' (and `extra_policy_parts`) and at the
+  baselines' rate on 'manager_value' and 'skill_value'."""
+  labels = {'manager': 'policy', 'skills': 'policy',
+            'manager_value': 'value', 'skill_value': 'value'}
+  labels.update({part: 'policy' for part in extra_policy_parts})
+  return optax.chain(
+      optax.clip_by_global_norm(config.max_grad_norm),
+      optax.multi_transform(
+          {'policy': optax.adam(config.learning_rate),
+           'value': optax.adam(config.value_learning_rate)}, labels))
+
+
+def mean_period(traj, final_obs):
+  """A trainer transform that leaves the batch as it is and logs the mean
+  steps between the manager's decisions ('mean_period')."""
+  decisions = jp.sum(traj.extras['decision'] * traj.valid)
+  return traj, final_obs, {
+      'mean_period': jp.sum(traj.valid) / jp.maximum(decisions, 1.0)}
+
+
 def make_hippo(nets: HiPPONets, config: HiPPOConfig):
   """The optimiser: init(params) -> state; update(params, state, batch,
   key) -> (params, state, metrics), epochs x minibatches of Adam on both
   levels' surrogates and baselines."""
-  tx = optax.chain(
-      optax.clip_by_global_norm(config.max_grad_norm),
-      optax.multi_transform(
-          {'policy': optax.adam(config.learning_rate),
-           'value': optax.adam(config.value_learning_rate)},
-          {'manager': 'policy', 'skills': 'policy',
-           'manager_value': 'value', 'skill_value': 'value'}))
+  tx = levels_adam(config)
 
   def trainable(params: HiPPOParams):
     return {'manager': params.manager.policy, 'skills': params.skills.policy,
@@ -532,11 +549,6 @@ def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
     return make_batch(nets, config, agent_obs_size, params, traj, final_obs,
                       bootstrap, training.gamma, training.gae_lambda)
 
-  def transform(traj, final_obs):
-    decisions = jp.sum(traj.extras['decision'] * traj.valid)
-    return traj, final_obs, {
-        'mean_period': jp.sum(traj.valid) / jp.maximum(decisions, 1.0)}
-
   optimizer = make_hippo(nets, config)
   if config.mlsh_period:
     optimizer = mlsh_schedule(
@@ -546,7 +558,7 @@ def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
         config.mlsh_period, config.mlsh_warmup)
   return task_training.make_task_trainer(
       env, None, optimizer, training,
-      policy=hippo_policy(nets, config, agent_obs_size), transform=transform,
+      policy=hippo_policy(nets, config, agent_obs_size), transform=mean_period,
       init_params=lambda key: init_params(nets, obs_size, agent_obs_size,
                                           config.num_skills, key,
                                           config.skill_time_feature),

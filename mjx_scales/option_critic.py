@@ -29,7 +29,6 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jp
-import optax
 from flax import struct
 
 from mjx_scales import agent, hippo, networks, optimizers
@@ -204,13 +203,7 @@ def make_option_critic(nets: OptionCriticNets,
   """Adam over both levels (HiPPO's losses and step sizes) and beta (the
   policies' step size), epochs x minibatches as HiPPO's."""
   h = levels_config
-  tx = optax.chain(
-      optax.clip_by_global_norm(h.max_grad_norm),
-      optax.multi_transform(
-          {'policy': optax.adam(h.learning_rate),
-           'value': optax.adam(h.value_learning_rate)},
-          {'manager': 'policy', 'skills': 'policy', 'termination': 'policy',
-           'manager_value': 'value', 'skill_value': 'value'}))
+  tx = hippo.levels_adam(h, extra_policy_parts=('termination',))
 
   def trainable(params: OptionCriticParams):
     return {'manager': params.manager.policy, 'skills': params.skills.policy,
@@ -263,11 +256,6 @@ def make_option_critic_trainer(env, nets: OptionCriticNets,
                       final_obs, bootstrap, training.gamma,
                       training.gae_lambda)
 
-  def transform(traj, final_obs):
-    decisions = jp.sum(traj.extras['decision'] * traj.valid)
-    return traj, final_obs, {
-        'mean_period': jp.sum(traj.valid) / jp.maximum(decisions, 1.0)}
-
   def init(key):
     return init_params(nets, obs_size, agent_obs_size,
                        levels_config.num_skills, key,
@@ -276,7 +264,7 @@ def make_option_critic_trainer(env, nets: OptionCriticNets,
   return task_training.make_task_trainer(
       env, None, make_option_critic(nets, levels_config, config), training,
       policy=option_critic_policy(nets, levels_config, agent_obs_size),
-      transform=transform, init_params=init, make_batch=batch,
+      transform=hippo.mean_period, init_params=init, make_batch=batch,
       eval_policies={d: option_critic_policy(nets, levels_config,
                                              agent_obs_size, deterministic=d)
                      for d in (False, True)})
