@@ -20,7 +20,7 @@ from flax import struct
 
 from mjx_scales import agent, networks, normalizer, rollout, sweep
 from mjx_scales import task_spaces
-from mjx_scales.curricula.base import Curriculum
+from mjx_scales.curricula.base import Curriculum, Feedback, PolicyView
 from mjx_scales.optimizers import PolicyOptimizer
 from mjx_scales import trainer as trainer_lib
 from mjx_scales.trainer import Trainer
@@ -51,11 +51,6 @@ class GoalTrainingConfig:
   # updated policy (A.3's "Goal GAN true label").
   label_source: str = 'training'
   label_episodes: int = 3
-  # Extra keyword inputs the curriculum's update/propose take (see
-  # mjx_scales.curricula): 'returns_before', 'achieved', 'episode_steps';
-  # 'estimate_returns', 'policy_params'.
-  update_inputs: tuple[str, ...] = ()
-  propose_inputs: tuple[str, ...] = ()
 
   def validate(self) -> None:
     """Raises ValueError, one line, on a setting out of range (horizon 0
@@ -278,14 +273,13 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     return (params, opt_state), (hits, tries, achieved, steps_taken, metrics)
 
   def propose(state: GoalTrainState, key):
-    extra = {}
-    if 'estimate_returns' in config.propose_inputs:
-      # The rejection oracle labels its candidates with fresh rollouts.
-      extra['estimate_returns'] = lambda goals, k: fresh_success_rates(
-          state.params, goals, k, config.label_episodes, policy)
-    if 'policy_params' in config.propose_inputs:
-      extra['policy_params'] = state.params
-    return curriculum.propose(state.curriculum, key, **extra)
+    # The rejection oracle labels its candidates with fresh rollouts; the
+    # closure is traced only by a curriculum that calls it.
+    view = PolicyView(
+        params=state.params,
+        estimate_returns=lambda goals, k: fresh_success_rates(
+            state.params, goals, k, config.label_episodes, policy))
+    return curriculum.propose(state.curriculum, key, view)
 
   def step(state: GoalTrainState):
     key, propose_key, inner_key, update_key, eval_key, label_key = (
@@ -302,18 +296,17 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
     if config.label_source == 'fresh':
       returns = fresh_success_rates(params, goals, label_key,
                                     config.label_episodes, policy)
-    extra = {}
-    if 'returns_before' in config.update_inputs:
-      extra['returns_before'], returns = progress_returns(hits, tries)
-    if 'achieved' in config.update_inputs:
-      tried = tries > 0
-      latest = jp.argmax(tried * jp.arange(1, tried.shape[0] + 1)[:, None], 0)
-      extra['achieved'] = achieved[latest, jp.arange(goals.shape[0])]
-    if 'episode_steps' in config.update_inputs:
-      extra['episode_steps'] = jp.sum(steps_taken, 0) / jp.maximum(
-          total_tries, 1.0)
+    # Every field is filled; XLA drops those the curriculum does not read.
+    returns_before, returns_after = progress_returns(hits, tries)
+    tried = tries > 0
+    latest = jp.argmax(tried * jp.arange(1, tried.shape[0] + 1)[:, None], 0)
+    feedback = Feedback(
+        returns=returns, returns_before=returns_before,
+        returns_after=returns_after,
+        achieved=achieved[latest, jp.arange(goals.shape[0])],
+        episode_steps=jp.sum(steps_taken, 0) / jp.maximum(total_tries, 1.0))
     cur_state, cur_metrics = curriculum.update(cur_state, update_key, goals,
-                                               returns, **extra)
+                                               feedback)
     iteration = state.iteration + 1
     # sweep.cond: a seed sweep evaluates only on eval iterations too.
     eval_success = sweep.cond(

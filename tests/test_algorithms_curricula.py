@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import tolerances
+from mjx_scales import curricula
 from mjx_scales.curricula import brownian, goal_gan, goal_replay, labels
 from mjx_scales.curricula import lsgan, sagg_riac
 
@@ -46,7 +47,7 @@ def test_goal_gan_discriminator_learns_to_prefer_the_goid_region():
   @jax.jit
   def train(key):
     state = cur.init(key, goals[:8])
-    state, _ = cur.update(state, key, goals, returns)
+    state, _ = cur.update(state, key, goals, curricula.Feedback(returns))
     return lsgan.discriminate(state.gan, goals)
 
   scores = np.asarray(train(jax.random.PRNGKey(2)))

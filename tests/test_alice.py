@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import envs
-from mjx_scales import ppo, task_spaces
+from mjx_scales import curricula, ppo, task_spaces
 from mjx_scales.curricula import alice as alice_lib
 from mjx_scales.curricula import synthetic_bob
 
@@ -97,13 +97,16 @@ def test_shapes_jit_and_fixed_state():
   same = jax.tree.map(lambda a, b: a.shape == b.shape and a.dtype == b.dtype,
                       state, state2)
   assert all(jax.tree.leaves(same))
-  # The trainer may pass extra inputs (policy_params=); Alice ignores them.
-  shapes = jax.eval_shape(functools.partial(cur.propose, policy_params=()),
-                          state, jax.random.PRNGKey(1))
+  # The trainer passes its policy's view; Alice ignores it.
+  shapes = jax.eval_shape(
+      functools.partial(cur.propose,
+                        policy=curricula.PolicyView(params=())),
+      state, jax.random.PRNGKey(1))
   assert shapes[0].shape == points.shape
   t_bob = jnp.full((NUM,), 7.0, jnp.float32)
   state3, metrics = update(state2, jax.random.PRNGKey(2), points,
-                           jnp.zeros((NUM,)), episode_steps=t_bob)
+                           curricula.Feedback(jnp.zeros((NUM,)),
+                                              episode_steps=t_bob))
   for name in ('alice/reward', 'alice/t_alice', 'alice/t_bob',
                'alice/zero_reward_fraction'):
     assert metrics[name].shape == () and np.isfinite(metrics[name])
@@ -165,7 +168,8 @@ def test_stop_at_once_or_never(stop_mean, expected_t):
         jax.jit(env.achieved_goal_of_start)(), points.shape), atol=1e-6)
   t_bob = jnp.arange(NUM, dtype=jnp.float32) * 3.0
   _, metrics = update(state, jax.random.PRNGKey(2), points,
-                      jnp.zeros((NUM,)), episode_steps=t_bob)
+                      curricula.Feedback(jnp.zeros((NUM,)),
+                                         episode_steps=t_bob))
   expected_r = np.maximum(0.0, np.asarray(t_bob) - expected_t).mean()
   assert float(metrics['alice/reward']) == pytest.approx(expected_r)
   assert float(metrics['alice/zero_reward_fraction']) == pytest.approx(
@@ -189,8 +193,9 @@ def test_alice_learns_against_synthetic_bob():
     k1, k2 = jax.random.split(key)
     pts, carry = cur.propose(carry, k1)
     t_b = synthetic_bob.bob_time(pts, goal, 0.3, 0.1, max_time)
-    carry, m = cur.update(carry, k2, pts, jnp.zeros((num,)),
-                          episode_steps=t_b)
+    carry, m = cur.update(carry, k2, pts,
+                          curricula.Feedback(jnp.zeros((num,)),
+                                             episode_steps=t_b))
     return carry, (m['alice/reward'], m['alice/zero_reward_fraction'])
 
   @jax.jit

@@ -168,7 +168,7 @@ def test_values_are_validated_before_compiling(tmp_path):
       (['--horizon', '-1'], 'horizon must be >= 0'),
       (['--optimizer.trpo.max_kl', '0'], 'max_kl must be > 0'),
       (['--r_min', '0.95'], 'need 0 <= r_min < r_max <= 1'),
-      (['--training.update_inputs', 'achieved'], 'set by the curriculum')):
+      (['--training.update_inputs', 'achieved'], 'update_inputs')):
     code, _, err = _launch('goalgan_point2d', *flags, '--run-dir',
                            str(tmp_path / 'run'))
     assert code != 0 and message in err, (flags, err)
@@ -239,6 +239,25 @@ def test_a_changed_flat_value_refuses_to_resume():
   with pytest.raises(UsageError, match=r'optimizer\.trpo\.max_kl 0\.01 -> '
                                        r'0\.02'):
     runner.check_resume(record, exp, record['preset'], options)
+
+
+def test_retired_fields_of_a_tree_record_are_dropped_on_resume():
+  """Run folders written before the typed feedback struct saved what the
+  curriculum was fed (training.update_inputs / propose_inputs): they still
+  resume, and still refuse a changed setting."""
+  preset = presets.PRESETS['learning_progress_point2d']
+  config = preset(physics='mjx')
+  saved = configs.to_json(config)
+  saved['training'].update(update_inputs=['returns_before'],
+                           propose_inputs=[])
+  assert configs.from_json(preset.config, saved) == config
+  record = {'preset': 'p', 'seeds': 1, 'seed': 0, 'config': saved}
+  exp = types.SimpleNamespace(config=config)
+  options = runner.RunOptions(iterations=10, seeds=1, base_seed=0)
+  assert runner.check_resume(record, exp, 'p', options) == []
+  saved['training']['gamma'] = 0.5
+  with pytest.raises(UsageError, match=r'training\.gamma 0\.5 -> '):
+    runner.check_resume(record, exp, 'p', options)
 
 
 def test_horizon_zero_is_resolved_once_to_the_task_default():

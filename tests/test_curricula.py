@@ -222,7 +222,7 @@ def test_goal_gan_jit_vmap_and_replay():
     goals, state = cur.propose(state, k_p1)
     empty_size = state.replay.size
     returns = _synthetic_returns(goals)
-    state, metrics = cur.update(state, k_up, goals, returns)
+    state, metrics = cur.update(state, k_up, goals, curricula.Feedback(returns))
     goals2, _ = cur.propose(state, k_p2)
     return goals, returns, empty_size, state, metrics, goals2
 
@@ -259,9 +259,9 @@ def test_goal_gan_label_modes():
                                 [0, 1, 0, 1, 0])
   lp = _small_goal_gan(label_mode='learning_progress')
   state = jax.eval_shape(lp.init, jax.random.PRNGKey(0), jnp.zeros((8, 2)))
-  with pytest.raises(ValueError):
+  with pytest.raises(ValueError, match='needs returns_before'):
     jax.eval_shape(lp.update, state, jax.random.PRNGKey(1), jnp.zeros((30, 2)),
-                   jnp.zeros(30))
+                   curricula.Feedback(jnp.zeros(30)))
   with pytest.raises(ValueError):
     curricula.make_goal_gan(LOW, HIGH, label_mode='nope')
   np.testing.assert_array_equal(
@@ -288,8 +288,8 @@ def test_uniform_jit_vmap():
   goals, state = jax.jit(jax.vmap(cur.propose))(state, _keys(1))
   assert goals.shape == (2, 40, 2) and _in_bounds(goals)
   assert not np.allclose(goals[0], goals[1])
-  state, m = jax.jit(jax.vmap(cur.update))(state, _keys(2), goals,
-                                           jnp.full((2, 40), 0.5))
+  state, m = jax.jit(jax.vmap(cur.update))(
+      state, _keys(2), goals, curricula.Feedback(jnp.full((2, 40), 0.5)))
   np.testing.assert_array_equal(m['frac_goid'], [1.0, 1.0])
   np.testing.assert_array_equal(state.step, [1, 1])
 
@@ -300,7 +300,8 @@ def test_rejection_oracle_with_estimator():
   estimator = lambda goals, key: _synthetic_returns(goals)
   state = jax.vmap(cur.init, in_axes=(0, None))(_keys(0), jnp.zeros((3, 2)))
   propose = jax.jit(jax.vmap(
-      functools.partial(cur.propose, estimate_returns=estimator)))
+      functools.partial(cur.propose, policy=curricula.PolicyView(
+          estimate_returns=estimator))))
   goals, state = propose(state, _keys(1))
   assert goals.shape == (2, 20, 2)
   for s in np.asarray(goals):
@@ -319,7 +320,8 @@ def test_rejection_oracle_nearest_neighbour_fallback():
   trained = jax.random.uniform(jax.random.PRNGKey(5), (2, 20, 2), minval=-5,
                                maxval=5)
   returns = jnp.tile(jnp.where(jnp.arange(20) < 10, 0.5, 0.0), (2, 1))
-  state, _ = jax.jit(jax.vmap(cur.update))(state, _keys(2), trained, returns)
+  state, _ = jax.jit(jax.vmap(cur.update))(state, _keys(2), trained,
+                                           curricula.Feedback(returns))
   goals, _ = propose(state, _keys(3))
   for s in range(2):
     d = np.linalg.norm(np.asarray(goals[s])[:, None] -
@@ -398,7 +400,9 @@ def test_sagg_riac_partition_under_jit_vmap():
       k_prop, k_roll, k_up = jax.random.split(k, 3)
       goals, s = cur.propose(s, k_prop)
       achieved, returns = _sagg_rollouts(goals, k_roll, radius)
-      s, metrics = cur.update(s, k_up, goals, returns, achieved=achieved)
+      s, metrics = cur.update(s, k_up, goals,
+                                curricula.Feedback(returns,
+                                                   achieved=achieved))
       return s, metrics, goals
     return jax.vmap(one)(state, key)
 
@@ -413,8 +417,9 @@ def test_sagg_riac_partition_under_jit_vmap():
       below_cap_seen |= int(one.num_regions) < max_regions
   assert below_cap_seen
   np.testing.assert_array_equal(state.num_regions, [max_regions] * 2)
-  with pytest.raises(TypeError):
-    cur.update(one, jax.random.PRNGKey(0), goals[0], jnp.zeros(40))
+  with pytest.raises(ValueError, match='SAGG-RIAC needs achieved'):
+    cur.update(one, jax.random.PRNGKey(0), goals[0],
+               curricula.Feedback(jnp.zeros(40)))
 
 
 def test_sagg_riac_modes_follow_interest():
@@ -452,3 +457,23 @@ def test_self_play_rewards():
                          50)
   np.testing.assert_array_equal(t, [4, 50, 50])
 
+
+
+def test_learning_progress_labels_come_from_before_and_after():
+  """The labels compare each goal's success before and after the policy
+  updates (the feedback's two fields), not the overall success rate."""
+  lp = _small_goal_gan(label_mode='learning_progress', lp_threshold=0.5)
+  goals = jax.random.uniform(jax.random.PRNGKey(3), (30, 2), minval=-1,
+                             maxval=1)
+  zeros, ones = jnp.zeros(30), jnp.ones(30)
+
+  @jax.jit
+  def frac_labelled(before, after):
+    state = lp.init(jax.random.PRNGKey(0), goals[:8])
+    feedback = curricula.Feedback(zeros, returns_before=before,
+                                  returns_after=after)
+    _, metrics = lp.update(state, jax.random.PRNGKey(1), goals, feedback)
+    return metrics['frac_labelled']
+
+  assert float(frac_labelled(zeros, ones)) == 1.0
+  assert float(frac_labelled(ones, ones)) == 0.0

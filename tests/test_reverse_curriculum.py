@@ -10,7 +10,7 @@ import pytest
 
 import envs
 from envs import point_maze
-from mjx_scales import sweep
+from mjx_scales import curricula, sweep
 from mjx_scales.curricula import brownian
 from train import goal_presets, presets, runner, start_plots
 
@@ -96,7 +96,8 @@ def test_select_good_starts_seed_the_next_expansion_and_fill_the_replay():
   np.testing.assert_allclose(starts, np.broadcast_to(goal, (6, 2)))
   starts = jp.arange(12.0).reshape(6, 2)
   returns = jp.array([0.0, 0.5, 1.0, 0.2, 0.05, 0.95])
-  state, metrics = cur.update(state, jax.random.PRNGKey(2), starts, returns)
+  state, metrics = cur.update(state, jax.random.PRNGKey(2), starts,
+                            curricula.Feedback(returns))
   good = np.array([False, True, False, True, False, False])
   np.testing.assert_array_equal(np.asarray(state.seed_valid), good)
   assert float(metrics['frac_good_new']) == pytest.approx(0.5)
@@ -109,14 +110,15 @@ def test_select_good_starts_seed_the_next_expansion_and_fill_the_replay():
   assert int(state.escape_level) == 0
   # Nothing good, mostly mastered: expand the mastered ones, escaping.
   state2, metrics = cur.update(state, jax.random.PRNGKey(4), starts,
-                               jp.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.95]))
+                               curricula.Feedback(
+                                   jp.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.95])))
   np.testing.assert_array_equal(np.asarray(state2.seed_valid),
                                 [True, False, False, True, False, True])
   assert float(metrics['escape']) == 1.0
   assert int(state2.escape_level) == 0  # no longer expansion configured
   # Nothing good, mostly out of reach: reseed from the replay of old goods.
   state3, metrics3 = cur.update(state, jax.random.PRNGKey(5), starts,
-                                jp.zeros(6))
+                                curricula.Feedback(jp.zeros(6)))
   assert float(metrics3['escape']) == 0.0
   assert bool(np.all(state3.seed_valid))
   stored = {tuple(r) for r in np.asarray(state.replay.goals[:3])}
@@ -138,7 +140,7 @@ def test_escape_climbs_to_longer_expansions_and_resets():
   firsts = []
   for returns in (jp.ones(6), jp.ones(6), jp.ones(6), jp.full(6, 0.5)):
     state, _ = cur.update(state, jax.random.PRNGKey(1), jp.ones((6, 2)),
-                          returns)
+                          curricula.Feedback(returns))
     new, _ = propose(state, jax.random.PRNGKey(2))
     firsts.append(float(new[0, 0]))
   # All mastered three times: 10 T_B, then 100 T_B (capped); a good start
@@ -159,7 +161,8 @@ def test_brownian_from_all_starts_selects_everything():
   state = cur.init(jax.random.PRNGKey(0), jp.zeros((1, 2)))
   starts = jp.arange(12.0).reshape(6, 2)
   state, metrics = cur.update(state, jax.random.PRNGKey(2), starts,
-                              jp.array([0.0, 0.5, 1.0, 0.2, 0.05, 0.95]))
+                              curricula.Feedback(
+                                  jp.array([0.0, 0.5, 1.0, 0.2, 0.05, 0.95])))
   assert bool(np.all(state.seed_valid))
   assert float(metrics['frac_good_new']) == pytest.approx(0.5)
   with pytest.raises(ValueError, match='select'):

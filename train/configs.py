@@ -9,6 +9,7 @@ config from it when a run is resumed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import enum
@@ -447,9 +448,22 @@ def is_flat_record(cls: type, data: Mapping[str, Any]) -> bool:
 
 def as_tree_data(cls: type, data: Mapping[str, Any]) -> Mapping[str, Any]:
   """Saved config data in the shape `cls` writes it: a flat record of a
-  config tree is read through its short forms; anything else is returned
-  as it is."""
-  return _nest_flat(cls, data) if is_flat_record(cls, data) else data
+  config tree is read through its short forms, and the fields the tree
+  lists in `RETIRED` (dotted paths of values an older version derived and
+  saved, never settings) are dropped."""
+  data = _nest_flat(cls, data) if is_flat_record(cls, data) else data
+  retired = getattr(cls, 'RETIRED', ())
+  if not retired:
+    return data
+  data = copy.deepcopy(dict(data))
+  for path in retired:
+    *groups, leaf = path.split('.')
+    node = data
+    for group in groups:
+      node = node.get(group) if isinstance(node, dict) else None
+    if isinstance(node, dict):
+      node.pop(leaf, None)
+  return data
 
 
 def _nest_flat(cls: type, data: Mapping[str, Any]) -> dict[str, Any]:

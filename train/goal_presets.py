@@ -84,9 +84,13 @@ class GoalCurriculum:
     _check_bounds(self.r_min, self.r_max)
 
   def build(self, env, horizon: int):
-    """(curriculum, update_inputs, propose_inputs) for `env`, whose
-    episodes last `horizon` steps."""
+    """The curriculum for `env`, whose episodes last `horizon` steps."""
     return make_curriculum(self, env, horizon)
+
+
+# What the curriculum's update and propose were fed, which run folders
+# before the typed feedback struct (curricula.Feedback) saved.
+RETIRED_TRAINING_FIELDS = ('training.update_inputs', 'training.propose_inputs')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +105,7 @@ class GoalExperiment(configs.EnvGroup):
       'curriculum': ('curriculum.method',),
       'normalize_obs': ('training.normalize_observations',),
       **on_policy.OPTIMIZER_SHORT_FORMS}
+  RETIRED: ClassVar[tuple[str, ...]] = RETIRED_TRAINING_FIELDS
 
   seed: int = 0
   iterations: int = 40
@@ -130,16 +135,10 @@ class GoalExperiment(configs.EnvGroup):
     self.curriculum.validate()
     check_batch(self, self.curriculum.num_goals, 'num_goals')
 
-  def validate_fed_inputs(self) -> None:
-    if self.training.update_inputs or self.training.propose_inputs:
-      raise ValueError('training.update_inputs and training.propose_inputs '
-                       'are set by the curriculum, not by hand')
-
 
 def check_batch(config, points: int, what: str) -> None:
   """The checks that tie the rollouts to the optimiser and curriculum."""
   training = config.training
-  config.validate_fed_inputs()
   if config.optimizer.ppo.num_minibatches > training.num_envs * max(
       training.horizon, 1):
     raise ValueError('ppo_minibatches exceeds the samples per iteration')
@@ -283,31 +282,29 @@ def make_env(config):
 
 
 def make_curriculum(curriculum: GoalCurriculum, env, horizon: int):
-  """The curriculum and the extra inputs its update/propose take."""
+  """The curriculum of a goal preset."""
   num = curriculum.num_goals
   low, high = env.goal_bounds()
   method = curriculum.method
   if method == 'uniform_feasible':
-    return curricula.make_uniform(env.sample_goals, num), (), ()
+    return curricula.make_uniform(env.sample_goals, num)
   if method == 'uniform':
-    return curricula.make_uniform(env.sample_goal_space, num), (), ()
+    return curricula.make_uniform(env.sample_goal_space, num)
   if method == 'rejection':
-    return curricula.make_rejection_oracle(env.sample_goals, num), (), (
-        'estimate_returns',)
+    return curricula.make_rejection_oracle(env.sample_goals, num)
   if method == 'self_play':
     # Alice starts where Bob does and proposes where she stops (A.3).
     from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
     return alice.make_alice(env, task_spaces.goal_space(env), num_points=num,
                             alice_horizon=curriculum.alice_horizon,
-                            reward_scale=1.0 / horizon), (
-                                'episode_steps',), ()
+                            reward_scale=1.0 / horizon)
   if method == 'sagg_riac':
     start = np.asarray(env.achieved_goal_of_start())
     return curricula.make_sagg_riac(
         low, high, num_goals=num, start=start,
-        reach_eps=env.goal_eps), ('achieved',), ()
+        reach_eps=env.goal_eps)
   label_mode = _GAN_LABEL_MODES[method]
-  gan = curricula.make_goal_gan(
+  return curricula.make_goal_gan(
       low, high, num_new=curriculum.num_new_goals,
       num_replay=num - curriculum.num_new_goals, r_min=curriculum.r_min,
       r_max=curriculum.r_max, goal_noise=curriculum.goal_noise,
@@ -316,9 +313,6 @@ def make_curriculum(curriculum: GoalCurriculum, env, horizon: int):
       generator_target=curriculum.gan_generator_target,
       replay_eps=curriculum.replay_eps or env.goal_eps,
       label_mode=label_mode)
-  update_inputs = ('returns_before',) if label_mode == 'learning_progress' \
-      else ()
-  return gan, update_inputs, ()
 
 
 def make_nets(config, env) -> networks.ActorCritic:
@@ -327,14 +321,10 @@ def make_nets(config, env) -> networks.ActorCritic:
 
 def trainer_parts(config, env):
   """(training, nets, optimizer, curriculum) of a goal or start config tree:
-  its library configs as they are, with the horizon resolved and the
-  curriculum's inputs filled in."""
+  its library configs as they are, with the horizon resolved."""
   training = trainer_lib.resolve_horizon(config.training, env)
   nets = config.networks.build(env)
-  curriculum, update_inputs, propose_inputs = config.curriculum.build(
-      env, training.horizon)
-  training = dataclasses.replace(training, update_inputs=update_inputs,
-                                 propose_inputs=propose_inputs)
+  curriculum = config.curriculum.build(env, training.horizon)
   return training, nets, config.optimizer.make(nets), curriculum
 
 

@@ -39,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from mjx_scales import ppo, task_spaces
+from mjx_scales import curricula, ppo, task_spaces
 from mjx_scales.curricula import alice as alice_lib
 from mjx_scales.curricula import synthetic_bob
 
@@ -84,8 +84,9 @@ def make_iteration(cur, goal, args):
     t_bob = synthetic_bob.bob_time(points, goal, radius, args.bob_speed,
                                    args.bob_horizon)
     returns = synthetic_bob.bob_success(points, goal, radius)
-    state, metrics = cur.update(state, update_key, points, returns,
-                                episode_steps=t_bob)
+    state, metrics = cur.update(
+        state, update_key, points,
+        curricula.Feedback(returns, episode_steps=t_bob))
     dist = synthetic_bob.distance(points, goal)
     metrics.update({
         'dist_mean': jnp.mean(dist), 'dist_median': jnp.median(dist),

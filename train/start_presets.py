@@ -213,8 +213,8 @@ def eval_starts(env, num: int) -> np.ndarray:
 
 
 def make_curriculum(curriculum: StartCurriculum, env, space, horizon: int):
-  """(curriculum, update_inputs, propose_inputs) for a start preset whose
-  episodes last `horizon` steps."""
+  """The curriculum of a start preset whose episodes last `horizon`
+  steps."""
   num = curriculum.num_starts
   method = curriculum.method
   if method in ('brownian', 'brownian_all'):
@@ -233,20 +233,18 @@ def make_curriculum(curriculum: StartCurriculum, env, space, horizon: int):
         num_old=curriculum.num_old_starts,
         replay_capacity=curriculum.replay_capacity,
         select='good' if method == 'brownian' else 'all',
-        r_min=curriculum.r_min, r_max=curriculum.r_max), (), ()
+        r_min=curriculum.r_min, r_max=curriculum.r_max)
   if method == 'uniform':
-    return curricula.make_uniform(rho0_sampler(env), num), (), ()
+    return curricula.make_uniform(rho0_sampler(env), num)
   if method == 'rejection':
     return curricula.make_rejection_oracle(
         rho0_sampler(env), num, num_candidates=curriculum.oracle_candidates,
-        r_min=curriculum.r_min, r_max=curriculum.r_max), (), (
-            'estimate_returns',)
+        r_min=curriculum.r_min, r_max=curriculum.r_max)
   # Asymmetric self-play: Alice starts at s_g and proposes where she stops.
   from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel
   return alice.make_alice(env, space, num_points=num,
                           alice_horizon=curriculum.alice_horizon,
-                          reward_scale=1.0 / horizon), (
-                              'episode_steps',), ()
+                          reward_scale=1.0 / horizon)
 
 
 def build_experiment(config: StartExperiment, name: str = '') -> Experiment:
@@ -256,10 +254,8 @@ def build_experiment(config: StartExperiment, name: str = '') -> Experiment:
       env, config.env.num_eval_starts))
   training = trainer_lib.resolve_horizon(config.training, env)
   nets = config.networks.build(env)
-  curriculum, update_inputs, propose_inputs = make_curriculum(
-      config.curriculum, env, space, training.horizon)
-  training = dataclasses.replace(training, update_inputs=update_inputs,
-                                 propose_inputs=propose_inputs)
+  curriculum = make_curriculum(config.curriculum, env, space,
+                               training.horizon)
   trainer = goal_training.make_goal_trainer(
       env, nets, config.optimizer.make(nets), curriculum, training, space)
   return Experiment(

@@ -2,6 +2,9 @@
 
 from mjx_scales.curricula.base import Curriculum
 from mjx_scales.curricula.base import CurriculumState
+from mjx_scales.curricula.base import Feedback
+from mjx_scales.curricula.base import NO_POLICY
+from mjx_scales.curricula.base import PolicyView
 from mjx_scales.curricula.goal_gan import GoalGanState
 from mjx_scales.curricula.goal_gan import make_goal_gan
 from mjx_scales.curricula.goal_replay import GoalReplayState
@@ -22,6 +25,9 @@ from mjx_scales.curricula.simple import make_uniform
 __all__ = [
     'Curriculum',
     'CurriculumState',
+    'Feedback',
+    'NO_POLICY',
+    'PolicyView',
     'GoalGanState',
     'make_goal_gan',
     'GoalReplayState',

@@ -23,8 +23,8 @@ curriculum state):
 The env's termination and reward are ignored for her: only STOP or the
 horizon end her episode.
 
-Use with `GoalTrainingConfig(update_inputs=('episode_steps',))`; the trainer
-must train Bob on exactly the points `propose` returned.
+Its update reads Bob's episode lengths (`Feedback.episode_steps`); the
+trainer must train Bob on exactly the points `propose` returned.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from flax import struct
 
 from mjx_scales import agent, networks, ppo, rollout
 from mjx_scales.curricula import labels as labels_lib
-from mjx_scales.curricula.base import Curriculum
+from mjx_scales.curricula.base import Curriculum, Feedback, NO_POLICY, require
 from mjx_scales.curricula.self_play import alice_reward
 
 # Alice's PPO (the thesis gives none): 10 epochs of 4 minibatches, the
@@ -142,8 +142,9 @@ def make_alice(env, space, *, num_points: int, alice_horizon: int,
 
   Returns:
     A Curriculum: init(key, bootstrap) ignores bootstrap; propose(state,
-    key, **unused) -> (points [num_points, d], state); update(state, key,
-    points, returns, *, episode_steps [num_points]) -> (state, metrics).
+    key) -> (points [num_points, d], state); update(state, key, points,
+    feedback) -> (state, metrics) reads `feedback.episode_steps`
+    [num_points].
   """
   ppo_config = ppo_config or ALICE_PPO
   obs_fn = obs_fn or (lambda state: state.obs)
@@ -207,13 +208,16 @@ def make_alice(env, space, *, num_points: int, alice_horizon: int,
         jax.eval_shape(run, params, jax.random.PRNGKey(0)))
     return AliceState(params, optimizer.init(params), episodes)
 
-  def propose(state: AliceState, key, **unused):
-    del unused  # e.g. policy_params: Alice has her own policy.
+  def propose(state: AliceState, key, policy=NO_POLICY):
+    del policy  # Alice has her own policy.
     episodes = run(state.params, key)
     return episodes.points, state.replace(episodes=episodes)
 
-  def update(state: AliceState, key, points, returns, *, episode_steps):
+  def update(state: AliceState, key, points, feedback: Feedback):
     del points  # The stored episodes hold them (the trainer trains on them).
+    returns = feedback.returns
+    episode_steps = require(feedback.episode_steps, 'episode_steps',
+                            'asymmetric self-play')
     episodes = state.episodes
     t_bob = episode_steps.astype(jnp.float32)
     traj = alice_trajectory(episodes, t_bob, reward_scale)

@@ -37,7 +37,7 @@ from envs import base as env_base
 from mjx_scales import sweep
 from mjx_scales.curricula import goal_replay
 from mjx_scales.curricula import labels as labels_lib
-from mjx_scales.curricula.base import Curriculum
+from mjx_scales.curricula.base import Curriculum, Feedback, NO_POLICY
 
 # sample_nearby(key, seeds [S, nq], seed_valid [S], num_out)
 #   -> (starts [num_out, nq], valid [num_out])
@@ -216,7 +216,8 @@ def make_brownian(sample_nearby: SampleNearby, *,
 
   expansions = (sample_nearby, *escape_nearby)
 
-  def propose(state, key):
+  def propose(state, key, policy=NO_POLICY):
+    del policy
     new_key, old_key = jax.random.split(key)
     # sweep.switch: in a seed sweep, an escape expansion runs only when a
     # seed needs it (lax.switch would run them all for every seed).
@@ -228,7 +229,8 @@ def make_brownian(sample_nearby: SampleNearby, *,
     old, _ = goal_replay.sample(state.replay, old_key, num_old)
     return jnp.concatenate([new, old]), state
 
-  def update(state, key, starts, returns):
+  def update(state, key, starts, feedback: Feedback):
+    returns = feedback.returns
     is_good = (returns > r_min) & (returns < r_max)
     keep = is_good if select == 'good' else jnp.ones(returns.shape, bool)
     mastered = returns >= r_max

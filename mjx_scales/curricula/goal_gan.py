@@ -32,7 +32,7 @@ from flax import struct
 from mjx_scales.curricula import goal_replay
 from mjx_scales.curricula import labels as labels_lib
 from mjx_scales.curricula import lsgan
-from mjx_scales.curricula.base import Curriculum
+from mjx_scales.curricula.base import Curriculum, Feedback, NO_POLICY, require
 
 LABEL_MODES = ('goid', 'fit_all', 'learning_progress')
 REPLAY_FILTERS = ('not_low', 'goid', 'all')
@@ -104,8 +104,9 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
       0; the original code's generator loss used 1, docs/reference-facts.md).
 
   Returns:
-    A Curriculum proposing [num_new + num_replay, d] goals. Its update takes
-    `returns_before=` [B] in 'learning_progress' mode.
+    A Curriculum proposing [num_new + num_replay, d] goals. In
+    'learning_progress' mode its update reads the feedback's
+    `returns_before` and `returns_after`.
   """
   if label_mode not in LABEL_MODES:
     raise ValueError(f'label_mode {label_mode!r} not in {LABEL_MODES}')
@@ -126,14 +127,20 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
                         replay=goal_replay.init(replay_capacity,
                                                 config.goal_dim))
 
-  def propose(state, key):
+  def propose(state, key, policy=NO_POLICY):
+    del policy
     k_gan, k_replay = jax.random.split(key)
     fresh = lsgan.sample_goals(state.gan, k_gan, num_goals, goal_noise)
     old, valid = goal_replay.sample(state.replay, k_replay, num_replay)
     old = jnp.where(valid[:, None], old, fresh[num_new:])
     return jnp.concatenate([fresh[:num_new], old], axis=0), state
 
-  def update(state, key, goals, returns, *, returns_before=None):
+  def update(state, key, goals, feedback: Feedback):
+    returns, returns_before = feedback.returns, None
+    if label_mode == 'learning_progress':
+      who = 'Goal GAN with learning-progress labels'
+      returns_before = require(feedback.returns_before, 'returns_before', who)
+      returns = require(feedback.returns_after, 'returns_after', who)
     y = _labels(label_mode, returns, returns_before, r_min, r_max,
                 lp_threshold)
     gan, losses = lsgan.train_gan(state.gan, key, goals, y, gan_iterations)

@@ -37,7 +37,7 @@ import numpy as np
 from flax import struct
 
 from mjx_scales.curricula import labels as labels_lib
-from mjx_scales.curricula.base import Curriculum
+from mjx_scales.curricula.base import Curriculum, Feedback, NO_POLICY, require
 
 
 @struct.dataclass
@@ -365,11 +365,14 @@ def make_sagg_riac(goal_low, goal_high, *, num_goals: int = 300,
     del key, bootstrap
     return init_regions(spec)
 
-  def propose(state, key):
+  def propose(state, key, policy=NO_POLICY):
+    del policy
     return self_generate(state, key, spec, num_goals, mode_probs,
                          mode3_std), state
 
-  def update(state, key, goals, returns, *, achieved):
+  def update(state, key, goals, feedback: Feedback):
+    returns = feedback.returns
+    achieved = require(feedback.achieved, 'achieved', 'SAGG-RIAC')
     comp = competence(goals, achieved, start, threshold=competence_threshold,
                       reach_eps=reach_eps, floor=competence_floor)
     # Per rollout: UpdateRegions(y_f, 0) then UpdateRegions(y_g, Gamma).

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from mjx_scales.curricula import labels as labels_lib
-from mjx_scales.curricula.base import Curriculum
+from mjx_scales.curricula.base import Curriculum, Feedback, NO_POLICY
 
 # sampler(key, num) -> [num, d] goals.
 Sampler = Callable[[jax.Array, int], jax.Array]
@@ -63,13 +63,14 @@ def make_uniform(sampler: Sampler, num_goals: int = 300, *,
     del key, bootstrap
     return UniformState(step=jnp.zeros((), jnp.int32))
 
-  def propose(state, key):
+  def propose(state, key, policy=NO_POLICY):
+    del policy
     return sampler(key, num_goals), state
 
-  def update(state, key, goals, returns):
+  def update(state, key, goals, feedback: Feedback):
     del key, goals
     return (state.replace(step=state.step + 1),
-            labels_lib.difficulty_metrics(returns, r_min, r_max))
+            labels_lib.difficulty_metrics(feedback.returns, r_min, r_max))
 
   return Curriculum(init=init, propose=propose, update=update)
 
@@ -125,7 +126,8 @@ def make_rejection_oracle(feasible_sampler: Sampler, num_goals: int = 300, *,
   which only the trainer can measure, so there are two ways to get it:
 
   * Faithful: pass a jittable `estimate_returns(goals, key) -> [N]` (at
-    construction, or per call as `propose(state, key, estimate_returns=f)`,
+    construction, or per call as `propose(state, key, PolicyView(
+    estimate_returns=f))`,
     e.g. a closure over the current policy parameters doing fresh rollouts).
     This is the oracle of the thesis, "orders of magnitude more expensive in
     terms of labeling".
@@ -147,7 +149,7 @@ def make_rejection_oracle(feasible_sampler: Sampler, num_goals: int = 300, *,
     nn_radius: neighbour radius of the fallback (the env's eps is natural).
 
   Returns:
-    A Curriculum whose propose accepts `estimate_returns=`.
+    A Curriculum whose propose uses `policy.estimate_returns` when given.
   """
   num_candidates = num_candidates or 10 * num_goals
   default_estimator = estimate_returns
@@ -159,8 +161,8 @@ def make_rejection_oracle(feasible_sampler: Sampler, num_goals: int = 300, *,
                           returns=jnp.zeros((num_goals,), jnp.float32),
                           has_history=jnp.zeros((), bool))
 
-  def propose(state, key, *, estimate_returns=None):
-    estimator = estimate_returns or default_estimator
+  def propose(state, key, policy=NO_POLICY):
+    estimator = policy.estimate_returns or default_estimator
     k_cand, k_eval, k_pick = jax.random.split(key, 3)
     candidates = feasible_sampler(k_cand, num_candidates)
     if estimator is not None:
@@ -171,8 +173,9 @@ def make_rejection_oracle(feasible_sampler: Sampler, num_goals: int = 300, *,
     in_goid = known & (labels_lib.goid_labels(returns, r_min, r_max) > 0)
     return _pick_goid(k_pick, candidates, in_goid, num_goals), state
 
-  def update(state, key, goals, returns):
+  def update(state, key, goals, feedback: Feedback):
     del key
+    returns = feedback.returns
     metrics = labels_lib.difficulty_metrics(returns, r_min, r_max)
     if goals.shape[0] != state.goals.shape[0]:
       raise ValueError(f'expected {state.goals.shape[0]} goals, got '
