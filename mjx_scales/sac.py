@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import flax.linen as nn
 import jax
@@ -38,6 +38,9 @@ class SACConfig:
   # feeding on its own targets. Infinite: no clip, Haarnoja et al.'s SAC.
   min_return: float = -math.inf
   clip_return: float = math.inf
+  # The fields where an infinity is a setting (no bound), not an error: a
+  # config record writes it as 'inf' / '-inf' (train/configs.py).
+  UNBOUNDED: ClassVar[tuple[str, ...]] = ('min_return', 'clip_return')
 
 
 class TanhGaussianNet(nn.Module):

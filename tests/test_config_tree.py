@@ -14,7 +14,7 @@ import pytest
 
 from mjx_scales import goal_training, ppo, trainer, trpo
 from train import cli, configs, goal_presets, presets, registry, runner
-from train import hippo_presets, skill_presets, start_presets
+from train import her_presets, hippo_presets, skill_presets, start_presets
 from train.errors import UsageError
 
 FLAT_RUN = (pathlib.Path(__file__).parent / 'fixtures' /
@@ -96,9 +96,10 @@ def test_the_converted_families_are_instances_of_one_tree_each():
   assert kinds == {goal_presets.GoalExperiment,
                    start_presets.StartExperiment,
                    skill_presets.SkillExperiment,
-                   hippo_presets.HiPPOExperiment}
-  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43.
-  assert len(names) == 74 + 19 + 5 + 43
+                   hippo_presets.HiPPOExperiment,
+                   her_presets.HERExperiment}
+  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43, HER 41.
+  assert len(names) == 74 + 19 + 5 + 43 + 41
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)
@@ -276,3 +277,127 @@ def test_a_flat_checkpoint_stamp_is_read_onto_the_tree():
   with pytest.raises(UsageError, match=r'optimizer\.trpo\.max_kl'):
     runner._check_stamp(types.SimpleNamespace(stamp=lambda step: edited),  # pylint: disable=protected-access
                         70, stamp, type(config))
+
+
+# ------------------------------------------------ the off-policy families
+
+_FLAT_CONFIGS = json.loads((pathlib.Path(__file__).parent / 'golden' /
+                            'flat_configs.json').read_text())
+
+
+def _flat_run_record(name):
+  """config.json of a run of preset `name` made by the flat presets (the
+  last flat record of its config, tests/golden/flat_configs.json)."""
+  return {'preset': name, 'config': dict(_FLAT_CONFIGS[name]), 'seed': 0,
+          'seeds': 1}
+
+
+@pytest.mark.parametrize('name', ['goalgail_four_rooms', 'bc_block_pusher',
+                                  'goalgail_noisy_expert_fetch_stack_two'])
+def test_a_flat_run_folder_of_the_off_policy_families_resumes_on_the_tree(
+    name):
+  record = _flat_run_record(name)
+  preset = presets.PRESETS[name]
+  assert configs.is_flat_record(type(preset.config), record['config'])
+  config = configs.from_json(preset.config, record['config'])
+  for key, value in record['config'].items():
+    for path in configs.resolve_key(type(config), key):
+      assert configs.to_json(configs.get_path(config, path)) == value, (
+          key, path)
+  assert config == preset(physics=record['config']['physics'])
+  exp = types.SimpleNamespace(config=config)
+  options = runner.RunOptions(iterations=1, seeds=1, base_seed=0)
+  warnings = runner.check_resume(record, exp, name, options)
+  assert len(warnings) == 1 and 'predates the config tree' in warnings[0]
+  # A changed old value still refuses.
+  edited = dict(record, config=dict(record['config'], learning_rate=0.5))
+  with pytest.raises(UsageError, match=r'actor_learning_rate 0\.5 -> '):
+    runner.check_resume(edited, exp, name, options)
+
+
+def test_her_learning_rate_and_gamma_set_every_learner_they_fed():
+  config = configs.apply_overrides(
+      presets.PRESETS['her_four_rooms'].config,
+      {'learning_rate': '3e-4', 'gamma': '0', 'expert_batch': '32',
+       'horizon': '50', 'normalize_obs': 'false'}, 'her_four_rooms')
+  opt = config.optimizer
+  assert (opt.ddpg.actor_learning_rate, opt.ddpg.critic_learning_rate,
+          opt.sac.learning_rate, opt.bc.learning_rate) == (3e-4,) * 4
+  assert opt.ddpg.gamma == opt.sac.gamma == 0.0
+  assert config.training.expert_batch == opt.bc.batch_size == 32
+  assert config.training.horizon == opt.bc.horizon == 50
+  assert not (config.training.normalize_observations
+              or opt.bc.normalize_observations)
+  # The discriminator's own rate is not the learners'.
+  assert config.discriminator.learning_rate == 1e-4
+  assert configs.resolve_key(type(config), 'discriminator_learning_rate') == (
+      'discriminator.learning_rate',)
+
+
+def test_her_resolves_its_zeros_as_the_flat_config_did():
+  base = presets.PRESETS['bc_four_rooms'](cycles=3, updates_per_cycle=7)
+  bc = her_presets.bc_config(base, 300)
+  assert (bc.horizon, bc.updates_per_iteration) == (300, 21)
+  assert her_presets.bc_config(
+      configs.replace_keys(base, {'optimizer.bc.updates_per_iteration': 5}),
+      300).updates_per_iteration == 5
+  # gamma 0 is 1 - 1/horizon.
+  assert her_presets._gamma(0.0, 300) == 1.0 - 1.0 / 300  # pylint: disable=protected-access
+  assert her_presets._gamma(0.98, 300) == 0.98  # pylint: disable=protected-access
+
+
+def test_sacs_unbounded_targets_are_a_setting_written_as_json_strings():
+  config = presets.PRESETS['her_four_rooms'](learner='sac')
+  assert config.optimizer.sac.min_return == -float('inf')
+  assert configs.non_finite_fields(config) == []
+  text = json.dumps(configs.to_json(config), allow_nan=False)
+  data = json.loads(text)
+  assert (data['optimizer']['sac']['min_return'],
+          data['optimizer']['sac']['clip_return']) == ('-inf', 'inf')
+  assert configs.from_json(config, data) == config
+  assert configs.from_json(type(config), data) == config
+  rows = {flag: default for flag, _, default in configs.describe(config)}
+  assert rows['--optimizer.sac.min_return'] == '-inf'
+  # A finite bound from the command line, and back to none.
+  bounded = configs.apply_overrides(
+      config, {'optimizer.sac.clip_return': '50'}, 'her_four_rooms')
+  assert bounded.optimizer.sac.clip_return == 50.0
+  assert configs.apply_overrides(
+      bounded, {'optimizer.sac.clip_return': 'inf'},
+      'her_four_rooms').optimizer.sac.clip_return == float('inf')
+  # An infinity anywhere else, or a NaN even there, means nothing.
+  for key in ('optimizer.sac.learning_rate', 'optimizer.sac.min_return'):
+    bad = configs.apply_overrides(config, {key: 'nan'}, 'her_four_rooms')
+    assert [k for k, _ in configs.non_finite_fields(bad)] == [key]
+  bad = configs.apply_overrides(config, {'optimizer.ddpg.clip_return': 'inf'},
+                                'her_four_rooms')
+  assert [k for k, _ in configs.non_finite_fields(bad)] == [
+      'optimizer.ddpg.clip_return']
+
+
+def test_a_bad_her_key_or_value_is_one_line_before_compiling(tmp_path):
+  for flags, message in (
+      (['--optimizer.ddpg.gama', '0.9'], 'did you mean --optimizer.ddpg.gamma'),
+      (['--learning_rate', 'fast'], '--learning_rate expects a float'),
+      (['--optimizer.sac.learning_rate', 'inf'], 'must be finite'),
+      (['--learner', 'sac', '--num_demos', '2'], 'DDPG learner only'),
+      (['--gamma', '1'], 'gamma must be in [0, 1)')):
+    code, _, err = _launch('her_four_rooms', *flags, '--run-dir',
+                           str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+
+
+def test_her_help_shows_the_tree_and_the_old_names():
+  code, out, _ = _launch('goalgail_four_rooms', '--help')
+  assert code == 0
+  for section in ('optimizer group:', 'training group:', 'demos group:',
+                  'discriminator group:', 'short forms'):
+    assert section in out, section
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--learning_rate '))
+  assert '--optimizer.sac.learning_rate' in line
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--training.gail_weight '))
+  assert line.split()[-1] == '0.1'

@@ -4,7 +4,6 @@ Fig. 4.6's discriminator map drawn from that run's folder."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import jax
@@ -14,7 +13,7 @@ import pytest
 
 import envs
 from mjx_scales import discriminator, normalizer, replay
-from train import her_presets, presets
+from train import configs, her_presets, presets
 
 TASKS = {'block_pusher': 'b', 'fetch_pick_place': 'c', 'fetch_stack_two': 'd'}
 METHODS = ('her', 'bc_her', 'gail', 'goalgail', 'bc', 'bc_no_relabel')
@@ -28,28 +27,34 @@ def test_robot_presets_follow_chapter_4_5(task):
     cls = presets.PRESETS[name]
     config = cls()
     config.validate()
+    training = config.training
     assert config.task == task, name
     assert 'ch.' in cls.thesis_ref, name
     # Each curve of Figs. 4.3-4.4 is its task's panel.
     assert f'4.{"4" if "bc" in method else "3"}{TASKS[task]}' in (
         cls.thesis_ref), (name, cls.thesis_ref)
     # "All the results use 20 demonstrations" (ch. 4.5).
-    assert config.num_demos == (0 if method == 'her' else 20), name
+    assert config.demos.num_demos == (0 if method == 'her' else 20), name
     # The task's own episode length, and a replay of 1e6 transitions.
-    assert config.horizon == 0
-    assert 1_000_000 <= config.replay_episodes * horizon < 1_000_000 + horizon
-    if config.learner == 'ddpg':
-      assert (config.updates_per_cycle, config.discriminator_updates) == (
+    assert training.horizon == 0 and config.optimizer.bc.horizon == 0
+    assert 1_000_000 <= training.replay_episodes * horizon < (
+        1_000_000 + horizon)
+    if config.optimizer.learner == 'ddpg':
+      assert (training.updates_per_cycle, training.discriminator_updates) == (
           40, 20), name
     else:  # pure BC: 10 x 10k Adam steps, as in the four rooms
-      assert config.cycles * config.updates_per_cycle * config.iterations \
-          == 100_000
+      steps = her_presets.bc_config(config, horizon).updates_per_iteration
+      assert steps == training.cycles * training.updates_per_cycle
+      assert steps * config.iterations == 100_000
   gg = presets.PRESETS[f'goalgail_{task}']()
-  assert gg.gail_weight == 0.1 and gg.state_only and gg.future_p == 0.8
-  assert presets.PRESETS[f'gail_{task}']().future_p == 0.0
-  assert presets.PRESETS[f'bc_her_{task}']().bc_weight == 1.0
-  assert not presets.PRESETS[f'bc_no_relabel_{task}']().expert_relabel
-  assert presets.PRESETS[f'bc_{task}']().expert_relabel
+  assert (gg.training.gail_weight == 0.1 and gg.discriminator.use_next_state
+          and gg.training.future_p == 0.8)
+  assert presets.PRESETS[f'gail_{task}']().training.future_p == 0.0
+  assert presets.PRESETS[f'bc_her_{task}']().training.bc_weight == 1.0
+  no_relabel = presets.PRESETS[f'bc_no_relabel_{task}']()
+  assert not no_relabel.training.expert_relabel
+  assert not no_relabel.optimizer.bc.expert_relabel
+  assert presets.PRESETS[f'bc_{task}']().optimizer.bc.expert_relabel
   assert f'bc_her_q_filter_{task}' not in presets.PRESETS
 
 
@@ -161,10 +166,11 @@ def test_fig_4_4_relabelling_ablations_exist_on_every_task():
     for method in ('bc_her', 'goalgail', 'bc'):
       with_relabel = presets.PRESETS[f'{method}_{task}']()
       without = presets.PRESETS[f'{method}_no_relabel_{task}']()
-      assert with_relabel.expert_relabel and not without.expert_relabel
+      assert (with_relabel.training.expert_relabel
+              and not without.training.expert_relabel)
       # The ablation changes nothing else.
-      as_dict = lambda c: dict(dataclasses.asdict(c), expert_relabel=None)
-      assert as_dict(without) == as_dict(with_relabel), (method, task)
+      assert configs.replace_keys(without, {'expert_relabel': True}) == (
+          with_relabel), (method, task)
 
 
 _SMALL_HER = dict(num_envs=2, horizon=20, cycles=2, updates_per_cycle=3,
@@ -174,12 +180,11 @@ _SMALL_HER = dict(num_envs=2, horizon=20, cycles=2, updates_per_cycle=3,
 
 @pytest.mark.parametrize('method', ['goalgail', 'bc'])
 def test_fig_4_5_noise_levels_train_as_one_program(method):
-  config = dataclasses.replace(
-      presets.PRESETS[f'{method}_noisy_expert_four_rooms'](), **(
+  config = presets.PRESETS[f'{method}_noisy_expert_four_rooms'](**(
           _SMALL_HER if method == 'goalgail' else dict(
               updates_per_cycle=3, cycles=2, expert_batch=8,
               num_eval_goals=8)))
-  levels = list(zip(config.demo_noise_sweep, config.demo_random_eps_sweep))
+  levels = list(zip(config.demos.noise_sweep, config.demos.random_eps_sweep))
   assert levels[0] == (0.0, 0.0) and len(levels) == 4
   exp = presets.build_experiment(config)
   labels = her_presets.noise_sweep_labels(config)
@@ -196,4 +201,4 @@ def test_fig_4_5_noise_levels_train_as_one_program(method):
   for label in labels:
     assert 0.0 <= float(metrics[f'coverage/{label}']) <= 1.0
   with pytest.raises(ValueError, match='one entry per run'):
-    dataclasses.replace(config, demo_random_eps_sweep=(0.0,)).validate()
+    configs.replace_keys(config, {'demo_random_eps_sweep': (0.0,)}).validate()

@@ -244,8 +244,8 @@ def test_her_sweep_compiles_once_fills_the_ring_and_keeps_state_fixed():
 
 def test_her_rejects_a_dense_reward_and_a_goal_free_task():
   from mjx_scales import her_training
-  from train import her_presets
-  config = her_presets.HERGoalReach(**_TINY_HER)
+  from train import her_presets, presets
+  config = presets.PRESETS['her_four_rooms'](**_TINY_HER)
   learner = None  # checked before the learner is used
   with pytest.raises(ValueError, match='reward=indicator'):
     her_training.make_her_trainer(envs.make('point_2d', reward='l2'),
@@ -255,7 +255,7 @@ def test_her_rejects_a_dense_reward_and_a_goal_free_task():
     her_training.make_her_trainer(_GoalFree(), learner,
                                   her_presets.training_config(config, 30))
   with pytest.raises(ValueError, match='future_p'):
-    her_presets.HERGoalReach(future_p=1.5).validate()
+    presets.PRESETS['her_four_rooms'](future_p=1.5).validate()
 
 
 class _GoalFree:
@@ -565,23 +565,29 @@ def test_goalgail_trains_its_discriminator_inside_the_epoch():
   assert 'bc_weight' not in metrics  # Algorithm 7 clones nothing
   with pytest.raises(ValueError, match='needs demonstrations'):
     presets.PRESETS['goalgail_four_rooms'](num_demos=0).validate()
-  assert presets.PRESETS['gail_four_rooms']().future_p == 0.0
+  assert presets.PRESETS['gail_four_rooms']().training.future_p == 0.0
 
 
 def test_her_presets_keep_goalgails_settings_from_reference_facts():
   from mjx_scales import discriminator
   from train import presets
   her = presets.PRESETS['her_four_rooms']()
-  assert (her.task, her.cycles, her.updates_per_cycle, her.batch_size,
-          her.hidden, her.future_p, her.action_noise, her.target_rate) == (
+  training = her.training
+  assert (her.task, training.cycles, training.updates_per_cycle,
+          training.batch_size, her.networks.hidden, training.future_p,
+          her.optimizer.action_noise, her.optimizer.ddpg.target_rate) == (
               'point_four_rooms', 50, 200, 256, (256, 256), 0.8, 0.15, 0.05)
-  assert her.num_demos == 0 and her.gail_weight == 0 and her.bc_weight == 0
+  assert her.demos.num_demos == 0 and training.gail_weight == 0
+  assert training.bc_weight == 0
   for name in ('bc_her_four_rooms', 'goalgail_four_rooms', 'gail_four_rooms'):
     config = presets.PRESETS[name]()
-    assert config.num_demos == 20 and config.expert_batch == 96, name
+    assert config.demos.num_demos == 20, name
+    assert config.training.expert_batch == 96, name
+    assert config.optimizer.bc.batch_size == 96, name
   goalgail = presets.PRESETS['goalgail_four_rooms']()
-  assert goalgail.gail_weight == 0.1 and goalgail.state_only
-  assert goalgail.discriminator_updates == 100
+  assert goalgail.training.gail_weight == 0.1
+  assert goalgail.discriminator.use_next_state
+  assert goalgail.training.discriminator_updates == 100
   disc = discriminator.DiscriminatorConfig()
   assert (disc.hidden, disc.activation, disc.gradient_penalty,
           disc.input_noise) == ((256, 256), 'tanh', 10.0, 0.15)

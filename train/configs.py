@@ -310,9 +310,21 @@ def replace_dotted(config: Any, values: Mapping[str, Any]) -> Any:
   return dataclasses.replace(config, **direct) if direct else config
 
 
+# An infinite float in saved config data: JSON has no infinity, so a bound
+# that is "none" (sac.SACConfig's min_return and clip_return) is written as
+# one of these strings and read back as the float.
+_INFINITIES = {'inf': math.inf, '-inf': -math.inf}
+
+
+def unbounded_fields(cls: type) -> tuple[str, ...]:
+  """The fields of config class `cls` where an infinity is a setting (no
+  bound), declared as `UNBOUNDED: ClassVar[tuple[str, ...]]`."""
+  return tuple(getattr(cls, 'UNBOUNDED', ()))
+
+
 def to_json(value: Any) -> Any:
   """A config (or field value) as JSON-native data: dataclasses become dicts,
-  tuples lists, enums their names."""
+  tuples lists, enums their names, infinite floats 'inf' or '-inf'."""
   if dataclasses.is_dataclass(value) and not isinstance(value, type):
     return {f.name: to_json(getattr(value, f.name))
             for f in dataclasses.fields(value)}
@@ -322,6 +334,8 @@ def to_json(value: Any) -> Any:
     return value.name
   if isinstance(value, Mapping):
     return {str(k): to_json(v) for k, v in value.items()}
+  if isinstance(value, float) and math.isinf(value):
+    return 'inf' if value > 0 else '-inf'
   if value is None or isinstance(value, (bool, int, float, str)):
     return value
   # numpy scalars and the like: JSON has no better spelling.
@@ -351,6 +365,8 @@ def _from_json_value(data: Any, tp: Any, where: str) -> Any:
     return tuple(items) if origin is tuple else items
   if tp is float and isinstance(data, int) and not isinstance(data, bool):
     return float(data)
+  if tp is float and isinstance(data, str) and data in _INFINITIES:
+    return _INFINITIES[data]
   if isinstance(tp, type) and issubclass(tp, enum.Enum):
     if not isinstance(data, str) or data not in tp.__members__:
       raise _saved_type_error(where, tp, data)
@@ -385,14 +401,19 @@ def _saved_type_error(where: str, tp: Any, data: Any) -> UsageError:
 
 def non_finite_fields(config: Any) -> list[tuple[str, Any]]:
   """(dotted key, value) of each float field (or list item) that is NaN or
-  infinite: no numeric setting means anything there."""
+  infinite: no numeric setting means anything there, but for an infinity in
+  a field its config declares unbounded (`unbounded_fields`)."""
   out = []
+  unbounded = unbounded_fields(type(config))
   for f in dataclasses.fields(config):
     value = getattr(config, f.name)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
       out += [(f'{f.name}.{k}', v) for k, v in non_finite_fields(value)]
       continue
     items = value if isinstance(value, (tuple, list)) else (value,)
+    if f.name in unbounded:
+      items = [v for v in items if not (isinstance(v, float)
+                                        and math.isinf(v))]
     if any(isinstance(v, float) and not math.isfinite(v) for v in items):
       out.append((f.name, value))
   return out

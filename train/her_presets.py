@@ -3,9 +3,15 @@
 HER is the baseline every goalGAIL curve of Fig. 4.3 is measured against,
 and the learner goalGAIL adds its demonstrations to: behavioural cloning
 (Eq. 4.1), expert relabelling and a goal-conditioned discriminator
-(Algorithm 7). The values are
-goalGAIL's DDPG+HER settings (docs/reference-facts.md, goalGAIL); where
-that is silent the comment says whose default is used.
+(Algorithm 7). The values are goalGAIL's DDPG+HER settings
+(docs/reference-facts.md, goalGAIL); where that is silent the comment says
+whose default is used.
+
+A preset is a named instance of one config tree, `HERExperiment`, whose
+groups are the library's own configs (optimizer.ddpg / optimizer.sac /
+optimizer.bc, training: her_training.HERTrainingConfig, discriminator); the
+old flat names set every leaf they fed (`--learning_rate` sets DDPG's two
+rates, SAC's and BC's).
 """
 
 from __future__ import annotations
@@ -24,154 +30,155 @@ from envs import experts
 from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
 from mjx_scales import sac, sweep
-from train import goal_plots, learning_curve, registry
+from mjx_scales import trainer as trainer_lib
+from train import configs, goal_plots, learning_curve, registry
 from train.experiment import Acting, Experiment, cycled
 
 
 # 'bc': pure behavioural cloning on the demonstrations, no RL and no env
 # steps but the evaluation's (Figs. 4.1, 4.4's dotted line).
 LEARNERS = ('ddpg', 'sac', 'bc')
+ACTIVATIONS = ('tanh', 'relu', 'swish')
 
 
 @dataclasses.dataclass(frozen=True)
-class HERGoalReach:
-  """Goal reaching with DDPG and hindsight replay ('her' mode, ch. 4.5)."""
+class GoalTaskSpec:
+  """The env group: a goal-reaching task and who steps its physics."""
 
-  thesis_ref: ClassVar[str] = 'ch. 4.4-4.5, Algorithm 7 without demonstrations'
-  description: ClassVar[str] = 'DDPG+HER'
   # Relabelling recomputes Eq. 3.1's indicator, so no other reward applies.
   reward: ClassVar[str] = 'indicator'
 
   task: str = 'point_four_rooms'
-  # 'ddpg' (goalGAIL's learner), 'sac' (GUAPO's; the action_l2,
-  # action_noise and random_eps fields are DDPG's only) or 'bc' (pure
-  # cloning: cycles x updates_per_cycle steps of Eq. 4.1 per iteration on
-  # expert batches of expert_batch).
-  learner: str = 'ddpg'
-  seed: int = 0
   # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
   # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
   physics: str = 'auto'
-  iterations: int = 100
-  # One iteration is one HER epoch: `cycles` x (play num_envs episodes, take
-  # updates_per_cycle gradient steps, move the targets).
-  # baselines' rollout_batch_size (docs/reference-facts.md is silent).
-  num_envs: int = 2
-  horizon: int = 0  # 0: the task's own episode length (four rooms: 300).
-  cycles: int = 50
-  updates_per_cycle: int = 200  # the maze's n_batches.
-  batch_size: int = 256
-  replay_episodes: int = 3333  # 1e6 transitions at T = 300.
-  future_p: float = 0.8  # 'future' with replay_k 4.
-  hidden: tuple[int, ...] = (256, 256)
-  activation: str = 'relu'
-  # docs/reference-facts.md gives lr 1e-4 and gamma 1 - 1/300 (0 here picks
-  # 1 - 1/horizon). Our episodes end at the goal, so a return is gamma^k
-  # and at 1 - 1/300 a step of delay moves it by 0.3%: measured in the four
-  # rooms at iteration 10 (seed 0, CPU, 2026-12-18, docs/experiment_log.md),
-  # HER / BC+HER / goalGAIL read 0.06 / 0.42 / 0.27 with those values and
-  # 0.38 / 0.65 / 0.65 with gamma 0.98 and baselines' lr 1e-3.
-  learning_rate: float = 1e-3
-  gamma: float = 0.98
-  target_rate: float = 0.05  # polyak 0.95.
-  # baselines weighs the squared action by 1 against returns of up to
-  # 1 / (1 - gamma) = 300 in the four rooms; Eq. 3.1's episodic returns
-  # are at most 1.
-  action_l2: float = 1.0 / 300.0
-  action_noise: float = 0.15
-  # baselines' default (docs/reference-facts.md is silent).
-  random_eps: float = 0.3
-  eval_every: int = 1
-  num_eval_goals: int = 256
-  normalize_obs: bool = True
-  # Demonstrations (ch. 4.4-4.5) from the maze planner; 0: plain HER.
-  num_demos: int = 0
-  # Fig. 4.5's sub-optimal expert: Gaussian action noise and an
-  # epsilon-greedy uniform action.
-  demo_noise: float = 0.0
-  demo_random_eps: float = 0.0
-  # Fig. 4.5 as one vmapped program: one run per (noise, epsilon) pair of
-  # these equal-length lists (`mjx_scales.sweep.over_values`), replacing
-  # demo_noise and demo_random_eps; empty: one run.
-  demo_noise_sweep: tuple[float, ...] = ()
-  demo_random_eps_sweep: tuple[float, ...] = ()
-  # Behavioural cloning (Eq. 4.1) on the demonstrations; the thesis anneals
-  # its weight without giving a schedule: x bc_anneal per iteration.
-  bc_weight: float = 0.0
-  bc_anneal: float = 1.0
-  expert_batch: int = 96  # docs/reference-facts.md.
-  expert_relabel: bool = True
-  # Nair et al.'s Q-filter on the BC term (ch. 4.4's alternative to
-  # annealing): clone only expert actions the critic rates above the actor's.
-  q_filter: bool = False
-  # goalGAIL (Algorithm 7): reward (1 - w) r + w log D, w = gail_weight
-  # (docs/reference-facts.md: log D with weight 0.1), x gail_anneal per
-  # iteration.
-  gail_weight: float = 0.0
-  gail_anneal: float = 1.0
-  discriminator_updates: int = 100  # the maze's discriminator batches.
-  discriminator_learning_rate: float = 1e-4
-  # (s, s', g), goalGAIL's state-only discriminator; False: (s, a, g).
-  state_only: bool = True
 
   def validate(self) -> None:
     if self.task not in envs.ALL_ENVS:
       raise ValueError(f'unknown task {self.task!r}; choose from '
                        f'{", ".join(envs.ALL_ENVS)}')
     c_physics.check(self.physics)
+
+  def make(self):
+    return envs.make(self.task, reward=self.reward, physics=self.physics)
+
+
+@dataclasses.dataclass(frozen=True)
+class HERNets:
+  """The networks group: the actor's and the critic's MLPs (goalGAIL's DDPG:
+  2 x 256)."""
+
+  hidden: tuple[int, ...] = (256, 256)
+  activation: str = 'relu'
+
+  def validate(self) -> None:
+    if not self.hidden or any(w <= 0 for w in self.hidden):
+      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
+    if self.activation not in ACTIVATIONS:
+      raise ValueError(f'unknown activation {self.activation!r}')
+
+
+@dataclasses.dataclass(frozen=True)
+class OffPolicyLearners:
+  """The optimizer group: `learner` picks which of the library's configs
+  trains the policy: DDPG (goalGAIL's), SAC (GUAPO's) or pure cloning (BC:
+  `bc.updates_per_iteration` steps of Eq. 4.1 per iteration on expert
+  batches of `bc.batch_size`)."""
+
+  learner: str = 'ddpg'
+  # docs/reference-facts.md gives lr 1e-4 and gamma 1 - 1/300 (0 here picks
+  # 1 - 1/horizon). Our episodes end at the goal, so a return is gamma^k
+  # and at 1 - 1/300 a step of delay moves it by 0.3%: measured in the four
+  # rooms at iteration 10 (seed 0, CPU, 2026-12-18, docs/experiment_log.md),
+  # HER / BC+HER / goalGAIL read 0.06 / 0.42 / 0.27 with those values and
+  # 0.38 / 0.65 / 0.65 with gamma 0.98 and baselines' lr 1e-3.
+  # target_rate: polyak 0.95, once per cycle. baselines weighs the squared
+  # action by 1 against returns of up to 1 / (1 - gamma) = 300 in the four
+  # rooms; Eq. 3.1's episodic returns are at most 1. min_return: the least
+  # return of the task reward; goalGAIL's floored log D lowers it further
+  # (by min_log_d x gail_weight / (1 - gamma), added when the trainer is
+  # built).
+  ddpg: ddpg.DDPGConfig = dataclasses.field(
+      default_factory=lambda: ddpg.DDPGConfig(
+          actor_learning_rate=1e-3, critic_learning_rate=1e-3, gamma=0.98,
+          target_rate=0.05, action_l2=1.0 / 300.0))
+  # DDPG's exploration: Gaussian action noise and, with probability
+  # random_eps, a uniform action (baselines' defaults; docs/reference-facts.md
+  # is silent).
+  action_noise: float = 0.15
+  random_eps: float = 0.3
+  # SAC moves its targets every update. target_rate 0: DDPG's per-cycle
+  # rate spread over the cycle's updates (ddpg.target_rate /
+  # training.updates_per_cycle), as one flat target_rate meant for both.
+  sac: sac.SACConfig = dataclasses.field(
+      default_factory=lambda: sac.SACConfig(learning_rate=1e-3, gamma=0.98,
+                                            target_rate=0.0))
+  # Pure cloning. horizon 0: the training horizon (the task's episode
+  # length); updates_per_iteration 0: HER's epoch in gradient steps
+  # (training.cycles x training.updates_per_cycle), so a BC iteration takes
+  # as many actor steps as BC+HER's.
+  bc: behavior_cloning.BCConfig = dataclasses.field(
+      default_factory=lambda: behavior_cloning.BCConfig(
+          horizon=0, updates_per_iteration=0))
+
+  def validate(self) -> None:
     if self.learner not in LEARNERS:
       raise ValueError(f'unknown learner {self.learner!r}; choose from '
                        f'{", ".join(LEARNERS)}')
-    for name in ('iterations', 'num_envs', 'cycles', 'updates_per_cycle',
-                 'batch_size', 'replay_episodes', 'eval_every'):
-      if getattr(self, name) <= 0:
-        raise ValueError(f'{name} must be a positive integer, got '
-                         f'{getattr(self, name)}')
-    if self.horizon < 0 or self.num_eval_goals < 0:
-      raise ValueError('horizon and num_eval_goals must be >= 0 (0: the '
-                       'task default)')
-    if not self.hidden or any(w <= 0 for w in self.hidden):
-      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
-    if self.activation not in ('tanh', 'relu', 'swish'):
-      raise ValueError(f'unknown activation {self.activation!r}')
-    if not 0.0 <= self.gamma < 1.0:
-      raise ValueError(f'gamma must be in [0, 1) (0: 1 - 1/horizon), got '
-                       f'{self.gamma}')
-    if not 0.0 < self.target_rate <= 1.0:
+    for owner in (self.ddpg, self.sac):
+      if not 0.0 <= owner.gamma < 1.0:
+        raise ValueError(f'gamma must be in [0, 1) (0: 1 - 1/horizon), got '
+                         f'{owner.gamma}')
+    if not 0.0 < self.ddpg.target_rate <= 1.0:
       raise ValueError(f'target_rate must be in (0, 1], got '
-                       f'{self.target_rate}')
-    for name in ('future_p', 'random_eps'):
-      if not 0.0 <= getattr(self, name) <= 1.0:
-        raise ValueError(f'{name} must be in [0, 1], got '
-                         f'{getattr(self, name)}')
-    if not self.learning_rate > 0.0:
-      raise ValueError(f'learning_rate must be > 0, got '
-                       f'{self.learning_rate}')
-    if self.action_l2 < 0 or self.action_noise < 0:
+                       f'{self.ddpg.target_rate}')
+    if not 0.0 <= self.sac.target_rate <= 1.0:
+      raise ValueError('optimizer.sac.target_rate must be in [0, 1] (0: '
+                       'the per-cycle target_rate spread over the cycle), '
+                       f'got {self.sac.target_rate}')
+    if not 0.0 <= self.random_eps <= 1.0:
+      raise ValueError(f'random_eps must be in [0, 1], got {self.random_eps}')
+    for name, value in (('learning_rate', self.ddpg.actor_learning_rate),
+                        ('learning_rate', self.ddpg.critic_learning_rate),
+                        ('learning_rate', self.sac.learning_rate),
+                        ('learning_rate', self.bc.learning_rate)):
+      if not value > 0.0:
+        raise ValueError(f'{name} must be > 0, got {value}')
+    if self.ddpg.action_l2 < 0 or self.action_noise < 0:
       raise ValueError('action_l2 and action_noise must be >= 0')
-    if self.num_demos < 0 or self.expert_batch <= 0:
+    if self.ddpg.min_return > self.ddpg.clip_return:
+      raise ValueError('need optimizer.ddpg.min_return <= clip_return')
+    if self.sac.min_return > self.sac.clip_return:
+      raise ValueError('need optimizer.sac.min_return <= clip_return')
+    if self.bc.horizon < 0 or self.bc.updates_per_iteration < 0:
+      raise ValueError('optimizer.bc.horizon and updates_per_iteration must '
+                       'be >= 0 (0: the training loop\'s)')
+    if self.bc.batch_size <= 0:
+      raise ValueError('expert_batch must be > 0')
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoSpec:
+  """The demonstrations group (ch. 4.4-4.5): the maze planner's, or the
+  robot tasks' scripted expert's; num_demos 0: plain HER."""
+
+  num_demos: int = 0
+  # Fig. 4.5's sub-optimal expert: Gaussian action noise and an
+  # epsilon-greedy uniform action.
+  noise: float = 0.0
+  random_eps: float = 0.0
+  # Fig. 4.5 as one vmapped program: one run per (noise, epsilon) pair of
+  # these equal-length lists (`mjx_scales.sweep.over_values`), replacing
+  # noise and random_eps; empty: one run.
+  noise_sweep: tuple[float, ...] = ()
+  random_eps_sweep: tuple[float, ...] = ()
+
+  def validate(self) -> None:
+    if self.num_demos < 0:
       raise ValueError('num_demos must be >= 0 and expert_batch > 0')
-    if self.num_demos and self.learner == 'sac':
-      raise ValueError('demonstrations train the DDPG learner only (or bc)')
-    if self.learner == 'bc' and not self.num_demos:
-      raise ValueError('learner bc clones demonstrations: pass num_demos > 0')
-    if self.q_filter and not self.bc_weight:
-      raise ValueError('q_filter filters behavioural cloning: set bc_weight')
-    if self.bc_weight and not self.num_demos:
-      raise ValueError('bc_weight needs demonstrations (num_demos > 0)')
-    if self.bc_weight < 0 or not 0.0 < self.bc_anneal <= 1.0:
-      raise ValueError('need bc_weight >= 0 and bc_anneal in (0, 1]')
-    if not 0.0 <= self.gail_weight <= 1.0 or not 0.0 < self.gail_anneal <= 1.0:
-      raise ValueError('need gail_weight in [0, 1] and gail_anneal in (0, 1]')
-    if self.gail_weight and not self.num_demos:
-      raise ValueError('gail_weight needs demonstrations (num_demos > 0)')
-    if self.discriminator_updates <= 0 or (
-        not self.discriminator_learning_rate > 0):
-      raise ValueError('discriminator_updates and its learning rate must be '
-                       'positive')
-    if self.demo_noise < 0 or not 0.0 <= self.demo_random_eps <= 1.0:
+    if self.noise < 0 or not 0.0 <= self.random_eps <= 1.0:
       raise ValueError('need demo_noise >= 0 and demo_random_eps in [0, 1]')
-    noise, eps = self.demo_noise_sweep, self.demo_random_eps_sweep
+    noise, eps = self.noise_sweep, self.random_eps_sweep
     if len(noise) != len(eps):
       raise ValueError('demo_noise_sweep and demo_random_eps_sweep need one '
                        f'entry per run, got {len(noise)} and {len(eps)}')
@@ -182,6 +189,115 @@ class HERGoalReach:
                        'demo_random_eps_sweep entry in [0, 1]')
     if len(set(zip(noise, eps))) != len(noise):
       raise ValueError('the demo noise sweep repeats a (noise, epsilon) pair')
+
+
+@dataclasses.dataclass(frozen=True)
+class HERExperiment(configs.EnvGroup):
+  """Goal reaching with hindsight replay (ch. 4.4-4.5): DDPG+HER, BC+HER,
+  GAIL and goalGAIL, one config tree whose groups are the library's own
+  configs (her_training.HERTrainingConfig, ddpg.DDPGConfig, sac.SACConfig,
+  behavior_cloning.BCConfig, discriminator.DiscriminatorConfig)."""
+
+  # The flat preset fields' names that are not a unique leaf name (train/
+  # configs.py `short_forms`): old commands and old run folders read
+  # through these, each setting every leaf the old field fed.
+  SHORT_FORMS: ClassVar[dict[str, tuple[str, ...]]] = {
+      'learning_rate': ('optimizer.ddpg.actor_learning_rate',
+                        'optimizer.ddpg.critic_learning_rate',
+                        'optimizer.sac.learning_rate',
+                        'optimizer.bc.learning_rate'),
+      'gamma': ('optimizer.ddpg.gamma', 'optimizer.sac.gamma'),
+      'target_rate': ('optimizer.ddpg.target_rate',),
+      'random_eps': ('optimizer.random_eps',),
+      'hidden': ('networks.hidden',),
+      'activation': ('networks.activation',),
+      'horizon': ('training.horizon', 'optimizer.bc.horizon'),
+      'batch_size': ('training.batch_size',),
+      'expert_batch': ('training.expert_batch', 'optimizer.bc.batch_size'),
+      'expert_relabel': ('training.expert_relabel',
+                         'optimizer.bc.expert_relabel'),
+      'eval_every': ('training.eval_every', 'optimizer.bc.eval_every'),
+      'num_eval_goals': ('training.num_eval_goals',
+                         'optimizer.bc.num_eval_goals'),
+      'normalize_obs': ('training.normalize_observations',
+                        'optimizer.bc.normalize_observations'),
+      'demo_noise': ('demos.noise',),
+      'demo_random_eps': ('demos.random_eps',),
+      'demo_noise_sweep': ('demos.noise_sweep',),
+      'demo_random_eps_sweep': ('demos.random_eps_sweep',),
+      'discriminator_learning_rate': ('discriminator.learning_rate',),
+      'state_only': ('discriminator.use_next_state',),
+  }
+
+  seed: int = 0
+  iterations: int = 100
+  env: GoalTaskSpec = dataclasses.field(default_factory=GoalTaskSpec)
+  networks: HERNets = dataclasses.field(default_factory=HERNets)
+  optimizer: OffPolicyLearners = dataclasses.field(
+      default_factory=OffPolicyLearners)
+  # One iteration is one HER epoch: `cycles` x (play num_envs episodes, take
+  # updates_per_cycle gradient steps, move the targets); num_envs is
+  # baselines' rollout_batch_size (docs/reference-facts.md is silent).
+  # Horizon 0: the task's own episode length (four rooms: 300). Behavioural
+  # cloning (Eq. 4.1): the thesis anneals its weight without giving a
+  # schedule: x bc_anneal per iteration; q_filter (optimizer.ddpg) is Nair
+  # et al.'s alternative. goalGAIL (Algorithm 7): reward (1 - w) r + w log D,
+  # w = gail_weight (docs/reference-facts.md: log D with weight 0.1), x
+  # gail_anneal per iteration.
+  training: her_training.HERTrainingConfig = dataclasses.field(
+      default_factory=lambda: her_training.HERTrainingConfig(horizon=0))
+  demos: DemoSpec = dataclasses.field(default_factory=DemoSpec)
+  # goalGAIL's discriminator (docs/reference-facts.md), used where
+  # training.gail_weight > 0; use_next_state: (s, s', g), goalGAIL's
+  # state-only discriminator; False: (s, a, g).
+  discriminator: discriminator.DiscriminatorConfig = dataclasses.field(
+      default_factory=discriminator.DiscriminatorConfig)
+
+  def validate(self) -> None:
+    self.env.validate()
+    self.networks.validate()
+    self.optimizer.validate()
+    self.demos.validate()
+    training, learner = self.training, self.optimizer.learner
+    for name in ('iterations',):
+      if getattr(self, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(self, name)}')
+    for name in ('num_envs', 'cycles', 'updates_per_cycle', 'batch_size',
+                 'replay_episodes', 'eval_every', 'eval_episodes_per_goal'):
+      if getattr(training, name) <= 0:
+        raise ValueError(f'{name} must be a positive integer, got '
+                         f'{getattr(training, name)}')
+    if training.horizon < 0 or training.num_eval_goals < 0:
+      raise ValueError('horizon and num_eval_goals must be >= 0 (0: the '
+                       'task default)')
+    if not 0.0 <= training.future_p <= 1.0:
+      raise ValueError(f'future_p must be in [0, 1], got {training.future_p}')
+    num_demos = self.demos.num_demos
+    if training.expert_batch <= 0:
+      raise ValueError('num_demos must be >= 0 and expert_batch > 0')
+    if num_demos and learner == 'sac':
+      raise ValueError('demonstrations train the DDPG learner only (or bc)')
+    if learner == 'bc' and not num_demos:
+      raise ValueError('learner bc clones demonstrations: pass num_demos > 0')
+    if self.optimizer.ddpg.q_filter and not training.bc_weight:
+      raise ValueError('q_filter filters behavioural cloning: set bc_weight')
+    if training.bc_weight and not num_demos:
+      raise ValueError('bc_weight needs demonstrations (num_demos > 0)')
+    if training.bc_weight < 0 or not 0.0 < training.bc_anneal <= 1.0:
+      raise ValueError('need bc_weight >= 0 and bc_anneal in (0, 1]')
+    if (not 0.0 <= training.gail_weight <= 1.0
+        or not 0.0 < training.gail_anneal <= 1.0):
+      raise ValueError('need gail_weight in [0, 1] and gail_anneal in (0, 1]')
+    if training.gail_weight and not num_demos:
+      raise ValueError('gail_weight needs demonstrations (num_demos > 0)')
+    if training.discriminator_updates <= 0 or (
+        not self.discriminator.learning_rate > 0):
+      raise ValueError('discriminator_updates and its learning rate must be '
+                       'positive')
+
+
+BASE = HERExperiment()
 
 
 # Each method once: (preset prefix, spec, thesis section, description), the
@@ -255,7 +371,7 @@ METHODS = (
 # The tasks of Fig. 4.2: (preset suffix, the task's settings, figure panel,
 # the description's task). The thesis gives no learner values for any of
 # them (ch. 4.5 names the tasks, 20 demos and 5 seeds); where they differ
-# from HERGoalReach's four-rooms values, the comment says whose they are.
+# from the base config's four-rooms values, the comment says whose they are.
 # Horizons are the tasks' own episode lengths (envs/block_pusher.py,
 # envs/fetch.py: 100, 100 and 150 steps).
 # The original code's Fetch Pick & Place runs (docs/reference-facts.md)
@@ -294,158 +410,158 @@ def _panel(ref: str, panel: str) -> str:
                 rf'\g<1>{panel}', ref)
 
 
-def presets(derive) -> dict[str, type]:
-  """The presets, METHODS x TASKS, each `derive(base, name, spec, ref,
-  what)` (`train.registry.derive_preset`)."""
+def presets() -> dict[str, registry.Preset]:
+  """{name: Preset}, METHODS x TASKS, each citing its figure panel."""
   out = {}
   for suffix, task_spec, panel, task_name in TASKS:
     for prefix, spec, ref, what in METHODS:
       if prefix in _FOUR_ROOMS_ONLY and suffix != 'four_rooms':
         continue
-      name = f'{prefix}_{suffix}'
-      out[name] = derive(HERGoalReach, name, dict(task_spec, **spec),
-                         _panel(ref, panel), f'{what}, {task_name}')
+      out[f'{prefix}_{suffix}'] = registry.Preset(
+          configs.replace_keys(BASE, dict(task_spec, **spec)),
+          _panel(ref, panel), f'{what}, {task_name}')
   return out
 
 
-def training_config(config: HERGoalReach,
+def _gamma(gamma: float, horizon: int) -> float:
+  """A learner's discount: 0 picks 1 - 1/horizon."""
+  return gamma or 1.0 - 1.0 / horizon
+
+
+def training_config(config: HERExperiment,
                     horizon: int) -> her_training.HERTrainingConfig:
-  return her_training.HERTrainingConfig(
-      num_envs=config.num_envs, horizon=horizon, cycles=config.cycles,
-      updates_per_cycle=config.updates_per_cycle,
-      batch_size=config.batch_size, replay_episodes=config.replay_episodes,
-      future_p=config.future_p, eval_every=config.eval_every,
-      num_eval_goals=config.num_eval_goals,
-      normalize_observations=config.normalize_obs,
-      bc_weight=config.bc_weight, bc_anneal=config.bc_anneal,
-      expert_batch=config.expert_batch, expert_relabel=config.expert_relabel,
-      gail_weight=config.gail_weight, gail_anneal=config.gail_anneal,
-      discriminator_updates=config.discriminator_updates)
+  """The HER loop's config with the horizon resolved to `horizon`."""
+  return dataclasses.replace(config.training, horizon=horizon)
 
 
-def bc_config(config: HERGoalReach,
+def bc_config(config: HERExperiment,
               horizon: int) -> behavior_cloning.BCConfig:
-  return behavior_cloning.BCConfig(
-      horizon=horizon,
-      updates_per_iteration=config.cycles * config.updates_per_cycle,
-      batch_size=config.expert_batch, learning_rate=config.learning_rate,
-      expert_relabel=config.expert_relabel, eval_every=config.eval_every,
-      num_eval_goals=config.num_eval_goals,
-      normalize_observations=config.normalize_obs)
+  """Pure cloning's config with its 0s resolved: the training horizon and
+  HER's epoch in gradient steps."""
+  bc = config.optimizer.bc
+  training = config.training
+  return dataclasses.replace(
+      bc, horizon=bc.horizon or horizon,
+      updates_per_iteration=(bc.updates_per_iteration or
+                             training.cycles * training.updates_per_cycle))
 
 
-def discriminator_config(config: HERGoalReach):
-  if not config.gail_weight:
+def discriminator_config(config: HERExperiment):
+  """goalGAIL's discriminator config, or None where no GAIL reward is
+  used."""
+  if not config.training.gail_weight:
     return None
-  return discriminator.DiscriminatorConfig(
-      learning_rate=config.discriminator_learning_rate,
-      use_next_state=config.state_only)
+  return config.discriminator
 
 
-def make_demo_maker(config: HERGoalReach, env):
+def make_demo_maker(config: HERExperiment, env):
   """key -> the expert's demonstrations of uniform feasible goals, each
   given the task's whole episode length."""
-  if not config.num_demos:
+  spec = config.demos
+  if not spec.num_demos:
     return None
   expert = experts.expert_for(env)
-  policy = demos.expert_policy(expert.act_on_obs, config.demo_noise,
-                               config.demo_random_eps)
+  policy = demos.expert_policy(expert.act_on_obs, spec.noise,
+                               spec.random_eps)
 
   def make(key):
     goal_key, run_key = jax.random.split(key)
-    goals = env.sample_goals(goal_key, config.num_demos)
+    goals = env.sample_goals(goal_key, spec.num_demos)
     return demos.collect(env, policy, goals, run_key,
                          env.config.episode_length)[0]
 
   return make
 
 
-def make_learner(config: HERGoalReach, obs_size: int, action_size: int,
+def make_learner(config: HERExperiment, obs_size: int, action_size: int,
                  horizon: int) -> her_training.OffPolicyLearner:
-  gamma = config.gamma or 1.0 - 1.0 / horizon
+  """The DDPG or SAC learner `optimizer.learner` names, its 0s resolved."""
+  opt, nets_config = config.optimizer, config.networks
+  hidden, act = nets_config.hidden, nets_config.activation
+  critic = networks.q_network(obs_size, action_size, hidden, act)
+  if opt.learner == 'sac':
+    nets = sac.SACNets(sac.tanh_gaussian_policy(
+        obs_size, action_size, hidden, act), critic)
+    return her_training.sac_learner(nets, dataclasses.replace(
+        opt.sac, gamma=_gamma(opt.sac.gamma, horizon),
+        target_rate=(opt.sac.target_rate or opt.ddpg.target_rate /
+                     config.training.updates_per_cycle)),
+                                    obs_size, action_size)
+  gamma = _gamma(opt.ddpg.gamma, horizon)
   disc = discriminator_config(config)
   # log D (floored) lowers the least return a policy can get.
-  min_return = (disc.min_log_d * config.gail_weight / (1.0 - gamma)
-                if disc is not None else 0.0)
-  critic = networks.q_network(obs_size, action_size, config.hidden,
-                              config.activation)
-  if config.learner == 'sac':
-    nets = sac.SACNets(sac.tanh_gaussian_policy(
-        obs_size, action_size, config.hidden, config.activation), critic)
-    # SAC moves its targets every update: polyak per cycle spread over the
-    # cycle's updates.
-    return her_training.sac_learner(nets, sac.SACConfig(
-        learning_rate=config.learning_rate, gamma=gamma,
-        target_rate=config.target_rate / config.updates_per_cycle),
-                                    obs_size, action_size)
+  min_return = opt.ddpg.min_return + (
+      disc.min_log_d * config.training.gail_weight / (1.0 - gamma)
+      if disc is not None else 0.0)
   nets = ddpg.DDPGNets(networks.deterministic_policy(
-      obs_size, action_size, config.hidden, config.activation), critic)
+      obs_size, action_size, hidden, act), critic)
   return her_training.ddpg_learner(
-      nets, ddpg.DDPGConfig(
-          actor_learning_rate=config.learning_rate,
-          critic_learning_rate=config.learning_rate, gamma=gamma,
-          target_rate=config.target_rate, action_l2=config.action_l2,
-          min_return=min_return, q_filter=config.q_filter),
-      obs_size, config.action_noise, config.random_eps)
+      nets, dataclasses.replace(opt.ddpg, gamma=gamma, min_return=min_return),
+      obs_size, opt.action_noise, opt.random_eps)
 
 
-def noise_sweep_labels(config: HERGoalReach) -> tuple[str, ...]:
+def noise_sweep_labels(config: HERExperiment) -> tuple[str, ...]:
   """One label per run of a demo noise sweep, as its metrics are named
   (`coverage/noise=0.5,eps=0.2`)."""
   return tuple(f'noise={n:g},eps={e:g}' for n, e in zip(
-      config.demo_noise_sweep, config.demo_random_eps_sweep))
+      config.demos.noise_sweep, config.demos.random_eps_sweep))
 
 
-def build_experiment(config: HERGoalReach, name: str = '') -> Experiment:
+def build_experiment(config: HERExperiment, name: str = '') -> Experiment:
   config.validate()
-  env = envs.make(config.task, reward=config.reward, physics=config.physics)
-  horizon = config.horizon or env.config.episode_length
+  env = config.env.make()
+  training = trainer_lib.resolve_horizon(config.training, env)
+  horizon = training.horizon
   obs_size, action_size = env.observation_size, env.action_size
+  learner_name = config.optimizer.learner
   acting = None
   learner = (make_learner(config, obs_size, action_size, horizon)
-             if config.learner != 'bc' else None)
+             if learner_name != 'bc' else None)
 
-  def make_trainer(demo_config: HERGoalReach):
-    if config.learner == 'bc':
+  def make_trainer(demo_config: HERExperiment):
+    if learner_name == 'bc':
       return behavior_cloning.make_bc_trainer(
           env, networks.deterministic_policy(obs_size, action_size,
-                                             config.hidden,
-                                             config.activation),
+                                             config.networks.hidden,
+                                             config.networks.activation),
           bc_config(config, horizon), make_demo_maker(demo_config, env))
     return her_training.make_her_trainer(
-        env, learner, training_config(config, horizon),
-        make_demo_maker(demo_config, env), discriminator_config(config))
+        env, learner, training, make_demo_maker(demo_config, env),
+        discriminator_config(config))
 
-  if config.demo_noise_sweep:
+  sweep_spec = config.demos
+  if sweep_spec.noise_sweep:
     # Each level's demonstrations are drawn inside the one program.
     labels = noise_sweep_labels(config)
     trainer = sweep.over_values(
         lambda v: make_trainer(dataclasses.replace(
-            config, demo_noise=v[0], demo_random_eps=v[1])),
-        jp.asarray(list(zip(config.demo_noise_sweep,
-                            config.demo_random_eps_sweep)), jp.float32),
+            config, demos=dataclasses.replace(sweep_spec, noise=v[0],
+                                              random_eps=v[1]))),
+        jp.asarray(list(zip(sweep_spec.noise_sweep,
+                            sweep_spec.random_eps_sweep)), jp.float32),
         labels)
     return Experiment(
-        name=name or config.__class__.__name__, config=config,
+        name=name or type(config).__name__, config=config,
         trainer=trainer, num_iterations=config.iterations,
         plot=lambda out, history, arrays: learning_curve.plot_lines(
             os.path.join(out, 'coverage_by_expert_noise.png'), history,
             [f'coverage/{label}' for label in labels], labels, 'coverage'))
   trainer = make_trainer(config)
+  num_eval_goals = training.num_eval_goals
   if learner is not None:
-    goals = her_training.test_goals(env, config.num_eval_goals)
+    goals = her_training.test_goals(env, num_eval_goals)
     acting = Acting(
         env=env, policy=lambda d: learner.greedy if d else learner.explore,
         params=lambda state, num: state.params,
         test_tasks=lambda key, num: env.make_tasks(key, cycled(goals, num)),
         horizon=horizon)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations,
       plot=goal_plots.goal_plotter(env, her_training.test_goals(
-          env, config.num_eval_goals)),
+          env, num_eval_goals)),
       acting=acting)
 
 
-FAMILY = registry.Family(base=HERGoalReach, build=build_experiment,
-                         presets=presets(registry.derive_preset))
+FAMILY = registry.Family(base=HERExperiment, build=build_experiment,
+                         presets=presets())

@@ -90,7 +90,7 @@ _GUAPO = dict(num_envs=2, horizon=30, updates_per_iteration=4, batch_size=16,
 # A config tree that extends another comes first (StartExperiment is a
 # GoalExperiment).
 _FAMILIES = (('StartExperiment', _START), ('GoalExperiment', _GOAL),
-             ('HERGoalReach', _HER), ('SkillExperiment', _SKILL),
+             ('HERExperiment', _HER), ('SkillExperiment', _SKILL),
              ('HierarchicalTask', _HIER), ('HiPPOExperiment', _HIPPO),
              ('PegInsertionTask', _GUAPO))
 
@@ -118,7 +118,7 @@ def small_overrides(name: str) -> dict[str, Any]:
   settable = set(configs.flat_fields(cls)) | set(configs.short_forms(cls))
   out = {k: v for k, v in small.items() if k in settable}
   # Demonstrations shrink, but only where the preset has some.
-  if getattr(config, 'num_demos', 0):
+  if configs.value_of(config, 'num_demos', 0):
     out['num_demos'] = 2
   return out
 
