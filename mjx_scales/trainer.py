@@ -89,10 +89,13 @@ def on_params(evaluate: Callable[..., jax.Array],
   return on_state
 
 
-def resolve_horizon(config, env):
+def resolve_horizon(config, env, steps_per_step: int = 1):
   """`config` (a trainer's config with a `horizon` field) with horizon 0
   replaced by the env's own episode length: the one place that reading of
-  0 is made."""
+  0 is made. A manager whose every step is `steps_per_step` of the task's
+  (a hierarchy's switch time) gets the episode in its own steps, at least
+  one."""
   if config.horizon:
     return config
-  return dataclasses.replace(config, horizon=env.config.episode_length)
+  return dataclasses.replace(config, horizon=max(
+      1, env.config.episode_length // steps_per_step))

@@ -14,7 +14,8 @@ import pytest
 
 from mjx_scales import goal_training, ppo, trainer, trpo
 from train import cli, configs, goal_presets, presets, registry, runner
-from train import her_presets, hippo_presets, skill_presets, start_presets
+from train import her_presets, hier_presets, hippo_presets, skill_presets
+from train import start_presets
 from train.errors import UsageError
 
 FLAT_RUN = (pathlib.Path(__file__).parent / 'fixtures' /
@@ -97,9 +98,11 @@ def test_the_converted_families_are_instances_of_one_tree_each():
                    start_presets.StartExperiment,
                    skill_presets.SkillExperiment,
                    hippo_presets.HiPPOExperiment,
-                   her_presets.HERExperiment}
-  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43, HER 41.
-  assert len(names) == 74 + 19 + 5 + 43 + 41
+                   her_presets.HERExperiment,
+                   hier_presets.HierExperiment}
+  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43, HER 41,
+  # managers over frozen skills 14.
+  assert len(names) == 74 + 19 + 5 + 43 + 41 + 14
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)
@@ -292,26 +295,40 @@ def _flat_run_record(name):
           'seeds': 1}
 
 
-@pytest.mark.parametrize('name', ['goalgail_four_rooms', 'bc_block_pusher',
-                                  'goalgail_noisy_expert_fetch_stack_two'])
-def test_a_flat_run_folder_of_the_off_policy_families_resumes_on_the_tree(
-    name):
+# (preset, an old flat key and a value it did not have, the first leaf it
+# sets).
+_FLAT_RESUMES = [
+    ('goalgail_four_rooms', 'learning_rate', 0.5,
+     'optimizer.ddpg.actor_learning_rate'),
+    ('bc_block_pusher', 'learning_rate', 0.5,
+     'optimizer.ddpg.actor_learning_rate'),
+    ('goalgail_noisy_expert_fetch_stack_two', 'learning_rate', 0.5,
+     'optimizer.ddpg.actor_learning_rate'),
+    ('hier_snn_swimmer_maze0', 'switch_time', 7, 'skills.switch_time'),
+    ('hier_multi_policy_snake_gather', 'value_learning_rate', 0.5,
+     'optimizer.ppo.value_learning_rate'),
+]
+
+
+@pytest.mark.parametrize('name,key,value,leaf', _FLAT_RESUMES)
+def test_a_flat_run_folder_of_the_last_families_resumes_on_the_tree(
+    name, key, value, leaf):
   record = _flat_run_record(name)
   preset = presets.PRESETS[name]
   assert configs.is_flat_record(type(preset.config), record['config'])
   config = configs.from_json(preset.config, record['config'])
-  for key, value in record['config'].items():
-    for path in configs.resolve_key(type(config), key):
-      assert configs.to_json(configs.get_path(config, path)) == value, (
-          key, path)
+  for saved_key, saved in record['config'].items():
+    for path in configs.resolve_key(type(config), saved_key):
+      assert configs.to_json(configs.get_path(config, path)) == saved, (
+          saved_key, path)
   assert config == preset(physics=record['config']['physics'])
   exp = types.SimpleNamespace(config=config)
   options = runner.RunOptions(iterations=1, seeds=1, base_seed=0)
   warnings = runner.check_resume(record, exp, name, options)
   assert len(warnings) == 1 and 'predates the config tree' in warnings[0]
-  # A changed old value still refuses.
-  edited = dict(record, config=dict(record['config'], learning_rate=0.5))
-  with pytest.raises(UsageError, match=r'actor_learning_rate 0\.5 -> '):
+  # A changed old value still refuses, naming the leaf.
+  edited = dict(record, config=dict(record['config'], **{key: value}))
+  with pytest.raises(UsageError, match=f'{leaf} {value!r} -> '):
     runner.check_resume(edited, exp, name, options)
 
 
@@ -401,3 +418,52 @@ def test_her_help_shows_the_tree_and_the_old_names():
   line = next(l for l in out.splitlines()
               if l.strip().startswith('--training.gail_weight '))
   assert line.split()[-1] == '0.1'
+
+
+def test_a_managers_horizon_zero_is_the_episode_in_manager_steps():
+  env = types.SimpleNamespace(config=types.SimpleNamespace(
+      episode_length=5000))
+  config = presets.PRESETS['hier_snn_swimmer_gather'].config
+  assert config.training.horizon == 0
+  switch_time = config.skills.switch_time
+  resolved = trainer.resolve_horizon(config.training, env, switch_time)
+  assert resolved.horizon == 5000 // 10
+  # Never below one manager step, and an explicit horizon is kept.
+  assert trainer.resolve_horizon(config.training, env, 10_000).horizon == 1
+  kept = dataclasses.replace(config.training, horizon=3)
+  assert trainer.resolve_horizon(kept, env, switch_time) is kept
+
+
+def test_manager_flags_reach_the_tree_and_bad_ones_are_one_line(tmp_path):
+  config = configs.apply_overrides(
+      presets.PRESETS['hier_snn_swimmer_gather'].config,
+      {'skill_run': '/runs/snn', 'skill_seed': '2', 'switch_time': '5',
+       'algo': 'ppo', 'normalize_obs': 'true', 'sim_dt': '0.002'},
+      'hier_snn_swimmer_gather')
+  assert (config.skills.run, config.skills.seed, config.skills.switch_time,
+          config.optimizer.algo, config.training.normalize_observations,
+          config.env.sim_dt) == ('/runs/snn', 2, 5, 'ppo', True, 0.002)
+  skills = tmp_path / 'skills'
+  skills.mkdir()
+  (skills / 'config.json').write_text('{}')
+  for flags, message in (
+      (['--skills.swich_time', '3'], 'did you mean --skills.switch_time'),
+      (['--switch_time', '2.5'], '--switch_time expects an int'),
+      (['--skill_kind', 'both'], "unknown skill_kind 'both'"),
+      (['--skills.switch_time', '0'], 'switch_time must be a positive'),
+      (['--optimizer.trpo.max_kl', 'inf'], 'must be finite')):
+    code, _, err = _launch('hier_snn_swimmer_gather', '--skill_run',
+                           str(skills), *flags, '--run-dir',
+                           str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+  code, out, _ = _launch('hier_snn_swimmer_maze0', '--help')
+  assert code == 0
+  assert 'skills group:' in out and 'training group:' in out
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--skills.switch_time '))
+  assert line.split()[-1] == '500'
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--skill_run '))
+  assert line.split()[-1] == '--skills.run'

@@ -1,13 +1,13 @@
 """One default per hyperparameter: the library's configs and the presets'.
 
-A preset family's base config declares the values its presets start from;
-where it hands a field to a library config unchanged, the library's default
-must be the same value, so that code written against the library (the
-README's example) trains what the presets train. The values a family
-changes for its own tasks (HiPPO's A.2 PPO, the goal presets' tuned PPO
-learning rate) are the presets', not defaults, and are not checked here.
-A config tree (the goal and start presets) holds the library configs
-themselves, so it copies no field and has none to check here.
+A config tree holds the library's configs themselves (TRPO's, PPO's,
+DDPG's, the trainers'), so it copies no library default and none can drift;
+that the trees give every setting the value the flat presets gave is
+tests/test_golden.py's `test_config_tree_gives_every_flat_key_its_old_value`.
+The one flat family left (GUAPO) copies SAC's defaults into its own fields:
+those must stay SAC's. And the README's library example must train what the
+quick-start preset trains, and self-play's fixed PPO be the one it was
+measured with.
 """
 
 import ast
@@ -15,33 +15,16 @@ import dataclasses
 import pathlib
 import re
 
-from mjx_scales import ppo, trpo
+from mjx_scales import ppo, sac
 from mjx_scales.curricula import alice
-from train import on_policy, presets
+from train import guapo_presets, presets
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 
-# (library config, its field, preset base, the preset field copied into it).
+# (library config, its field, the flat preset base, its field copied in).
 _SHARED = [
-    (ppo.PPOConfig, 'learning_rate', on_policy.OnPolicyFields,
-     'learning_rate'),
-    (ppo.PPOConfig, 'value_learning_rate', on_policy.OnPolicyFields,
-     'value_learning_rate'),
-    (ppo.PPOConfig, 'clip_eps', on_policy.OnPolicyFields, 'clip_eps'),
-    (ppo.PPOConfig, 'entropy_coef', on_policy.OnPolicyFields, 'entropy_coef'),
-    (ppo.PPOConfig, 'epochs', on_policy.OnPolicyFields, 'ppo_epochs'),
-    (ppo.PPOConfig, 'num_minibatches', on_policy.OnPolicyFields,
-     'ppo_minibatches'),
-    (ppo.PPOConfig, 'mean_bound_coef', on_policy.OnPolicyFields,
-     'mean_bound_coef'),
-    (trpo.TRPOConfig, 'max_kl', on_policy.OnPolicyFields, 'max_kl'),
-    (trpo.TRPOConfig, 'cg_iterations', on_policy.OnPolicyFields,
-     'cg_iterations'),
-    (trpo.TRPOConfig, 'value_epochs', on_policy.OnPolicyFields,
-     'value_epochs'),
-    (trpo.TRPOConfig, 'value_learning_rate', on_policy.OnPolicyFields,
-     'value_learning_rate'),
-]
+    (sac.SACConfig, name, guapo_presets.PegInsertionTask, name)
+    for name in ('learning_rate', 'gamma', 'target_rate')]
 
 
 def _default(cls, name):

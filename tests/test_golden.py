@@ -87,10 +87,13 @@ def _check_first_iteration(name):
   want.pop('seconds', None)
   got = harness.first_iteration(name)
   # What config.json wrote is the golden config with the small overrides.
-  expected = harness.with_overrides(name, _CONFIGS[name], got['overrides'])
-  for key in ('skill_run', 'skill_checkpoint', 'iterations'):
-    expected.pop(key, None)
-  written = {k: v for k, v in got['config'].items() if k in expected}
+  # Less what the run itself sets: the skills it loaded, its length.
+  unset = harness.leaf_paths(name, ('skill_run', 'skill_checkpoint',
+                                    'iterations')).values()
+  expected = harness.without_leaves(harness.with_overrides(
+      name, _CONFIGS[name], got['overrides']), unset)
+  written = {k: v for k, v in harness.without_leaves(
+      got['config'], unset).items() if k in expected}
   assert written == expected, f'{name}: config.json differs from the golden ' \
       'config plus the small overrides'
   # The record may predate the config trees: its flat keys are read through

@@ -143,7 +143,7 @@ def test_a_manager_trains_over_a_runs_frozen_skills(skill_run):
       switch_time=3, hidden=(8,), value_hidden=(8,))
   exp = presets.build_experiment(config)
   # The loaded checkpoint is pinned, so a resume gets the same skills.
-  assert exp.config.skill_checkpoint == 1
+  assert exp.config.skills.checkpoint == 1
   assert exp.env_steps_per_iteration == 3 * 2 * 3
   state = jax.jit(exp.init)(jax.random.PRNGKey(0))
   new, metrics = jax.jit(exp.step)(state)

@@ -9,7 +9,7 @@ import pytest
 
 import envs
 from mjx_scales.curricula import goal_gan, lsgan
-from train import goal_presets, presets
+from train import goal_presets, presets, registry
 from train import start_presets
 
 
@@ -86,7 +86,7 @@ def test_multipath_gives_each_goal_up_to_four_attempts():
 
 def test_every_preset_validates_and_cites_the_thesis():
   for name, entry in presets.PRESETS.items():
-    required = getattr(entry, 'required_fields', ())
+    required = getattr(registry.config_type(entry), 'required_fields', ())
     if required:  # e.g. a manager's skill run: named in one clear line
       with pytest.raises(ValueError, match=required[0]):
         entry().validate()

@@ -123,7 +123,7 @@ def test_every_preset_is_built_from_a_trainer(tmp_path):
   skill_runs = {}
   for name in sorted(presets.PRESETS):
     config = presets.PRESETS[name]()
-    if _family(config) == 'HierarchicalTask':
+    if _family(config) == 'HierExperiment':
       skill, flags = harness._skill_source(name)  # pylint: disable=protected-access
       key = (skill, tuple(flags))
       if key not in skill_runs:
@@ -131,8 +131,8 @@ def test_every_preset_is_built_from_a_trainer(tmp_path):
         harness._launch([skill, *harness.flags(harness.small_overrides(  # pylint: disable=protected-access
             skill)), *flags, '--iterations', '1', '--checkpoint-every',
                          '1', '--run-dir', str(skill_runs[key])])
-      import dataclasses  # pylint: disable=import-outside-toplevel
-      config = dataclasses.replace(config, skill_run=str(skill_runs[key]))
+      from train import configs  # pylint: disable=import-outside-toplevel
+      config = configs.replace_keys(config, {'skill_run': str(skill_runs[key])})
     with contextlib.redirect_stdout(io.StringIO()):
       exp = presets.build_experiment(config, name)
     _check_exposes_a_trainer(exp)

@@ -280,17 +280,7 @@ def _preset_help(name: str, entry: Any) -> None:
     sections = [(f'{head} group:' if head else 'config fields (defaults are '
                  'the preset):', part) for head, part in parts.items()]
   else:
-    # The shared optimiser fields (train/on_policy.py) come last, apart, so
-    # the experiment's own fields lead. (The preset modules import
-    # on_policy.)
-    from train import on_policy  # pylint: disable=g-import-not-at-top
-    shared = ({f.name for f in dataclasses.fields(on_policy.OnPolicyFields)}
-              if issubclass(cls, on_policy.OnPolicyFields) else set())
-    sections = [
-        ('config fields (defaults are the preset):',
-         [r for r in rows if r[0][2:] not in shared]),
-        ('optimiser fields (TRPO or PPO, train/on_policy.py):',
-         [r for r in rows if r[0][2:] in shared])]
+    sections = [('config fields (defaults are the preset):', rows)]
   for title, part in sections:
     if part:
       print(f'\n{title}')

@@ -292,7 +292,7 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
                                    args.exploration_steps)),
           '--rollouts', '1', '--seed', str(args.key)])
       written.append(path)
-  elif (isinstance(config, hier_presets.HierarchicalTask)
+  elif (isinstance(config, hier_presets.HierExperiment)
         or (isinstance(config, hippo_presets.HiPPOExperiment)
             and config.method == 'hippo')):
     played = video.play(acting, state, key, args.episodes, horizon=horizon)

@@ -91,7 +91,7 @@ _GUAPO = dict(num_envs=2, horizon=30, updates_per_iteration=4, batch_size=16,
 # GoalExperiment).
 _FAMILIES = (('StartExperiment', _START), ('GoalExperiment', _GOAL),
              ('HERExperiment', _HER), ('SkillExperiment', _SKILL),
-             ('HierarchicalTask', _HIER), ('HiPPOExperiment', _HIPPO),
+             ('HierExperiment', _HIER), ('HiPPOExperiment', _HIPPO),
              ('PegInsertionTask', _GUAPO))
 
 
@@ -141,6 +141,40 @@ def flat_view(name: str, config: dict[str, Any],
   return out
 
 
+def leaf_paths(name: str, keys) -> dict[str, str]:
+  """{key: the dotted leaf it names in preset `name`'s saved config} for
+  each of flat keys `keys` the preset has (itself for a flat config)."""
+  from train import configs  # pylint: disable=import-outside-toplevel
+  from train.errors import UsageError  # pylint: disable=import-outside-toplevel
+  cls = config_type(name)
+  out = {}
+  for key in keys:
+    try:
+      out[key] = configs.resolve_key(cls, key, name)[0]
+    except UsageError:
+      continue
+  return out
+
+
+def set_leaf(config: dict[str, Any], path: str, value: Any) -> None:
+  *groups, leaf = path.split('.')
+  for group in groups:
+    config = config[group]
+  config[leaf] = value
+
+
+def without_leaves(config: dict[str, Any], paths) -> dict[str, Any]:
+  """A copy of saved config data `config` without the dotted `paths`."""
+  out = json.loads(json.dumps(config))
+  for path in paths:
+    *groups, leaf = path.split('.')
+    node = out
+    for group in groups:
+      node = node.get(group, {})
+    node.pop(leaf, None)
+  return out
+
+
 def with_overrides(name: str, config: dict[str, Any],
                    overrides: dict[str, Any]) -> dict[str, Any]:
   """Saved config data `config` of preset `name` with `overrides` (flat keys
@@ -160,9 +194,10 @@ def with_overrides(name: str, config: dict[str, Any],
 
 def _skill_source(name: str) -> tuple[str, list[str]]:
   """(pretraining preset, extra flags) whose run a manager preset loads."""
+  from train import configs  # pylint: disable=import-outside-toplevel
   config = registry().PRESETS[name]()
   snake = config.task.startswith('snake')
-  if config.skill_kind == 'multi_policy':
+  if configs.value_of(config, 'skill_kind') == 'multi_policy':
     return 'single_policy_swimmer', ['--seeds', '2'] + (
         ['--task', 'snake'] if snake else [])
   return ('snn_snake' if snake else 'snn_swimmer'), []
@@ -223,7 +258,7 @@ def first_iteration(name: str) -> dict[str, Any]:
       _fast_compile():
     tmp = pathlib.Path(tmp)
     extra = []
-    if family(name) == 'HierarchicalTask':
+    if family(name) == 'HierExperiment':
       skill, skill_flags = _skill_source(name)
       _launch([skill, *flags(small_overrides(skill)), *skill_flags,
                '--iterations', '1', '--run-dir', str(tmp / 'skills')])
@@ -232,8 +267,9 @@ def first_iteration(name: str) -> dict[str, Any]:
              '--checkpoint-every', '0', '--plot-every', '0',
              '--run-dir', str(tmp / 'run')])
     out = _read_run(tmp / 'run')
-  if 'skill_run' in out['config']:
-    out['config']['skill_run'] = SKILL_RUN
+  if 'skill_run' in leaf_paths(name, ('skill_run',)):
+    set_leaf(out['config'], leaf_paths(name, ('skill_run',))['skill_run'],
+             SKILL_RUN)
   out['overrides'] = {k: list(v) if isinstance(v, tuple) else v
                       for k, v in overrides.items()}
   return out
