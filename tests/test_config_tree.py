@@ -14,8 +14,8 @@ import pytest
 
 from mjx_scales import goal_training, ppo, trainer, trpo
 from train import cli, configs, goal_presets, presets, registry, runner
-from train import her_presets, hier_presets, hippo_presets, skill_presets
-from train import start_presets
+from train import guapo_presets, her_presets, hier_presets, hippo_presets
+from train import skill_presets, start_presets
 from train.errors import UsageError
 
 FLAT_RUN = (pathlib.Path(__file__).parent / 'fixtures' /
@@ -99,10 +99,12 @@ def test_the_converted_families_are_instances_of_one_tree_each():
                    skill_presets.SkillExperiment,
                    hippo_presets.HiPPOExperiment,
                    her_presets.HERExperiment,
-                   hier_presets.HierExperiment}
+                   hier_presets.HierExperiment,
+                   guapo_presets.GUAPOExperiment}
   # Goal 74, start 19, skill 5, HiPPO and its comparisons 43, HER 41,
-  # managers over frozen skills 14.
-  assert len(names) == 74 + 19 + 5 + 43 + 41 + 14
+  # managers over frozen skills 14, GUAPO 8: every preset.
+  assert len(names) == 74 + 19 + 5 + 43 + 41 + 14 + 8
+  assert names == sorted(presets.PRESETS)
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)
@@ -307,6 +309,8 @@ _FLAT_RESUMES = [
     ('hier_snn_swimmer_maze0', 'switch_time', 7, 'skills.switch_time'),
     ('hier_multi_policy_snake_gather', 'value_learning_rate', 0.5,
      'optimizer.ppo.value_learning_rate'),
+    ('guapo_peg', 'region_radius', 0.5, 'training.region.radius'),
+    ('mb_rand_dope_peg', 'clip_targets', False, 'optimizer.clip_targets'),
 ]
 
 
@@ -467,3 +471,69 @@ def test_manager_flags_reach_the_tree_and_bad_ones_are_one_line(tmp_path):
   line = next(l for l in out.splitlines()
               if l.strip().startswith('--skill_run '))
   assert line.split()[-1] == '--skills.run'
+
+
+def test_guapo_sac_settings_and_bounds_resolve_as_the_flat_config_did():
+  config = presets.PRESETS['guapo_peg'].config
+  sac_config = config.optimizer.resolve(action_size=3)
+  # Clipped at 1 / (1 - gamma); target entropy -|A|; the rest SAC's own.
+  assert sac_config.clip_return == 1.0 / (1.0 - 0.99)
+  assert sac_config.target_entropy == -3.0
+  assert sac_config.min_return == -float('inf')
+  assert (sac_config.learning_rate, sac_config.gamma,
+          sac_config.target_rate) == (3e-4, 0.99, 0.005)
+  unclipped = presets.PRESETS['guapo_peg'](clip_targets=False)
+  assert unclipped.optimizer.resolve(3).clip_return == float('inf')
+  assert configs.non_finite_fields(config) == []
+  data = json.loads(json.dumps(configs.to_json(config), allow_nan=False))
+  assert data['optimizer']['sac']['min_return'] == '-inf'
+  assert configs.from_json(config, data) == config
+  with pytest.raises(ValueError, match='clip_targets'):
+    presets.PRESETS['guapo_peg'](clip_return=50.0).validate()
+  with pytest.raises(ValueError, match='not both'):
+    presets.PRESETS['guapo_peg'](target_entropy=-1.0,
+                                 target_entropy_per_dim=-2.0).validate()
+  bounded = presets.PRESETS['guapo_peg'](clip_targets=False, clip_return=50.0)
+  bounded.validate()
+  assert bounded.optimizer.resolve(3).clip_return == 50.0
+
+
+def test_guapo_flags_reach_the_tree_and_bad_ones_are_one_line(tmp_path):
+  config = configs.apply_overrides(
+      presets.PRESETS['guapo_peg'].config,
+      {'region_radius': '0.05', 'region_height': '0.01', 'gamma': '0.9',
+       'normalize_obs': 'false', 'hidden': '64', 'horizon': '100'},
+      'guapo_peg')
+  assert (config.training.region.radius, config.training.region.height,
+          config.optimizer.sac.gamma, config.training.normalize_observations,
+          config.networks.hidden, config.training.horizon) == (
+              0.05, 0.01, 0.9, False, (64,), 100)
+  for flags, message in (
+      (['--training.region.radus', '1'], 'did you mean --training.region.'
+       'radius'),
+      (['--num_hypotheses', 'many'], '--num_hypotheses expects an int'),
+      (['--method', 'ppo'], "unknown GUAPO method 'ppo'"),
+      (['--replay_capacity', '100'], 'replay_capacity (100) must hold'),
+      (['--optimizer.sac.learning_rate', 'inf'], 'must be finite')):
+    code, _, err = _launch('guapo_peg', *flags, '--run-dir',
+                           str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+  code, out, _ = _launch('mb_rand_dope_peg', '--help')
+  assert code == 0
+  assert 'training group:' in out and 'optimizer group:' in out
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--training.model_based_noise '))
+  assert line.split()[-1] == '1.0'
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--optimizer.sac.min_return '))
+  assert line.split()[-1] == '-inf'
+
+
+def test_guapo_horizon_zero_is_the_tasks_episode():
+  config = presets.PRESETS['guapo_peg'].config
+  assert config.training.horizon == 0
+  env = types.SimpleNamespace(config=types.SimpleNamespace(
+      episode_length=1000))
+  assert trainer.resolve_horizon(config.training, env).horizon == 1000

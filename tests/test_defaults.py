@@ -1,43 +1,23 @@
 """One default per hyperparameter: the library's configs and the presets'.
 
-A config tree holds the library's configs themselves (TRPO's, PPO's,
-DDPG's, the trainers'), so it copies no library default and none can drift;
-that the trees give every setting the value the flat presets gave is
-tests/test_golden.py's `test_config_tree_gives_every_flat_key_its_old_value`.
-The one flat family left (GUAPO) copies SAC's defaults into its own fields:
-those must stay SAC's. And the README's library example must train what the
-quick-start preset trains, and self-play's fixed PPO be the one it was
-measured with.
+Every preset family is a config tree that holds the library's configs
+themselves (TRPO's, PPO's, DDPG's, SAC's, the trainers'), so no preset
+field copies a library default and none can drift from it; that the trees
+give every setting the value the flat presets gave is tests/test_golden.py's
+`test_config_tree_gives_every_flat_key_its_old_value`. What is left to
+check here: the README's library example trains what the quick-start
+preset trains, and self-play's fixed PPO is the one it was measured with.
 """
 
 import ast
-import dataclasses
 import pathlib
 import re
 
-from mjx_scales import ppo, sac
+from mjx_scales import ppo
 from mjx_scales.curricula import alice
-from train import guapo_presets, presets
+from train import presets
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-
-# (library config, its field, the flat preset base, its field copied in).
-_SHARED = [
-    (sac.SACConfig, name, guapo_presets.PegInsertionTask, name)
-    for name in ('learning_rate', 'gamma', 'target_rate')]
-
-
-def _default(cls, name):
-  (field,) = [f for f in dataclasses.fields(cls) if f.name == name]
-  return field.default
-
-
-def test_library_defaults_are_the_presets():
-  differ = [f'{lib.__name__}.{lib_field} = {_default(lib, lib_field)!r} but '
-            f'{base.__name__}.{field} = {_default(base, field)!r}'
-            for lib, lib_field, base, field in _SHARED
-            if _default(lib, lib_field) != _default(base, field)]
-  assert not differ, differ
 
 
 def _readme_ppo_config():

@@ -133,9 +133,9 @@ def test_membership_probability_is_eq_4_4():
 
 def _policy_setup(method, **overrides):
   env = _env(0.03)
-  config = guapo_presets.PegInsertionTask(method=method, hidden=(8,),
-                                          **overrides)
-  training = config.guapo_config(10)
+  config = presets.PRESETS['guapo_peg'](method=method, hidden=(8,),
+                                        horizon=10, **overrides)
+  training = config.training
   task = guapo_presets.guapo_task(env, config)
   size = guapo.rl_input_size(task, env.observation_size, training)
   nets = sac.SACNets(sac.tanh_gaussian_policy(size, 3, (8,)),
@@ -333,15 +333,15 @@ def test_presets_keep_the_thesis_values():
   start = np.asarray(peg_insertion.START_TIP)
   assert abs(np.linalg.norm(start - [0, 0, peg_insertion.BOX_TOP]) - 0.75) < 0.01
   guapo_peg = presets.PRESETS['guapo_peg']()
-  assert 0.025 <= guapo_peg.perception_std <= 0.035
-  assert guapo_peg.method == 'guapo' and guapo_peg.close_loop
+  assert 0.025 <= guapo_peg.env.perception_std <= 0.035
+  assert guapo_peg.training.method == 'guapo' and guapo_peg.training.close_loop
   for name, std, noise in (('mb_perfect_peg', 0.0, 0.0),
                            ('mb_dope_peg', 0.03, 0.0),
                            ('mb_rand_perfect_peg', 0.0, 1.0),
                            ('mb_rand_dope_peg', 0.03, 1.0)):
     cfg = presets.PRESETS[name]()
-    assert (cfg.method, cfg.perception_std, cfg.model_based_noise) == (
-        'model_based', std, noise), name
-  assert not presets.PRESETS['guapo_open_loop_peg']().close_loop
-  assert presets.PRESETS['sac_peg']().method == 'sac'
-  assert presets.PRESETS['residual_peg']().method == 'residual'
+    assert (cfg.training.method, cfg.env.perception_std,
+            cfg.training.model_based_noise) == ('model_based', std, noise), name
+  assert not presets.PRESETS['guapo_open_loop_peg']().training.close_loop
+  assert presets.PRESETS['sac_peg']().training.method == 'sac'
+  assert presets.PRESETS['residual_peg']().training.method == 'residual'

@@ -6,8 +6,13 @@ estimates, with and without random actions (Table 4.1, Fig. 4.9). The
 thesis's robot and its hyperparameters are not published. What the thesis
 gives is used (20 Hz, 1000-step episodes, DOPE's 2.5-3.5 cm error, a start
 75 cm from the goal); its one robot playing two episodes per iteration
-becomes 16 robots playing one each (`num_envs` says why), and the rest is
+becomes 16 robots playing one each (`iterations` says why), and the rest is
 SAC's usual values (Haarnoja et al. 2018), said where set.
+
+A preset is a named instance of one config tree, `GUAPOExperiment`: groups
+env, networks, optimizer (the library's `sac.SACConfig`) and training (the
+library's `guapo.GUAPOConfig`); the old flat names (`--region_radius`,
+`--normalize_obs`) still set the leaves they fed.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import types
 from typing import ClassVar
 
 import jax.numpy as jp
@@ -27,23 +33,112 @@ import numpy as np  # noqa: E402
 import envs  # noqa: E402
 from envs import c_physics  # noqa: E402
 from mjx_scales import guapo, networks, sac  # noqa: E402
-from train import learning_curve, registry  # noqa: E402
+from mjx_scales import trainer as trainer_lib  # noqa: E402
+from train import configs, learning_curve, registry  # noqa: E402
 from train.experiment import Acting, Experiment, cycled  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
-class PegInsertionTask:
-  """GUAPO or one of its baselines on peg insertion."""
-
-  thesis_ref: ClassVar[str] = 'ch. 4.6-4.7, Algorithm 8'
-  description: ClassVar[str] = 'GUAPO'
+class PegTaskSpec:
+  """The env group: peg insertion under coarse perception, and the
+  scripted approach over the estimated hole."""
 
   task: str = 'peg_insertion'
-  method: str = 'guapo'
-  seed: int = 0
   # Who steps the physics: 'mjx', 'c' (MuJoCo C, envs/c_physics.py) or
   # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
   physics: str = 'auto'
+  # DOPE's error, per horizontal axis (ch. 4.7); 0: perfect perception.
+  perception_std: float = 0.03
+  approach_height: float = 0.03  # pi_MB's target above the estimate.
+
+  def validate(self) -> None:
+    if self.task not in envs.ALL_ENVS:
+      raise ValueError(f'unknown task {self.task!r}; choose from '
+                       f'{", ".join(envs.ALL_ENVS)}')
+    c_physics.check(self.physics)
+    if self.perception_std < 0:
+      raise ValueError('horizon and perception_std must be >= 0')
+
+  def make(self):
+    return envs.make(self.task, perception_std=self.perception_std,
+                     physics=self.physics)
+
+
+@dataclasses.dataclass(frozen=True)
+class SACNetsSpec:
+  """The networks group: SAC's tanh-Gaussian actor and twin critics."""
+
+  hidden: tuple[int, ...] = (256, 256)
+
+  def validate(self) -> None:
+    if not self.hidden or any(w <= 0 for w in self.hidden):
+      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
+
+
+@dataclasses.dataclass(frozen=True)
+class SACLearner:
+  """The optimizer group: the library's SAC config (the thesis names the
+  learner, not its values: Haarnoja et al.'s defaults), and the two
+  settings that tie it to the task."""
+
+  sac: sac.SACConfig = dataclasses.field(default_factory=sac.SACConfig)
+  # sac.target_entropy none: this per action dimension (-1: the usual
+  # -|A|).
+  target_entropy_per_dim: float = -1.0
+  # Clip SAC's critic targets at 1 / (1 - gamma), the largest return the
+  # 0/1 reward allows, instead of at sac.clip_return. Unclipped, seed 1's Q
+  # passed that bound at iteration 18 and success fell from 1.0 to 0;
+  # clipped, seeds 0 and 1 held 1.0 from iteration 6 to 30 (CPU,
+  # 2026-12-20).
+  clip_targets: bool = True
+
+  def validate(self) -> None:
+    config = self.sac
+    if not 0.0 <= config.gamma < 1.0:
+      raise ValueError(f'gamma must be in [0, 1), got {config.gamma}')
+    if not 0.0 < config.target_rate <= 1.0:
+      raise ValueError(f'target_rate must be in (0, 1], got '
+                       f'{config.target_rate}')
+    if not config.learning_rate > 0.0:
+      raise ValueError(f'learning_rate must be > 0, got '
+                       f'{config.learning_rate}')
+    if config.min_return > config.clip_return:
+      raise ValueError('need optimizer.sac.min_return <= clip_return')
+    if self.clip_targets and math.isfinite(config.clip_return):
+      raise ValueError('clip_targets clips at 1 / (1 - gamma): set it false '
+                       'to clip at optimizer.sac.clip_return')
+    if config.target_entropy is not None and (
+        self.target_entropy_per_dim != -1.0):
+      raise ValueError('set optimizer.sac.target_entropy or '
+                       'target_entropy_per_dim, not both')
+
+  def resolve(self, action_size: int) -> sac.SACConfig:
+    """SAC's config with the task's bounds filled in."""
+    config = self.sac
+    return dataclasses.replace(
+        config,
+        target_entropy=(config.target_entropy
+                        if config.target_entropy is not None
+                        else self.target_entropy_per_dim * action_size),
+        clip_return=(1.0 / (1.0 - config.gamma) if self.clip_targets
+                     else config.clip_return))
+
+
+@dataclasses.dataclass(frozen=True)
+class GUAPOExperiment(configs.EnvGroup):
+  """GUAPO or one of its baselines on peg insertion: one config tree whose
+  training and optimizer groups are the library's own configs
+  (guapo.GUAPOConfig, sac.SACConfig)."""
+
+  # The flat preset fields' names whose leaf name differs (train/configs.py
+  # `short_forms`): old commands and old run folders read through these.
+  SHORT_FORMS: ClassVar[dict[str, tuple[str, ...]]] = {
+      'normalize_obs': ('training.normalize_observations',),
+      'region_radius': ('training.region.radius',),
+      'region_height': ('training.region.height',),
+  }
+
+  seed: int = 0
   # Fig. 4.9 trains one robot for 60 iterations of two episodes (120
   # episodes). Here 16 robots, each with its own hole, play one episode
   # each per iteration, and 30 iterations are 480 episodes. At two a
@@ -51,80 +146,38 @@ class PegInsertionTask:
   # the critic diverged on so little data (2026-12-18: Q 250 against the
   # bound 1 / (1 - gamma) = 100 at iteration 32).
   iterations: int = 30
-  num_envs: int = 16
-  episodes_per_iteration: int = 1
-  horizon: int = 0  # 0: the task's 1000 steps.
-  # DOPE's error, per horizontal axis (ch. 4.7); 0: perfect perception.
-  perception_std: float = 0.03
-  # SAC (the thesis names the learner, not its values): Haarnoja et al.'s
-  # defaults, one gradient step per env step.
-  updates_per_iteration: int = 2000
-  batch_size: int = 256
-  replay_capacity: int = 200_000
-  hidden: tuple[int, ...] = (256, 256)
-  learning_rate: float = 3e-4
-  gamma: float = 0.99
-  target_rate: float = 0.005
-  # SAC's target entropy per action dimension (-1: the usual -|A|).
-  target_entropy_per_dim: float = -1.0
-  normalize_obs: bool = True
-  # Clip SAC's critic targets at 1 / (1 - gamma), the largest return the
-  # 0/1 reward allows. Unclipped, seed 1's Q passed that bound at
-  # iteration 18 and success fell from 1.0 to 0; clipped, seeds 0 and 1
-  # held 1.0 from iteration 6 to 30 (CPU, 2026-12-20).
-  clip_targets: bool = True
-  # S_u(g): where contacts with the box near the hole may happen.
-  region_radius: float = 0.03
-  region_height: float = 0.04
-  threshold: float = 0.1  # eps of hat S_u.
-  num_hypotheses: int = 64
-  close_loop: bool = True
-  approach_height: float = 0.03  # pi_MB's target above the estimate.
-  # MB-Rand (Table 4.1): Gaussian noise added to the scripted actions, in
-  # units of the 1 cm step (the thesis's is "defined by the perception
-  # uncertainty"; 3 cm would saturate every step).
-  model_based_noise: float = 0.0
-  eval_every: int = 1
-  eval_episodes: int = 1  # greedy trials per robot, 16 per evaluation
+  env: PegTaskSpec = dataclasses.field(default_factory=PegTaskSpec)
+  networks: SACNetsSpec = dataclasses.field(default_factory=SACNetsSpec)
+  optimizer: SACLearner = dataclasses.field(default_factory=SACLearner)
+  # Horizon 0: the task's 1000 steps. One gradient step per env step
+  # collected, SAC's usual ratio (the thesis is silent). MB-Rand (Table
+  # 4.1): model_based_noise is Gaussian noise added to the scripted actions,
+  # in units of the 1 cm step (the thesis's is "defined by the perception
+  # uncertainty"; 3 cm would saturate every step). S_u(g) (training.region):
+  # where contacts with the box near the hole may happen; threshold: eps of
+  # hat S_u. eval_episodes: greedy trials per robot, 16 per evaluation.
+  training: guapo.GUAPOConfig = dataclasses.field(
+      default_factory=lambda: guapo.GUAPOConfig(num_envs=16, horizon=0,
+                                                eval_episodes=1))
 
   def validate(self) -> None:
-    if self.task not in envs.ALL_ENVS:
-      raise ValueError(f'unknown task {self.task!r}; choose from '
-                       f'{", ".join(envs.ALL_ENVS)}')
-    c_physics.check(self.physics)
+    self.env.validate()
+    self.networks.validate()
+    self.optimizer.validate()
     if self.iterations <= 0:
       raise ValueError(f'iterations must be positive, got {self.iterations}')
-    if self.horizon < 0 or self.perception_std < 0:
+    if self.training.horizon < 0:
       raise ValueError('horizon and perception_std must be >= 0')
-    if not self.hidden or any(w <= 0 for w in self.hidden):
-      raise ValueError(f'hidden must be positive widths, got {self.hidden}')
-    if not 0.0 <= self.gamma < 1.0:
-      raise ValueError(f'gamma must be in [0, 1), got {self.gamma}')
-    if not 0.0 < self.target_rate <= 1.0:
-      raise ValueError(f'target_rate must be in (0, 1], got '
-                       f'{self.target_rate}')
-    if not self.learning_rate > 0.0:
-      raise ValueError(f'learning_rate must be > 0, got '
-                       f'{self.learning_rate}')
-    guapo.validate(self.guapo_config(
-        self.horizon or envs.get_config(self.task).episode_length))
-
-  def guapo_config(self, horizon: int) -> guapo.GUAPOConfig:
-    return guapo.GUAPOConfig(
-        method=self.method, num_envs=self.num_envs,
-        episodes_per_iteration=self.episodes_per_iteration, horizon=horizon,
-        updates_per_iteration=self.updates_per_iteration,
-        batch_size=self.batch_size, replay_capacity=self.replay_capacity,
-        region=guapo.Region(self.region_radius, self.region_height),
-        threshold=self.threshold, num_hypotheses=self.num_hypotheses,
-        close_loop=self.close_loop, model_based_noise=self.model_based_noise,
-        eval_every=self.eval_every, eval_episodes=self.eval_episodes,
-        normalize_observations=self.normalize_obs)
+    guapo.validate(trainer_lib.resolve_horizon(
+        self.training, types.SimpleNamespace(
+            config=envs.get_config(self.env.task))))
 
 
-def presets(derive) -> dict[str, type]:
-  """The presets, each `derive(base, name, spec, ref, what)`
-  (`train.registry.derive_preset`)."""
+BASE = GUAPOExperiment()
+
+
+def presets() -> dict[str, registry.Preset]:
+  """{name: Preset}: GUAPO and Table 4.1's baselines."""
   # The scripted baselines learn nothing: two iterations of 2 trials per
   # robot are Table 4.1's 30 trials (32), twice.
   scripted = dict(method='model_based', iterations=2, eval_episodes=2)
@@ -153,21 +206,21 @@ def presets(derive) -> dict[str, type]:
           'ch. 4.7 Table 4.1 (MB-Rand-DOPE)',
           'scripted insertion with random actions, DOPE-like estimate'),
   }
-  return {name: derive(PegInsertionTask, name, spec, ref, what)
+  return {name: registry.Preset(configs.replace_keys(BASE, spec), ref, what)
           for name, (spec, ref, what) in rows.items()}
 
 
-def guapo_task(env, config: PegInsertionTask) -> guapo.GUAPOTask:
+def guapo_task(env, config: GUAPOExperiment) -> guapo.GUAPOTask:
   """The peg env's parts as GUAPO sees them."""
   part = env.obs_part
-  std = config.perception_std
+  std = config.env.perception_std
   return guapo.GUAPOTask(
       point=lambda obs: part(obs, 'tip'),
       estimate=lambda obs: part(obs, 'estimate'),
       local_obs=lambda obs: jp.concatenate(
           [part(obs, 'velocity'), part(obs, 'depth')], -1),
       approach=lambda point, goal: env.approach_action(
-          point, goal, config.approach_height),
+          point, goal, config.env.approach_height),
       script=env.insertion_action, locate=env.locate_goal,
       std=jp.asarray([std, std, 0.0]))
 
@@ -198,27 +251,21 @@ def plot_fig_4_9(path, history) -> None:
   plt.close(fig)
 
 
-def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
+def build_experiment(config: GUAPOExperiment, name: str = '') -> Experiment:
   config.validate()
-  env = envs.make(config.task, perception_std=config.perception_std,
-                  physics=config.physics)
-  horizon = config.horizon or env.config.episode_length
-  training = config.guapo_config(horizon)
+  env = config.env.make()
+  training = trainer_lib.resolve_horizon(config.training, env)
+  horizon = training.horizon
   task = guapo_task(env, config)
   in_size = guapo.rl_input_size(task, env.observation_size, training)
+  hidden = config.networks.hidden
   nets = sac.SACNets(
-      sac.tanh_gaussian_policy(in_size, env.action_size, config.hidden),
-      networks.q_network(in_size, env.action_size, config.hidden))
+      sac.tanh_gaussian_policy(in_size, env.action_size, hidden),
+      networks.q_network(in_size, env.action_size, hidden))
   trainer = guapo.make_guapo_trainer(
-      env, task, nets, sac.SACConfig(
-          learning_rate=config.learning_rate, gamma=config.gamma,
-          target_rate=config.target_rate,
-          target_entropy=config.target_entropy_per_dim * env.action_size,
-          clip_return=(1.0 / (1.0 - config.gamma) if config.clip_targets
-                       else math.inf)),
-      training)
+      env, task, nets, config.optimizer.resolve(env.action_size), training)
   return Experiment(
-      name=name or config.__class__.__name__, config=config, trainer=trainer,
+      name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations,
       plot=lambda out, history, arrays: plot_fig_4_9(
           os.path.join(out, 'fig_4_9.png'), history),
@@ -233,5 +280,5 @@ def build_experiment(config: PegInsertionTask, name: str = '') -> Experiment:
           horizon=horizon))
 
 
-FAMILY = registry.Family(base=PegInsertionTask, build=build_experiment,
-                         presets=presets(registry.derive_preset))
+FAMILY = registry.Family(base=GUAPOExperiment, build=build_experiment,
+                         presets=presets())

@@ -17,10 +17,6 @@ from train.errors import UsageError
 if TYPE_CHECKING:
   from train.experiment import Experiment
 
-# Where the derived preset classes say they live: the module whose PRESETS
-# names them (config.json's config_class).
-PRESETS_MODULE = 'train.presets'
-
 
 @dataclasses.dataclass(frozen=True)
 class Family:
@@ -83,17 +79,6 @@ class Registry:
       raise TypeError(f'{type(config).__name__} is in no preset family')
     family = max(families, key=lambda f: len(f.base.__mro__))
     return family.build(config, name)
-
-
-def derive_preset(base: type, name: str, spec: Mapping[str, Any], ref: str,
-                  what: str) -> type:
-  """A frozen subclass of `base` whose defaults are `spec`."""
-  fields = {k: (type(getattr(base, k)), v) for k, v in spec.items()}
-  namespace = {'__annotations__': {k: t for k, (t, _) in fields.items()},
-               **{k: v for k, (_, v) in fields.items()},
-               'thesis_ref': ref, 'description': what,
-               '__module__': PRESETS_MODULE}
-  return dataclasses.dataclass(frozen=True)(type(name, (base,), namespace))
 
 
 def preset_class(registry: Any, name: str) -> Any:

@@ -92,7 +92,7 @@ _GUAPO = dict(num_envs=2, horizon=30, updates_per_iteration=4, batch_size=16,
 _FAMILIES = (('StartExperiment', _START), ('GoalExperiment', _GOAL),
              ('HERExperiment', _HER), ('SkillExperiment', _SKILL),
              ('HierExperiment', _HIER), ('HiPPOExperiment', _HIPPO),
-             ('PegInsertionTask', _GUAPO))
+             ('GUAPOExperiment', _GUAPO))
 
 
 def config_type(name: str) -> type:
