@@ -138,12 +138,11 @@ class OffPolicyLearners:
                        f'got {self.sac.target_rate}')
     if not 0.0 <= self.random_eps <= 1.0:
       raise ValueError(f'random_eps must be in [0, 1], got {self.random_eps}')
-    for name, value in (('learning_rate', self.ddpg.actor_learning_rate),
-                        ('learning_rate', self.ddpg.critic_learning_rate),
-                        ('learning_rate', self.sac.learning_rate),
-                        ('learning_rate', self.bc.learning_rate)):
+    for value in (self.ddpg.actor_learning_rate,
+                  self.ddpg.critic_learning_rate, self.sac.learning_rate,
+                  self.bc.learning_rate):
       if not value > 0.0:
-        raise ValueError(f'{name} must be > 0, got {value}')
+        raise ValueError(f'learning_rate must be > 0, got {value}')
     if self.ddpg.action_l2 < 0 or self.action_noise < 0:
       raise ValueError('action_l2 and action_noise must be >= 0')
     if self.ddpg.min_return > self.ddpg.clip_return:
