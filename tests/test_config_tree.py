@@ -537,3 +537,65 @@ def test_guapo_horizon_zero_is_the_tasks_episode():
   env = types.SimpleNamespace(config=types.SimpleNamespace(
       episode_length=1000))
   assert trainer.resolve_horizon(config.training, env).horizon == 1000
+
+
+# Tiny settings, as flat names, of a real run of each family.
+_TINY_FLAT_RUNS = {
+    'her_four_rooms': dict(num_envs=2, horizon=20, cycles=2,
+                           updates_per_cycle=3, batch_size=16,
+                           replay_episodes=8, num_eval_goals=8,
+                           hidden=[16]),
+    'guapo_peg': dict(num_envs=2, horizon=30, updates_per_iteration=3,
+                      batch_size=16, replay_capacity=256, num_hypotheses=8,
+                      hidden=[16]),
+}
+
+
+def _flatten_run_folder(run, name, overrides):
+  """Rewrites run folder `run` of preset `name` as the flat presets wrote
+  it: config.json's config and every checkpoint's stamp flat."""
+  record = json.loads((run / 'config.json').read_text())
+  flat = dict(_FLAT_CONFIGS[name], **overrides,
+              physics=record['config']['env']['physics'],
+              iterations=record['config']['iterations'])
+  # The same experiment, read back onto the tree.
+  preset = presets.PRESETS[name]
+  assert configs.from_json(preset.config, flat) == configs.from_json(
+      preset.config, record['config'])
+  (run / 'config.json').write_text(json.dumps(dict(record, config=flat)))
+  for meta in run.glob('checkpoints/*/_CHECKPOINT_METADATA'):
+    data = json.loads(meta.read_text())
+    data['custom_metadata']['stamp']['preset_config'] = flat
+    meta.write_text(json.dumps(data))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', sorted(_TINY_FLAT_RUNS))
+def test_a_flat_run_folder_resumes_through_the_launcher(name, tmp_path):
+  """A run folder written by the flat presets (config.json and checkpoint
+  stamps flat) resumes through `--resume` on the tree and runs on."""
+  overrides = _TINY_FLAT_RUNS[name]
+  run = tmp_path / 'run'
+  flags = []
+  for key, value in overrides.items():
+    flags += [f'--{key}', ','.join(map(str, value))
+              if isinstance(value, list) else str(value)]
+  code, _, err = _launch(name, *flags, '--iterations', '2',
+                         '--checkpoint-every', '1', '--plot-every', '0',
+                         '--run-dir', str(run))
+  assert code == 0, err
+  _flatten_run_folder(run, name, overrides)
+  code, _, err = _launch('--resume', str(run), '--iterations', '3')
+  assert code == 0, err
+  assert 'predates the config tree' in err
+  rows = [json.loads(line) for line in
+          (run / 'metrics.jsonl').read_text().splitlines() if line]
+  assert [r['iteration'] for r in rows] == [1, 2, 3]
+  launches = json.loads((run / 'config.json').read_text())['launches']
+  assert [l['start_iteration'] for l in launches] == [0, 2]
+  # An edited old value is still refused.
+  record = json.loads((run / 'config.json').read_text())
+  record['config'] = dict(record['config'], seed=5)
+  (run / 'config.json').write_text(json.dumps(record))
+  code, _, err = _launch('--resume', str(run), '--iterations', '4')
+  assert code != 0 and 'seed' in err

@@ -25,6 +25,7 @@ import json
 import pytest
 
 from tests.golden import harness
+from train import configs
 
 _CONFIGS = harness.read(harness.CONFIGS)
 _FIRST = harness.read(harness.FIRST_ITERATION)
@@ -64,6 +65,8 @@ def test_config_tree_gives_every_flat_key_its_old_value(name):
   value from the preset's config now, through the short forms: the tree is
   the same config."""
   old = _FLAT[name]
+  # Read through the tree's short forms, never passed through as it is.
+  assert configs.is_tree(harness.config_type(name)), name
   got = harness.flat_view(name, harness.resolved_config(name), old)
   changed = {k: (old[k], got.get(k, '<absent>')) for k in old
              if json.dumps(got.get(k)) != json.dumps(old[k])
