@@ -313,7 +313,7 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
             path, paths[:steps, b], played['latent'][:steps, b], num_skills,
             f'{preset}: episode {b + 1}, CoM coloured by the active skill')
         written.append(path)
-  elif (isinstance(config, her_presets.HERGoalReach)
+  elif (isinstance(config, her_presets.HERExperiment)
         and her_presets.discriminator_config(config) is not None):
     env = acting.env
     if args.goal:
