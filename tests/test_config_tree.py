@@ -14,7 +14,8 @@ import pytest
 
 from mjx_scales import goal_training, ppo, trainer, trpo
 from train import cli, configs, goal_presets, presets, registry, runner
-from train import hippo_presets, skill_presets, start_presets
+from train import guapo_presets, her_presets, hier_presets, hippo_presets
+from train import skill_presets, start_presets
 from train.errors import UsageError
 
 FLAT_RUN = (pathlib.Path(__file__).parent / 'fixtures' /
@@ -96,9 +97,14 @@ def test_the_converted_families_are_instances_of_one_tree_each():
   assert kinds == {goal_presets.GoalExperiment,
                    start_presets.StartExperiment,
                    skill_presets.SkillExperiment,
-                   hippo_presets.HiPPOExperiment}
-  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43.
-  assert len(names) == 74 + 19 + 5 + 43
+                   hippo_presets.HiPPOExperiment,
+                   her_presets.HERExperiment,
+                   hier_presets.HierExperiment,
+                   guapo_presets.GUAPOExperiment}
+  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43, HER 41,
+  # managers over frozen skills 14, GUAPO 8: every preset.
+  assert len(names) == 74 + 19 + 5 + 43 + 41 + 14 + 8
+  assert names == sorted(presets.PRESETS)
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)
@@ -295,3 +301,320 @@ def test_a_flat_checkpoint_stamp_is_read_onto_the_tree():
   with pytest.raises(UsageError, match=r'optimizer\.trpo\.max_kl'):
     runner._check_stamp(types.SimpleNamespace(stamp=lambda step: edited),  # pylint: disable=protected-access
                         70, stamp, type(config))
+
+
+# ------------------------------------------------ the off-policy families
+
+_FLAT_CONFIGS = json.loads((pathlib.Path(__file__).parent / 'golden' /
+                            'flat_configs.json').read_text())
+
+
+def _flat_run_record(name):
+  """config.json of a run of preset `name` made by the flat presets (the
+  last flat record of its config, tests/golden/flat_configs.json)."""
+  return {'preset': name, 'config': dict(_FLAT_CONFIGS[name]), 'seed': 0,
+          'seeds': 1}
+
+
+# (preset, an old flat key and a value it did not have, the first leaf it
+# sets).
+_FLAT_RESUMES = [
+    ('goalgail_four_rooms', 'learning_rate', 0.5,
+     'optimizer.ddpg.actor_learning_rate'),
+    ('bc_block_pusher', 'learning_rate', 0.5,
+     'optimizer.ddpg.actor_learning_rate'),
+    ('goalgail_noisy_expert_fetch_stack_two', 'learning_rate', 0.5,
+     'optimizer.ddpg.actor_learning_rate'),
+    ('hier_snn_swimmer_maze0', 'switch_time', 7, 'skills.switch_time'),
+    ('hier_multi_policy_snake_gather', 'value_learning_rate', 0.5,
+     'optimizer.ppo.value_learning_rate'),
+    ('guapo_peg', 'region_radius', 0.5, 'training.region.radius'),
+    ('mb_rand_dope_peg', 'clip_targets', False, 'optimizer.clip_targets'),
+]
+
+
+@pytest.mark.parametrize('name,key,value,leaf', _FLAT_RESUMES)
+def test_a_flat_run_folder_of_the_last_families_resumes_on_the_tree(
+    name, key, value, leaf):
+  record = _flat_run_record(name)
+  preset = presets.PRESETS[name]
+  assert configs.is_flat_record(type(preset.config), record['config'])
+  config = configs.from_json(preset.config, record['config'])
+  for saved_key, saved in record['config'].items():
+    for path in configs.resolve_key(type(config), saved_key):
+      assert configs.to_json(configs.get_path(config, path)) == saved, (
+          saved_key, path)
+  assert config == preset(physics=record['config']['physics'])
+  exp = types.SimpleNamespace(config=config)
+  options = runner.RunOptions(iterations=1, seeds=1, base_seed=0)
+  warnings = runner.check_resume(record, exp, name, options)
+  assert len(warnings) == 1 and 'predates the config tree' in warnings[0]
+  # A changed old value still refuses, naming the leaf.
+  edited = dict(record, config=dict(record['config'], **{key: value}))
+  with pytest.raises(UsageError, match=f'{leaf} {value!r} -> '):
+    runner.check_resume(edited, exp, name, options)
+
+
+def test_her_learning_rate_and_gamma_set_every_learner_they_fed():
+  config = configs.apply_overrides(
+      presets.PRESETS['her_four_rooms'].config,
+      {'learning_rate': '3e-4', 'gamma': '0', 'expert_batch': '32',
+       'horizon': '50', 'normalize_obs': 'false'}, 'her_four_rooms')
+  opt = config.optimizer
+  assert (opt.ddpg.actor_learning_rate, opt.ddpg.critic_learning_rate,
+          opt.sac.learning_rate, opt.bc.learning_rate) == (3e-4,) * 4
+  assert opt.ddpg.gamma == opt.sac.gamma == 0.0
+  assert config.training.expert_batch == opt.bc.batch_size == 32
+  assert config.training.horizon == opt.bc.horizon == 50
+  assert not (config.training.normalize_observations
+              or opt.bc.normalize_observations)
+  # The discriminator's own rate is not the learners'.
+  assert config.discriminator.learning_rate == 1e-4
+  assert configs.resolve_key(type(config), 'discriminator_learning_rate') == (
+      'discriminator.learning_rate',)
+
+
+def test_her_resolves_its_zeros_as_the_flat_config_did():
+  base = presets.PRESETS['bc_four_rooms'](cycles=3, updates_per_cycle=7)
+  bc = her_presets.bc_config(base, 300)
+  assert (bc.horizon, bc.updates_per_iteration) == (300, 21)
+  assert her_presets.bc_config(
+      configs.replace_keys(base, {'optimizer.bc.updates_per_iteration': 5}),
+      300).updates_per_iteration == 5
+  # gamma 0 is 1 - 1/horizon.
+  assert her_presets._gamma(0.0, 300) == 1.0 - 1.0 / 300  # pylint: disable=protected-access
+  assert her_presets._gamma(0.98, 300) == 0.98  # pylint: disable=protected-access
+
+
+def test_sacs_unbounded_targets_are_a_setting_written_as_json_strings():
+  config = presets.PRESETS['her_four_rooms'](learner='sac')
+  assert config.optimizer.sac.min_return == -float('inf')
+  assert configs.non_finite_fields(config) == []
+  text = json.dumps(configs.to_json(config), allow_nan=False)
+  data = json.loads(text)
+  assert (data['optimizer']['sac']['min_return'],
+          data['optimizer']['sac']['clip_return']) == ('-inf', 'inf')
+  assert configs.from_json(config, data) == config
+  assert configs.from_json(type(config), data) == config
+  rows = {flag: default for flag, _, default in configs.describe(config)}
+  assert rows['--optimizer.sac.min_return'] == '-inf'
+  # A finite bound from the command line, and back to none.
+  bounded = configs.apply_overrides(
+      config, {'optimizer.sac.clip_return': '50'}, 'her_four_rooms')
+  assert bounded.optimizer.sac.clip_return == 50.0
+  assert configs.apply_overrides(
+      bounded, {'optimizer.sac.clip_return': 'inf'},
+      'her_four_rooms').optimizer.sac.clip_return == float('inf')
+  # An infinity anywhere else, or a NaN even there, means nothing.
+  for key in ('optimizer.sac.learning_rate', 'optimizer.sac.min_return'):
+    bad = configs.apply_overrides(config, {key: 'nan'}, 'her_four_rooms')
+    assert [k for k, _ in configs.non_finite_fields(bad)] == [key]
+  bad = configs.apply_overrides(config, {'optimizer.ddpg.clip_return': 'inf'},
+                                'her_four_rooms')
+  assert [k for k, _ in configs.non_finite_fields(bad)] == [
+      'optimizer.ddpg.clip_return']
+
+
+def test_a_bad_her_key_or_value_is_one_line_before_compiling(tmp_path):
+  for flags, message in (
+      (['--optimizer.ddpg.gama', '0.9'], 'did you mean --optimizer.ddpg.gamma'),
+      (['--learning_rate', 'fast'], '--learning_rate expects a float'),
+      (['--optimizer.sac.learning_rate', 'inf'], 'must be finite'),
+      (['--learner', 'sac', '--num_demos', '2'], 'DDPG learner only'),
+      (['--gamma', '1'], 'gamma must be in [0, 1)')):
+    code, _, err = _launch('her_four_rooms', *flags, '--run-dir',
+                           str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+
+
+def test_her_help_shows_the_tree_and_the_old_names():
+  code, out, _ = _launch('goalgail_four_rooms', '--help')
+  assert code == 0
+  for section in ('optimizer group:', 'training group:', 'demos group:',
+                  'discriminator group:', 'short forms'):
+    assert section in out, section
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--learning_rate '))
+  assert '--optimizer.sac.learning_rate' in line
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--training.gail_weight '))
+  assert line.split()[-1] == '0.1'
+
+
+def test_a_managers_horizon_zero_is_the_episode_in_manager_steps():
+  env = types.SimpleNamespace(config=types.SimpleNamespace(
+      episode_length=5000))
+  config = presets.PRESETS['hier_snn_swimmer_gather'].config
+  assert config.training.horizon == 0
+  switch_time = config.skills.switch_time
+  resolved = trainer.resolve_horizon(config.training, env, switch_time)
+  assert resolved.horizon == 5000 // 10
+  # Never below one manager step, and an explicit horizon is kept.
+  assert trainer.resolve_horizon(config.training, env, 10_000).horizon == 1
+  kept = dataclasses.replace(config.training, horizon=3)
+  assert trainer.resolve_horizon(kept, env, switch_time) is kept
+
+
+def test_manager_flags_reach_the_tree_and_bad_ones_are_one_line(tmp_path):
+  config = configs.apply_overrides(
+      presets.PRESETS['hier_snn_swimmer_gather'].config,
+      {'skill_run': '/runs/snn', 'skill_seed': '2', 'switch_time': '5',
+       'algo': 'ppo', 'normalize_obs': 'true', 'sim_dt': '0.002'},
+      'hier_snn_swimmer_gather')
+  assert (config.skills.run, config.skills.seed, config.skills.switch_time,
+          config.optimizer.algo, config.training.normalize_observations,
+          config.env.sim_dt) == ('/runs/snn', 2, 5, 'ppo', True, 0.002)
+  skills = tmp_path / 'skills'
+  skills.mkdir()
+  (skills / 'config.json').write_text('{}')
+  for flags, message in (
+      (['--skills.swich_time', '3'], 'did you mean --skills.switch_time'),
+      (['--switch_time', '2.5'], '--switch_time expects an int'),
+      (['--skill_kind', 'both'], "unknown skill_kind 'both'"),
+      (['--skills.switch_time', '0'], 'switch_time must be a positive'),
+      (['--optimizer.trpo.max_kl', 'inf'], 'must be finite')):
+    code, _, err = _launch('hier_snn_swimmer_gather', '--skill_run',
+                           str(skills), *flags, '--run-dir',
+                           str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+  code, out, _ = _launch('hier_snn_swimmer_maze0', '--help')
+  assert code == 0
+  assert 'skills group:' in out and 'training group:' in out
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--skills.switch_time '))
+  assert line.split()[-1] == '500'
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--skill_run '))
+  assert line.split()[-1] == '--skills.run'
+
+
+def test_guapo_sac_settings_and_bounds_resolve_as_the_flat_config_did():
+  config = presets.PRESETS['guapo_peg'].config
+  sac_config = config.optimizer.resolve(action_size=3)
+  # Clipped at 1 / (1 - gamma); target entropy -|A|; the rest SAC's own.
+  assert sac_config.clip_return == 1.0 / (1.0 - 0.99)
+  assert sac_config.target_entropy == -3.0
+  assert sac_config.min_return == -float('inf')
+  assert (sac_config.learning_rate, sac_config.gamma,
+          sac_config.target_rate) == (3e-4, 0.99, 0.005)
+  unclipped = presets.PRESETS['guapo_peg'](clip_targets=False)
+  assert unclipped.optimizer.resolve(3).clip_return == float('inf')
+  assert configs.non_finite_fields(config) == []
+  data = json.loads(json.dumps(configs.to_json(config), allow_nan=False))
+  assert data['optimizer']['sac']['min_return'] == '-inf'
+  assert configs.from_json(config, data) == config
+  with pytest.raises(ValueError, match='clip_targets'):
+    presets.PRESETS['guapo_peg'](clip_return=50.0).validate()
+  with pytest.raises(ValueError, match='not both'):
+    presets.PRESETS['guapo_peg'](target_entropy=-1.0,
+                                 target_entropy_per_dim=-2.0).validate()
+  bounded = presets.PRESETS['guapo_peg'](clip_targets=False, clip_return=50.0)
+  bounded.validate()
+  assert bounded.optimizer.resolve(3).clip_return == 50.0
+
+
+def test_guapo_flags_reach_the_tree_and_bad_ones_are_one_line(tmp_path):
+  config = configs.apply_overrides(
+      presets.PRESETS['guapo_peg'].config,
+      {'region_radius': '0.05', 'region_height': '0.01', 'gamma': '0.9',
+       'normalize_obs': 'false', 'hidden': '64', 'horizon': '100'},
+      'guapo_peg')
+  assert (config.training.region.radius, config.training.region.height,
+          config.optimizer.sac.gamma, config.training.normalize_observations,
+          config.networks.hidden, config.training.horizon) == (
+              0.05, 0.01, 0.9, False, (64,), 100)
+  for flags, message in (
+      (['--training.region.radus', '1'], 'did you mean --training.region.'
+       'radius'),
+      (['--num_hypotheses', 'many'], '--num_hypotheses expects an int'),
+      (['--method', 'ppo'], "unknown GUAPO method 'ppo'"),
+      (['--replay_capacity', '100'], 'replay_capacity (100) must hold'),
+      (['--optimizer.sac.learning_rate', 'inf'], 'must be finite')):
+    code, _, err = _launch('guapo_peg', *flags, '--run-dir',
+                           str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+  code, out, _ = _launch('mb_rand_dope_peg', '--help')
+  assert code == 0
+  assert 'training group:' in out and 'optimizer group:' in out
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--training.model_based_noise '))
+  assert line.split()[-1] == '1.0'
+  line = next(l for l in out.splitlines()
+              if l.strip().startswith('--optimizer.sac.min_return '))
+  assert line.split()[-1] == '-inf'
+
+
+def test_guapo_horizon_zero_is_the_tasks_episode():
+  config = presets.PRESETS['guapo_peg'].config
+  assert config.training.horizon == 0
+  env = types.SimpleNamespace(config=types.SimpleNamespace(
+      episode_length=1000))
+  assert trainer.resolve_horizon(config.training, env).horizon == 1000
+
+
+# Tiny settings, as flat names, of a real run of each family.
+_TINY_FLAT_RUNS = {
+    'her_four_rooms': dict(num_envs=2, horizon=20, cycles=2,
+                           updates_per_cycle=3, batch_size=16,
+                           replay_episodes=8, num_eval_goals=8,
+                           hidden=[16]),
+    'guapo_peg': dict(num_envs=2, horizon=30, updates_per_iteration=3,
+                      batch_size=16, replay_capacity=256, num_hypotheses=8,
+                      hidden=[16]),
+}
+
+
+def _flatten_run_folder(run, name, overrides):
+  """Rewrites run folder `run` of preset `name` as the flat presets wrote
+  it: config.json's config and every checkpoint's stamp flat."""
+  record = json.loads((run / 'config.json').read_text())
+  flat = dict(_FLAT_CONFIGS[name], **overrides,
+              physics=record['config']['env']['physics'],
+              iterations=record['config']['iterations'])
+  # The same experiment, read back onto the tree.
+  preset = presets.PRESETS[name]
+  assert configs.from_json(preset.config, flat) == configs.from_json(
+      preset.config, record['config'])
+  (run / 'config.json').write_text(json.dumps(dict(record, config=flat)))
+  for meta in run.glob('checkpoints/*/_CHECKPOINT_METADATA'):
+    data = json.loads(meta.read_text())
+    data['custom_metadata']['stamp']['preset_config'] = flat
+    meta.write_text(json.dumps(data))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', sorted(_TINY_FLAT_RUNS))
+def test_a_flat_run_folder_resumes_through_the_launcher(name, tmp_path):
+  """A run folder written by the flat presets (config.json and checkpoint
+  stamps flat) resumes through `--resume` on the tree and runs on."""
+  overrides = _TINY_FLAT_RUNS[name]
+  run = tmp_path / 'run'
+  flags = []
+  for key, value in overrides.items():
+    flags += [f'--{key}', ','.join(map(str, value))
+              if isinstance(value, list) else str(value)]
+  code, _, err = _launch(name, *flags, '--iterations', '2',
+                         '--checkpoint-every', '1', '--plot-every', '0',
+                         '--run-dir', str(run))
+  assert code == 0, err
+  _flatten_run_folder(run, name, overrides)
+  code, _, err = _launch('--resume', str(run), '--iterations', '3')
+  assert code == 0, err
+  assert 'predates the config tree' in err
+  rows = [json.loads(line) for line in
+          (run / 'metrics.jsonl').read_text().splitlines() if line]
+  assert [r['iteration'] for r in rows] == [1, 2, 3]
+  launches = json.loads((run / 'config.json').read_text())['launches']
+  assert [l['start_iteration'] for l in launches] == [0, 2]
+  # An edited old value is still refused.
+  record = json.loads((run / 'config.json').read_text())
+  record['config'] = dict(record['config'], seed=5)
+  (run / 'config.json').write_text(json.dumps(record))
+  code, _, err = _launch('--resume', str(run), '--iterations', '4')
+  assert code != 0 and 'seed' in err

@@ -1,60 +1,23 @@
 """One default per hyperparameter: the library's configs and the presets'.
 
-A preset family's base config declares the values its presets start from;
-where it hands a field to a library config unchanged, the library's default
-must be the same value, so that code written against the library (the
-README's example) trains what the presets train. The values a family
-changes for its own tasks (HiPPO's A.2 PPO, the goal presets' tuned PPO
-learning rate) are the presets', not defaults, and are not checked here.
-A config tree (the goal and start presets) holds the library configs
-themselves, so it copies no field and has none to check here.
+Every preset family is a config tree that holds the library's configs
+themselves (TRPO's, PPO's, DDPG's, SAC's, the trainers'), so no preset
+field copies a library default and none can drift from it; that the trees
+give every setting the value the flat presets gave is tests/test_golden.py's
+`test_config_tree_gives_every_flat_key_its_old_value`. What is left to
+check here: the README's library example trains what the quick-start
+preset trains, and self-play's fixed PPO is the one it was measured with.
 """
 
 import ast
-import dataclasses
 import pathlib
 import re
 
-from mjx_scales import ppo, trpo
+from mjx_scales import ppo
 from mjx_scales.curricula import alice
-from train import on_policy, presets
+from train import presets
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-
-# (library config, its field, preset base, the preset field copied into it).
-_SHARED = [
-    (ppo.PPOConfig, 'learning_rate', on_policy.OnPolicyFields,
-     'learning_rate'),
-    (ppo.PPOConfig, 'value_learning_rate', on_policy.OnPolicyFields,
-     'value_learning_rate'),
-    (ppo.PPOConfig, 'clip_eps', on_policy.OnPolicyFields, 'clip_eps'),
-    (ppo.PPOConfig, 'entropy_coef', on_policy.OnPolicyFields, 'entropy_coef'),
-    (ppo.PPOConfig, 'epochs', on_policy.OnPolicyFields, 'ppo_epochs'),
-    (ppo.PPOConfig, 'num_minibatches', on_policy.OnPolicyFields,
-     'ppo_minibatches'),
-    (ppo.PPOConfig, 'mean_bound_coef', on_policy.OnPolicyFields,
-     'mean_bound_coef'),
-    (trpo.TRPOConfig, 'max_kl', on_policy.OnPolicyFields, 'max_kl'),
-    (trpo.TRPOConfig, 'cg_iterations', on_policy.OnPolicyFields,
-     'cg_iterations'),
-    (trpo.TRPOConfig, 'value_epochs', on_policy.OnPolicyFields,
-     'value_epochs'),
-    (trpo.TRPOConfig, 'value_learning_rate', on_policy.OnPolicyFields,
-     'value_learning_rate'),
-]
-
-
-def _default(cls, name):
-  (field,) = [f for f in dataclasses.fields(cls) if f.name == name]
-  return field.default
-
-
-def test_library_defaults_are_the_presets():
-  differ = [f'{lib.__name__}.{lib_field} = {_default(lib, lib_field)!r} but '
-            f'{base.__name__}.{field} = {_default(base, field)!r}'
-            for lib, lib_field, base, field in _SHARED
-            if _default(lib, lib_field) != _default(base, field)]
-  assert not differ, differ
 
 
 def _readme_ppo_config():

@@ -25,6 +25,7 @@ import json
 import pytest
 
 from tests.golden import harness
+from train import configs
 
 _CONFIGS = harness.read(harness.CONFIGS)
 _FIRST = harness.read(harness.FIRST_ITERATION)
@@ -64,6 +65,8 @@ def test_config_tree_gives_every_flat_key_its_old_value(name):
   value from the preset's config now, through the short forms: the tree is
   the same config."""
   old = _FLAT[name]
+  # Read through the tree's short forms, never passed through as it is.
+  assert configs.is_tree(harness.config_type(name)), name
   got = harness.flat_view(name, harness.resolved_config(name), old)
   changed = {k: (old[k], got.get(k, '<absent>')) for k in old
              if json.dumps(got.get(k)) != json.dumps(old[k])
@@ -87,10 +90,13 @@ def _check_first_iteration(name):
   want.pop('seconds', None)
   got = harness.first_iteration(name)
   # What config.json wrote is the golden config with the small overrides.
-  expected = harness.with_overrides(name, _CONFIGS[name], got['overrides'])
-  for key in ('skill_run', 'skill_checkpoint', 'iterations'):
-    expected.pop(key, None)
-  written = {k: v for k, v in got['config'].items() if k in expected}
+  # Less what the run itself sets: the skills it loaded, its length.
+  unset = harness.leaf_paths(name, ('skill_run', 'skill_checkpoint',
+                                    'iterations')).values()
+  expected = harness.without_leaves(harness.with_overrides(
+      name, _CONFIGS[name], got['overrides']), unset)
+  written = {k: v for k, v in harness.without_leaves(
+      got['config'], unset).items() if k in expected}
   assert written == expected, f'{name}: config.json differs from the golden ' \
       'config plus the small overrides'
   # The record may predate the config trees: its flat keys are read through
