@@ -129,6 +129,9 @@ class BlockConfig(base.EnvConfig):
   wall_height_range: tuple[float, float] = (0.1, 0.3)
   reset_noise: float = 0.005
   terminate_unhealthy: bool = True
+  # False: every wall has height 0 (buried below the floor), the wall-less
+  # plane of Fig. 2.12's DIAYN pretraining ("trained without walls").
+  walls: bool = True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -364,8 +367,11 @@ class BlockTaskEnv(base.MjxTaskEnv):
   # -- tasks -----------------------------------------------------------------
 
   def sample_wall_heights(self, key: jax.Array) -> jax.Array:
-    """[num_walls] heights uniform over `wall_height_range`."""
+    """[num_walls] heights uniform over `wall_height_range` (all 0 without
+    walls)."""
     low, high = self.config.wall_height_range
+    if not self.config.walls:
+      return jp.zeros((self.config.num_walls,))
     return jax.random.uniform(key, (self.config.num_walls,), minval=low,
                               maxval=high)
 

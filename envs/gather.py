@@ -15,7 +15,8 @@ stay in). The robot's centre of mass (CoM, the robot's `com`; rllab's torso
 `get_body_com`) collects an object when it comes strictly closer than
 `catch_radius` (1): +1 for an apple, -1 for a bomb, summed over the step's
 catches; the object then vanishes. The reward has no other term unless
-`com_reward` adds the pretraining task's (SNN4HRL's flat baseline). The
+`com_reward` adds the pretraining task's (SNN4HRL's flat baseline), or
+`com_penalty` charges the CoM's speed (HiPPO's adaptation task). The
 episode ends when no object is left, or at `episode_length` (5000 low-level
 steps, A.1's maximum path length; the rollout engine applies it). A robot
 that fails (the Ant's torso leaving its height range) ends the episode with
@@ -92,6 +93,11 @@ class GatherFields:
   # Weight of the pretraining task's CoM-speed reward added to the sparse
   # one: SNN4HRL's flat baseline (ch. 2.5, Fig. 2.7). 0: sparse only.
   com_reward: float = 0.0
+  # Weight of a penalty on the CoM's speed, charged per metre the CoM moves
+  # (|v| times the control step): Fig. 2.12's "extra penalty on the
+  # velocity of the Center of Mass", a preference for cautious skills. 0:
+  # none.
+  com_penalty: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +219,9 @@ class GatherTask(locomotion.CoMSpeedTask):
     success = (~jp.any(alive & is_apple)).astype(jp.float32)
     info = dict(state.info, object_alive=alive, success=success)
     metrics = dict(state.metrics, apples=apples, bombs=bombs)
-    reward = apples - bombs + self.config.com_reward * proxy
+    reward = (apples - bombs + self.config.com_reward * proxy
+              - self.config.com_penalty * self.config.ctrl_dt
+              * state.metrics['com_speed'])
     failed = self._failure(state.data)
     reward = jp.where(failed, self.config.death_reward, reward)
     done = (~jp.any(alive)) | failed

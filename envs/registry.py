@@ -95,12 +95,22 @@ register('snake_gather', functools.partial(gather.Gather, num_links=5,
 register('snake_gather_10', functools.partial(
     gather.Gather, num_links=5, activity_range=10.0,
     episode_length=round(5000 * 10 / 6)))
+# Fig. A.5b's larger Snake Gather: R 15 ("size 15", A.1's size being R:
+# 6 for the Swimmer, 10 for the Snake), the horizon in proportion.
+register('snake_gather_15', functools.partial(
+    gather.Gather, num_links=5, activity_range=15.0,
+    episode_length=round(5000 * 15 / 6)))
 # HiPPO's Ant Gather (Fig. 2.8d, A.2): R 6, 5k steps.
 register('ant_gather', gather.AntGather)
 # HiPPO's Block tasks (Fig. 2.8a-b, A.2): walls of random heights, +1 per
 # wall cleared, 1000 steps.
 register('block_hopper', blocks.BlockHopper)
 register('block_half_cheetah', blocks.BlockHalfCheetah)
+# Their wall-less planes, where Fig. 2.12's DIAYN skills are pretrained.
+register('block_hopper_no_walls', functools.partial(blocks.BlockHopper,
+                                                    walls=False))
+register('block_half_cheetah_no_walls', functools.partial(
+    blocks.BlockHalfCheetah, walls=False))
 # SNN4HRL's mazes (ch. 2.5, Fig. 2.4a-c, A.1): rllab's maze ids 0, 8, 9, 10
 # (Mazes 0-3) for the Swimmer at s = 4 (envs/swimmer_maze.py says why), 10k
 # low-level steps; the Snake's Maze 0 at s = 7, span 2 pi, with the horizon
@@ -112,6 +122,11 @@ for _k, _layout in enumerate(('u_maze', 'u_maze_reflected', 'u_maze_mirrored',
 register('snake_maze0', functools.partial(
     swimmer_maze.SwimmerMaze, num_links=5, layout='u_maze', maze_scaling=7.0,
     sensor_span=2 * math.pi, episode_length=round(10_000 * 7 / 2)))
+# Fig. A.5d's larger Maze 0 for the Snake: "size 9" is the cell side s
+# (A.1: the maze grows "from 2 to 7"), the horizon scaled by 9 / 2.
+register('snake_maze0_9', functools.partial(
+    swimmer_maze.SwimmerMaze, num_links=5, layout='u_maze', maze_scaling=9.0,
+    sensor_span=2 * math.pi, episode_length=round(10_000 * 9 / 2)))
 # GUAPO (ch. 4.6-4.7): peg insertion with a coarse estimate of the hole.
 register('peg_insertion', peg_insertion.PegInsertion)
 

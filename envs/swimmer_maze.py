@@ -16,7 +16,9 @@ to 4 (the rest pose clears the walls by 0.4 m). The constructor rejects a
 scaling whose rest pose overlaps a wall.
 
 Reward: +1 when the CoM is inside the goal cell's square (`is_success`),
-which also ends the episode; nothing else (sparse, `coef_inner_rew` 0).
+which also ends the episode; nothing else (sparse, `coef_inner_rew` 0)
+unless `com_reward` adds the pretraining task's CoM-speed reward at that
+weight (SNN4HRL's flat baseline, Fig. 2.7a-c).
 Episodes last 10,000 low-level steps for the Swimmer (A.1's maximum path
 length), 35,000 = 10,000 * 7 / 2 for the Snake (the run script scales the
 path with s).
@@ -101,6 +103,9 @@ class SwimmerMazeConfig(swimmer.SwimmerConfig):
   n_bins: int = 20
   sensor_range: float = 10.0
   sensor_span: float = math.pi
+  # Weight of the pretraining task's CoM-speed reward added to the goal's:
+  # SNN4HRL's flat baseline on the mazes (ch. 2.5, Fig. 2.7a-c). 0: sparse.
+  com_reward: float = 0.0
 
 
 class SwimmerMaze(swimmer.Swimmer):
@@ -226,9 +231,11 @@ class SwimmerMaze(swimmer.Swimmer):
     return jp.concatenate([agent, readings.astype(agent.dtype)])
 
   def _step(self, state: base.State, action: jax.Array) -> base.State:
-    # The Swimmer's step rewards CoM speed; the maze rewards success only.
+    # The Swimmer's step rewards CoM speed; the maze rewards success, plus
+    # that proxy reward at weight `com_reward`.
     state = super()._step(state, action)
-    return state.replace(reward=state.info['success'])
+    return state.replace(reward=state.info['success']
+                         + self.config.com_reward * state.reward)
 
   def sample_task(self, key: jax.Array) -> base.Task:
     """The rest start (Swimmer's `reset_noise` aside) and the fixed goal."""

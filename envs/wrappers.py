@@ -4,6 +4,10 @@
 the plane (`env.com`), the ground-truth (x, y) that HIRO's goals use in Fig.
 A.7; the robot's own entries (`agent_obs_size`) stay first.
 
+`AgentObservation(env)`: the observation is the robot's own entries only
+(the first `agent_obs_size`), what a skill reads; a skill pretrained on it
+reads the same inputs in any task of that robot (Fig. 2.12's DIAYN skills).
+
 `ActionRepeat(env, k)`: each action is held for `k` control steps, and the
 step's reward is their sum; the flat baseline with temporally correlated
 exploration that HiPPO is compared with (thesis ch. 2.7, Fig. 2.9, "PPO with
@@ -106,3 +110,21 @@ class WithPosition(Wrapper):
   def step(self, state: base.State, action: jax.Array) -> base.State:
     inner = state.replace(obs=state.obs[..., :-2])
     return self._with_position(self.env.step(inner, action))
+
+
+class AgentObservation(Wrapper):
+  """`env` whose observation is its first `agent_obs_size` entries."""
+
+  @property
+  def observation_size(self) -> int:
+    return self.env.agent_obs_size
+
+  def _own(self, state: base.State) -> base.State:
+    return state.replace(obs=state.obs[..., :self.env.agent_obs_size])
+
+  def reset(self, rng: jax.Array, task: base.Task | None = None) -> base.State:
+    return self._own(self.env.reset(rng, task))
+
+  def step(self, state: base.State, action: jax.Array) -> base.State:
+    # The inner step rebuilds its whole observation from the physics.
+    return self._own(self.env.step(state, action))

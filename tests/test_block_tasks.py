@@ -398,3 +398,20 @@ def test_walls_are_placed_beyond_the_robots_reach(name):
   assert far < env.reach
   assert far > 0.8 * env.reach  # the bound is not loose
   print(f'{name}: reach {far:.3f} m, bound {env.reach} m')
+
+
+@pytest.mark.parametrize('name', NAMES)
+def test_the_wall_less_planes_bury_every_wall(name):
+  # Fig. 2.12's DIAYN pretraining: "an environment without any walls".
+  env = envs.make(f'{name}_no_walls')
+  assert not env.config.walls and envs.make(name).config.walls
+  heights = env.sample_task(jax.random.PRNGKey(0)).wall_heights
+  np.testing.assert_array_equal(heights, np.zeros(env.config.num_walls))
+  assert float(jp.min(envs.make(name).sample_task(
+      jax.random.PRNGKey(0)).wall_heights)) > 0
+  state = jax.jit(env.reset)(jax.random.PRNGKey(1))
+  full = env.config.wall_height_range[1]
+  # Both mocap boxes' tops are below the floor.
+  assert (np.asarray(state.pipeline_state.mocap_pos[:, 2]) + 0.5 * full
+          < 0).all()
+  assert env.agent_obs_size == envs.make(name).agent_obs_size

@@ -273,3 +273,37 @@ def test_mjx_matches_mujoco_c_at_the_walls(name, x64):
           'touching')
     assert touching > 0
     assert err <= 1e-6
+
+
+def test_fig_a5_larger_snake_gather_spreads_the_objects():
+  """Fig. A.5b's Gather of size 15: "size" is the activity range R (A.1:
+  the Snake's Gather grows "from 6 to 10"); objects, walls and horizon
+  scale with it."""
+  cfg = envs.get_config('snake_gather_15')
+  assert (cfg.num_links, cfg.activity_range, cfg.episode_length) == (
+      5, 15.0, 12_500)
+  small, large = envs.make('snake_gather_10'), envs.make('snake_gather_15')
+  for env, r, (low, high) in ((small, 10.0, (-10, 8)),
+                              (large, 15.0, (-14, 14))):
+    points = env.candidate_points
+    # The even integers of [-R, R).
+    assert (points.min(), points.max()) == (low, high)
+    walls = {env.mj_model.geom(g).name: env.mj_model.geom_pos[g]
+             for g in range(env.mj_model.ngeom)
+             if env.mj_model.geom(g).name.startswith('wall_')}
+    np.testing.assert_allclose(walls['wall_px'][:2], [r + 1, 0.0])
+    np.testing.assert_allclose(walls['wall_ny'][:2], [0.0, -(r + 1)])
+  assert len(large.candidate_points) > len(small.candidate_points)
+
+
+def test_the_com_penalty_charges_each_metre_the_com_moves():
+  # Fig. 2.12's cautious Gather: reward - com_penalty * |v| * ctrl_dt.
+  plain = envs.make('swimmer_gather', sim_dt=0.01)
+  cautious = envs.make('swimmer_gather', sim_dt=0.01, com_penalty=0.5)
+  key, action = jax.random.PRNGKey(0), jp.array([0.9, -0.5])
+  step = lambda env: jax.jit(env.step)(jax.jit(env.reset)(key), action)
+  a, b = step(plain), step(cautious)
+  assert float(a.reward) == 0.0  # no object within reach
+  metres = float(a.metrics['com_speed']) * plain.config.ctrl_dt
+  assert metres > 0.0
+  np.testing.assert_allclose(float(b.reward), -0.5 * metres, rtol=1e-5)

@@ -345,3 +345,42 @@ def test_mjx_matches_mujoco_c_against_walls(name, x64):
           'touching')
     assert touching > 0
     assert err <= 1e-6
+
+
+def test_fig_a5_larger_snake_maze_scales_the_layout():
+  """Fig. A.5d's Maze 0 of size 9: "size" is the cell side s (A.1's maze
+  grows "from 2 to 7" for the Snake); walls, goal and horizon scale."""
+  c = envs.get_config('snake_maze0_9')
+  assert (c.num_links, c.layout, c.maze_scaling, c.episode_length) == (
+      5, 'u_maze', 9.0, 45_000)
+  assert c.sensor_span == 2 * math.pi
+  small, large = _env('snake_maze0'), _env('snake_maze0_9')
+  np.testing.assert_allclose(large.maze.wall_boxes,
+                             small.maze.wall_boxes * 9.0 / 7.0, rtol=1e-6)
+  np.testing.assert_array_equal(large.default_goal(), [0.0, 18.0])
+  low, high = large.goal_bounds()
+  np.testing.assert_allclose(high - low, (small.goal_bounds()[1]
+                                          - small.goal_bounds()[0]) * 9 / 7)
+  # The MuJoCo walls are the scaled boxes.
+  walls = [g for g in range(large.mj_model.ngeom)
+           if large.mj_model.geom(g).name.startswith('wall')]
+  assert len(walls) == len(large.maze.wall_boxes)
+  sizes = np.sort(large.mj_model.geom_size[walls, :2].ravel())
+  np.testing.assert_allclose(sizes, np.sort(
+      large.maze.wall_boxes[:, 2:].ravel()), rtol=1e-6)
+
+
+def test_the_com_reward_baseline_adds_the_proxy_reward_to_the_goals():
+  # SNN4HRL's flat baseline on the mazes (Fig. 2.7a-c): success plus the
+  # pretraining task's CoM-speed reward, weight com_reward.
+  plain = _env()
+  shaped = envs.make(NAME, sim_dt=SIM_DT, com_reward=2.0)
+  key, action = jax.random.PRNGKey(0), jp.array([0.9, -0.5])
+  step = lambda env: jax.jit(env.step)(jax.jit(env.reset)(key), action)
+  a, b = step(plain), step(shaped)
+  assert float(a.reward) == 0.0  # far from the goal
+  speed = float(a.metrics['com_speed'])
+  assert speed > 0.0
+  proxy = speed - plain.config.ctrl_cost * float(jp.sum(action ** 2))
+  np.testing.assert_allclose(float(b.reward), 2.0 * proxy, rtol=1e-5,
+                             atol=1e-6)

@@ -76,3 +76,17 @@ def test_with_position_appends_the_centre_of_mass():
   assert _same(state.obs[-2:], env.com(inner.pipeline_state))
   with pytest.raises(ValueError, match='centre of mass'):
     wrappers.WithPosition(envs.make('point_2d'))
+
+
+def test_agent_observation_keeps_the_robots_own_entries():
+  inner = envs.make('block_hopper')
+  env = wrappers.AgentObservation(inner)
+  assert env.observation_size == inner.agent_obs_size == 14
+  key = jax.random.PRNGKey(0)
+  task = inner.sample_task(key)
+  full = inner.reset(key, task)
+  own = env.reset(key, task)
+  np.testing.assert_array_equal(own.obs, full.obs[:14])
+  action = jp.full((inner.action_size,), 0.3)
+  np.testing.assert_array_equal(env.step(own, action).obs,
+                                inner.step(full, action).obs[:14])
