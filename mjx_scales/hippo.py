@@ -58,6 +58,10 @@ class HiPPOConfig:
   # agent obs and z only, the inputs of a skill pretrained alone (SNN4HRL's
   # or DIAYN's), which `with_pretrained_skills` then loads (Fig. 2.12).
   skill_time_feature: bool = True
+  # False: the skills stay as they start (pretrained ones, frozen) and only
+  # the manager and the baselines learn, Fig. 2.12's manager over fixed
+  # skills trained with PPO.
+  train_skills: bool = True
 
 
 class HiPPONets(NamedTuple):
@@ -382,7 +386,9 @@ def two_level_loss(nets: HiPPONets, config: HiPPOConfig, weights,
   decisions = jp.sum(batch.manager.valid) / jp.maximum(
       jp.sum(batch.skills.valid), 1.0)
   v_loss = value_loss(nets, weights, batch, config.skill_baseline)
-  loss = decisions * m_loss + s_loss + config.value_coef * v_loss
+  # Frozen skills add no gradient, so none reaches the global-norm clip.
+  skill_term = s_loss if config.train_skills else 0.0
+  loss = decisions * m_loss + skill_term + config.value_coef * v_loss
   metrics = {'manager_' + k: v for k, v in m_metrics.items()}
   metrics.update({'skill_' + k: v for k, v in s_metrics.items()})
   metrics['value_loss'] = v_loss
@@ -463,10 +469,12 @@ def make_hippo(nets: HiPPONets, config: HiPPOConfig):
     weights, opt, metrics = adam_epochs(
         tx, lambda w, mb: loss_fn(w, params, mb), trainable(params),
         state.opt, batch, key, config.epochs, config.num_minibatches)
+    skill_policy = (weights['skills'] if config.train_skills
+                    else params.skills.policy)
     params = HiPPOParams(
         params.manager.replace(policy=weights['manager'],
                                value=weights['manager_value']),
-        params.skills.replace(policy=weights['skills'],
+        params.skills.replace(policy=skill_policy,
                               value=weights['skill_value']))
     metrics['skill_overlap'] = overlap
     if cosine is not None:
@@ -533,17 +541,44 @@ def mlsh_schedule(optimizer: optimizers.PolicyOptimizer,
   return optimizers.PolicyOptimizer(init, update)
 
 
+def pretrained_init(init: Any, skill_params: Any = None,
+                    obs_stats: normalizer.RunningStats | None = None) -> Any:
+  """`init` (key -> params with `.skills`) whose skills start as the
+  pretrained policy `skill_params` (`with_pretrained_skills`); `init`
+  itself when there is none. Traces `init` once, so that skills of the
+  wrong shapes raise the one-line ValueError here, before any compile."""
+  if skill_params is None:
+    return init
+  load = lambda key: with_pretrained_skills(init(key), skill_params,
+                                            obs_stats)
+  jax.eval_shape(load, jax.random.PRNGKey(0))
+  return load
+
+
 def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
-                       training, agent_obs_size: int | None = None
+                       training, agent_obs_size: int | None = None,
+                       skill_params: Any = None,
+                       skill_obs_stats: normalizer.RunningStats | None = None
                        ) -> Trainer:
   """The `Trainer` of HiPPO (Algorithm 3) on the env's own tasks: the loop
   of `task_training` with the hierarchical policy, batch and optimiser;
   evaluate acts with every level sampled, or with every level's mode.
 
   training: a `task_training.TaskTrainingConfig` (its normalisation off).
+  skill_params, skill_obs_stats: a pretrained latent policy's weights (and
+    its observation statistics) the skills start from (Fig. 2.12); None:
+    random skills.
+
+  Raises:
+    ValueError: the pretrained weights' shapes are not the skills'.
   """
   agent_obs_size = agent_obs_size or env.agent_obs_size
   obs_size = env.observation_size
+  init = pretrained_init(
+      lambda key: init_params(nets, obs_size, agent_obs_size,
+                              config.num_skills, key,
+                              config.skill_time_feature),
+      skill_params, skill_obs_stats)
 
   def batch(params, traj, final_obs, bootstrap):
     return make_batch(nets, config, agent_obs_size, params, traj, final_obs,
@@ -559,9 +594,6 @@ def make_hippo_trainer(env, nets: HiPPONets, config: HiPPOConfig,
   return task_training.make_task_trainer(
       env, None, optimizer, training,
       policy=hippo_policy(nets, config, agent_obs_size), transform=mean_period,
-      init_params=lambda key: init_params(nets, obs_size, agent_obs_size,
-                                          config.num_skills, key,
-                                          config.skill_time_feature),
-      make_batch=batch,
+      init_params=init, make_batch=batch,
       eval_policies={d: hippo_policy(nets, config, agent_obs_size,
                                      deterministic=d) for d in (False, True)})

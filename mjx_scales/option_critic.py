@@ -245,9 +245,13 @@ def make_option_critic(nets: OptionCriticNets,
 def make_option_critic_trainer(env, nets: OptionCriticNets,
                                levels_config: hippo.HiPPOConfig,
                                config: OptionCriticConfig, training,
-                               agent_obs_size: int | None = None) -> Trainer:
+                               agent_obs_size: int | None = None,
+                               skill_params: Any = None,
+                               skill_obs_stats: Any = None) -> Trainer:
   """The `Trainer` of Option-Critic on the env's own tasks: `task_training`'s
-  loop with the options' policy, batch and optimiser (as HiPPO's)."""
+  loop with the options' policy, batch and optimiser (as HiPPO's); the
+  options start from `skill_params`, pretrained skills, when given
+  (`hippo.make_hippo_trainer`'s)."""
   agent_obs_size = agent_obs_size or env.agent_obs_size
   obs_size = env.observation_size
 
@@ -256,10 +260,11 @@ def make_option_critic_trainer(env, nets: OptionCriticNets,
                       final_obs, bootstrap, training.gamma,
                       training.gae_lambda)
 
-  def init(key):
-    return init_params(nets, obs_size, agent_obs_size,
-                       levels_config.num_skills, key,
-                       levels_config.skill_time_feature)
+  init = hippo.pretrained_init(
+      lambda key: init_params(nets, obs_size, agent_obs_size,
+                              levels_config.num_skills, key,
+                              levels_config.skill_time_feature),
+      skill_params, skill_obs_stats)
 
   return task_training.make_task_trainer(
       env, None, make_option_critic(nets, levels_config, config), training,
