@@ -97,8 +97,9 @@ def test_the_converted_families_are_instances_of_one_tree_each():
                    start_presets.StartExperiment,
                    skill_presets.SkillExperiment,
                    hippo_presets.HiPPOExperiment}
-  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43.
-  assert len(names) == 74 + 19 + 5 + 43
+  # Goal 74, start 19, skill 8 (SNN 6, DIAYN 2), HiPPO and its
+  # comparisons 68 (Fig. 2.12's 20 and the mazes' CoM-reward baselines 5).
+  assert len(names) == 74 + 19 + 8 + 68
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)

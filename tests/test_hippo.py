@@ -573,3 +573,198 @@ def test_pretrained_skills_load_into_hippo_and_act_as_before():
     hippo.with_pretrained_skills(hippo.init_params(
         timed_nets, env.observation_size, env.agent_obs_size, 6,
         jax.random.PRNGKey(0)), weights)
+
+
+def test_fixed_skills_stay_and_only_the_manager_and_baselines_learn():
+  """Fig. 2.12's manager over fixed skills: train_skills off leaves the
+  skills' weights exactly as they were, and their surrogate adds no
+  gradient, so the manager takes the step it takes with the skills'
+  surrogate left out of the loss."""
+  env, config, nets, params = _setup()
+  traj, final, _ = _rollout()
+  batch = hippo.make_batch(nets, config, env.agent_obs_size, params, traj,
+                           final.obs, jnp.zeros((B,)), 0.999, 1.0)
+  fixed = dataclasses.replace(config, train_skills=False)
+  optimizer = hippo.make_hippo(nets, fixed)
+  new, _, _ = jax.jit(optimizer.update)(params, optimizer.init(params),
+                                        batch, jax.random.PRNGKey(3))
+  same = lambda a, b: all(jax.tree.leaves(jax.tree.map(
+      lambda x, y: bool(jnp.all(x == y)), a, b)))
+  assert same(params.skills.policy, new.skills.policy)
+  assert not same(params.manager.policy, new.manager.policy)
+  assert not same(params.skills.value, new.skills.value)
+  # The loss's gradient reaches no skill weight.
+  weights = {'manager': params.manager.policy,
+             'skills': params.skills.policy,
+             'manager_value': params.manager.value,
+             'skill_value': params.skills.value}
+  grads = jax.grad(lambda w: hippo.two_level_loss(
+      nets, fixed, w, params, batch)[0])(weights)
+  assert all(float(jnp.max(jnp.abs(g))) == 0.0
+             for g in jax.tree.leaves(grads['skills']))
+  assert any(float(jnp.max(jnp.abs(g))) > 0.0
+             for g in jax.tree.leaves(grads['manager']))
+
+
+def test_a_trainer_starts_from_the_pretrained_skills_and_rejects_others():
+  env = envs.make('swimmer', sim_dt=0.01)
+  config = hippo.HiPPOConfig(p_min=5, p_max=5, skill_time_feature=False,
+                             epochs=1)
+  nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
+                         env.action_size, config, (16,), (8,), (16,))
+  pretrained = networks.snn_policy(env.agent_obs_size, env.action_size,
+                                   config.num_skills, 'bilinear', (16,))
+  weights = pretrained.init(jax.random.PRNGKey(7))
+  from mjx_scales import task_training  # pylint: disable=import-outside-toplevel
+  training = task_training.TaskTrainingConfig(num_envs=2, horizon=10)
+  trainer = hippo.make_hippo_trainer(env, nets, config, training,
+                                     skill_params=weights)
+  state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+  for got, want in zip(jax.tree.leaves(state.params.skills.policy),
+                       jax.tree.leaves(weights)):
+    np.testing.assert_array_equal(got, want)
+  # Every seed's skills are the pretrained ones; the manager is random.
+  other = jax.jit(trainer.init)(jax.random.PRNGKey(1))
+  for a, b in zip(jax.tree.leaves(other.params.skills.policy),
+                  jax.tree.leaves(weights)):
+    np.testing.assert_array_equal(a, b)
+  assert any(bool(jnp.any(a != b)) for a, b in zip(
+      jax.tree.leaves(state.params.manager.policy),
+      jax.tree.leaves(other.params.manager.policy)))
+  # Skills of other widths fail when the trainer is made, before compiling.
+  wide = networks.snn_policy(env.agent_obs_size, env.action_size,
+                             config.num_skills, 'bilinear', (32,))
+  with pytest.raises(ValueError, match='not this HiPPO'):
+    hippo.make_hippo_trainer(env, nets, config, training,
+                             skill_params=wide.init(jax.random.PRNGKey(7)))
+
+
+def test_fig_2_12_presets_adapt_given_skills_under_the_cautious_reward():
+  """ch. 2.7: DIAYN skills on the Block tasks, the SNN's on Gather with a
+  penalty on the CoM's speed; HiPPO fine-tunes them, a PPO manager keeps
+  them fixed, MLSH and Option-Critic fine-tune them too."""
+  rows = {'block_hopper': ('diayn', 'diayn_block_hopper', 50, 0.0),
+          'block_half_cheetah': ('diayn', 'diayn_block_half_cheetah', 50,
+                                 0.0),
+          'snake_gather': ('snn', 'snn_snake', 12, 0.1),
+          'ant_gather': ('snn', 'snn_low_gear_ant', 20, 0.1)}
+  for task, (source, pretraining, num_envs, penalty) in rows.items():
+    assert hippo_presets.SKILL_SOURCES[task] == pretraining
+    assert presets.PRESETS[pretraining]().training.num_skills == 6
+    for prefix in ('hippo', 'ppo_manager', 'mlsh', 'option_critic'):
+      entry = presets.PRESETS[f'{prefix}_{source}_{task}']
+      assert entry.required_fields == ('skill_run',)
+      config = entry()
+      assert config.env.task == task and config.env.com_penalty == penalty
+      assert config.training.num_envs == num_envs  # A.2's batches
+      assert config.pretrained_skills and not config.hippo.skill_time_feature
+      assert config.hippo.num_skills == 6  # "6 differentiated subpolicies"
+      assert config.hippo.train_skills == (prefix != 'ppo_manager')
+      assert config.method == ('option_critic' if prefix == 'option_critic'
+                               else 'hippo')
+      assert (config.hippo.mlsh_period, config.hippo.mlsh_warmup) == (
+          (60, 20) if prefix == 'mlsh' else (0, 0))
+      assert (config.hippo.learning_rate, config.hippo.clip_eps,
+              config.training.gamma) == (3e-3, 0.1, 0.999)  # A.2
+      with pytest.raises(ValueError, match='skill_run'):
+        config.validate()
+  for task in ('snake_gather', 'ant_gather'):
+    scratch = presets.PRESETS[f'hippo_com_penalty_{task}']()
+    assert not scratch.pretrained_skills and scratch.hippo.skill_time_feature
+    assert scratch.env.com_penalty == hippo_presets.COM_PENALTY
+    hiro = presets.PRESETS[f'hiro_com_penalty_{task}']()
+    assert hiro.method == 'hiro' and hiro.hiro_goal == 'xy'
+    assert hiro.env.com_penalty == hippo_presets.COM_PENALTY
+  # A skill run without pretrained_skills, or fixed random skills, is a
+  # mistake named before building.
+  with pytest.raises(ValueError, match='pretrained_skills'):
+    presets.PRESETS['hippo_snake_gather'](skill_run='/tmp').validate()
+  with pytest.raises(ValueError, match='pretrained_skills'):
+    presets.PRESETS['hippo_snake_gather'](train_skills=False).validate()
+
+
+def test_mazes_com_reward_baseline_is_flat_trpo_at_a1s_batch():
+  for task, num_envs in (('swimmer_maze0', 100), ('swimmer_maze1', 100),
+                         ('swimmer_maze2', 100), ('swimmer_maze3', 100),
+                         ('snake_maze0', 28)):
+    config = presets.PRESETS[f'com_reward_{task}']()
+    assert config.method == 'flat' and config.optimizer.algo == 'trpo'
+    assert config.env.task == task and config.env.com_reward == 1.0
+    assert config.training.gamma == 0.99  # A.1
+    assert config.optimizer.trpo.max_kl == 0.01  # A.1's step size
+    length = envs.get_config(task).episode_length
+    # A.1: batch 1M low-level steps.
+    assert abs(num_envs * length - 1_000_000) <= length
+    assert config.training.num_envs == num_envs
+    assert config.training.horizon == 0  # the maze's own path length
+
+
+def _launch(*argv):
+  import contextlib  # pylint: disable=import-outside-toplevel
+  import io  # pylint: disable=import-outside-toplevel
+  from train import cli  # pylint: disable=import-outside-toplevel
+  out, err = io.StringIO(), io.StringIO()
+  with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    code = cli.main(list(argv))
+  return code, err.getvalue()
+
+
+@pytest.fixture(scope='module')
+def diayn_run(tmp_path_factory, module_fast_compile):
+  """A one-iteration diayn_block_hopper run folder, small networks."""
+  del module_fast_compile
+  run_dir = tmp_path_factory.mktemp('skills') / 'diayn'
+  code, err = _launch('diayn_block_hopper', '--num_envs', '2', '--horizon',
+                      '6', '--hidden', '8', '--value_hidden', '8',
+                      '--discriminator_hidden', '8', '--iterations', '1',
+                      '--run-dir', str(run_dir))
+  assert code == 0, err
+  return run_dir
+
+
+def _given(name, run_dir, **values):
+  small = dict(skill_run=str(run_dir), num_envs=2, horizon=6, ppo_epochs=1,
+               skill_hidden=(8,), manager_hidden=(8,), value_hidden=(8,))
+  return presets.PRESETS[name](**dict(small, **values))
+
+
+def test_a_preset_fine_tunes_or_fixes_a_runs_skills(diayn_run):
+  from train import skill_presets  # pylint: disable=import-outside-toplevel
+  loaded, skill_config, step, robot = skill_presets.load_skill_run(
+      str(diayn_run))
+  assert step == 1 and skill_config.method == 'diayn'
+  assert robot.observation_size == envs.make('block_hopper').agent_obs_size
+  for name, moves in (('hippo_diayn_block_hopper', True),
+                      ('ppo_manager_diayn_block_hopper', False),
+                      ('option_critic_diayn_block_hopper', True)):
+    exp = presets.build_experiment(_given(name, diayn_run))
+    assert exp.config.skill_checkpoint == 1  # config.json names it
+    start = jax.jit(exp.init)(jax.random.PRNGKey(0))
+    for got, want in zip(jax.tree.leaves(start.params.skills.policy),
+                         jax.tree.leaves(loaded.policy)):
+      np.testing.assert_array_equal(got, want)
+    state, metrics = jax.jit(exp.step)(start)
+    assert np.isfinite(float(metrics['return']))
+    moved = any(bool(jnp.any(a != b)) for a, b in zip(
+        jax.tree.leaves(state.params.skills.policy),
+        jax.tree.leaves(loaded.policy)))
+    assert moved == moves, name
+
+
+def test_skills_that_do_not_fit_fail_in_one_line_before_compiling(diayn_run):
+  from train.errors import UsageError  # pylint: disable=import-outside-toplevel
+  with pytest.raises(UsageError, match='has 6 skills, this preset 3'):
+    presets.build_experiment(_given('hippo_diayn_block_hopper', diayn_run,
+                                    num_skills=3))
+  with pytest.raises(UsageError, match='cannot load the skills'):
+    presets.build_experiment(_given('hippo_diayn_block_hopper', diayn_run,
+                                    skill_hidden=(16,)))
+  # The Hopper's skills on the Half-Cheetah: other robot inputs.
+  with pytest.raises(UsageError, match='robot inputs'):
+    presets.build_experiment(_given('hippo_diayn_block_half_cheetah',
+                                    diayn_run))
+  with pytest.raises(UsageError, match='single run'):
+    presets.build_experiment(_given('hippo_diayn_block_hopper', diayn_run,
+                                    skill_seed=1))
+  with pytest.raises(ValueError, match='not a run folder'):
+    _given('hippo_diayn_block_hopper', diayn_run / 'nothing').validate()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -205,3 +206,29 @@ def test_presets_carry_the_thesis_and_original_settings():
               dict(mi_bonus=-1.0), dict(num_skills=0)):
     with pytest.raises(ValueError):
       configs.replace_keys(snn, bad).validate()
+
+
+def test_fig_2_12_skill_presets_pretrain_what_hippo_loads():
+  """ch. 2.7: DIAYN's 6 skills on the wall-less Block robots (A.2's Block
+  batch, 50 episodes of 1000 steps) and the SNN on the low-gear Ant, over
+  the robot's own observation, as HiPPO's skills read it."""
+  for robot in ('block_hopper', 'block_half_cheetah'):
+    config = presets.PRESETS[f'diayn_{robot}']()
+    assert config.method == 'diayn' and config.task == f'{robot}_no_walls'
+    assert config.training.num_skills == 6
+    assert config.training.num_envs == 50 and config.training.horizon == 0
+    assert envs.get_config(config.task).episode_length == 1000
+    env = skill_presets.make_env(config)
+    assert env.observation_size == envs.make(robot).agent_obs_size
+    diayn = skill_presets.diayn_config(config, dataclasses.replace(
+        config.training, horizon=1000))
+    assert (diayn.num_skills, diayn.num_envs, diayn.horizon) == (6, 50, 1000)
+    assert diayn.discriminator_updates == config.diayn.discriminator_updates
+    # Without DIAYN the Block robots are no CoM-speed pretraining task.
+    with pytest.raises(ValueError, match="method 'diayn'"):
+      configs.replace_keys(config, {'method': 'snn'}).validate()
+  ant = presets.PRESETS['snn_low_gear_ant']()
+  assert ant.task == 'low_gear_ant' and ant.method == 'snn'
+  assert ant.training.num_skills == 6 and ant.training.mi_bonus == 0.05
+  with pytest.raises(ValueError, match='unknown method'):
+    configs.replace_keys(ant, {'method': 'vic'}).validate()

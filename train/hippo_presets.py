@@ -8,13 +8,21 @@ iteration, discount 0.999, batch 100,000 steps (Gather) and 50,000 with
 a horizon of 1000 (Block Hopper and Block Half-Cheetah, Fig. 2.8a-b, which
 have HiPPO, its fixed-p ablation and flat PPO); docs/reference-facts.md
 the networks and the period bounds. SNN4HRL's flat baseline, TRPO on Gather
-with the pretraining CoM reward added (Fig. 2.7), is here too.
+and the mazes with the pretraining CoM reward added (Figs. 2.7, A.4a), is
+here too.
+
+Fig. 2.12 adapts given skills: `pretrained_skills` starts the skills from
+a pretraining run folder (`skill_run`, a train/skill_presets.py run: DIAYN
+on the wall-less Block robots, the SNN on the Snake or the low-gear Ant),
+which HiPPO then fine-tunes, or (`train_skills` off) keeps fixed while a
+manager learns over them; on Gather with a penalty on the CoM's speed.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import pathlib
 from typing import ClassVar
 
 import jax.numpy as jp
@@ -26,6 +34,8 @@ from mjx_scales import agent, hippo, hiro, networks, option_critic, ppo
 from mjx_scales import sweep, task_training, trpo
 from mjx_scales import trainer as trainer_lib
 from train import configs, learning_curve, on_policy, registry, skill_plots
+from train import skill_presets
+from train.errors import UsageError
 from train.experiment import Acting, Experiment, own_tasks
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
@@ -51,8 +61,11 @@ class GatherTaskSpec:
   # 'auto', which the run resolves to 'c' on a CPU host, else 'mjx'.
   physics: str = 'auto'
   sim_dt: float = 0.0  # 0: the task's physics step (1 ms).
-  # Gather's weight on the pretraining CoM-speed reward (0: sparse).
+  # Gather's or a maze's weight on the pretraining CoM-speed reward (0:
+  # sparse).
   com_reward: float = 0.0
+  # Gather's penalty per metre the CoM moves (envs/gather.py; 0: none).
+  com_penalty: float = 0.0
   # envs/locomotion.DynamicsFields, listed here so that --help shows them
   # with the task: multipliers on the robot's masses, joint damping,
   # inertias and frictions. Table 2.1 evaluates a run with each raised
@@ -73,8 +86,9 @@ class GatherTaskSpec:
     if self.sim_dt < 0:
       raise ValueError('horizon and sim_dt must be >= 0 (0: the task '
                        'default)')
-    if self.com_reward < 0:
-      raise ValueError(f'com_reward must be >= 0, got {self.com_reward}')
+    for name in ('com_reward', 'com_penalty'):
+      if getattr(self, name) < 0:
+        raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
     for name in DYNAMICS:
       if not getattr(self, name) > 0:
         raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
@@ -83,7 +97,9 @@ class GatherTaskSpec:
                        f'{self.action_repeat}')
 
   def make(self):
-    overrides = {'com_reward': self.com_reward} if self.com_reward else {}
+    overrides = {name: getattr(self, name)
+                 for name in ('com_reward', 'com_penalty')
+                 if getattr(self, name)}
     overrides['physics'] = self.physics
     overrides.update({name: getattr(self, name) for name in DYNAMICS
                       if getattr(self, name) != 1.0})
@@ -180,6 +196,15 @@ class HiPPOExperiment(configs.EnvGroup):
   # hippo.p_min and hippo.p_max; empty: one run.
   p_min_sweep: tuple[int, ...] = ()
   p_max_sweep: tuple[int, ...] = ()
+  # Fig. 2.12: the skills (HiPPO's, MLSH's or the options) start from a
+  # pretraining run folder's latent policy (train/skill_presets.py),
+  # checkpoint skill_checkpoint (-1: its latest), seed skill_seed of a
+  # sweep. Its network must be the skills': the same widths, integration
+  # and number of skills, over this task's robot observation.
+  pretrained_skills: bool = False
+  skill_run: str = ''
+  skill_checkpoint: int = -1
+  skill_seed: int = 0
 
   def validate(self) -> None:
     self.env.validate()
@@ -236,6 +261,30 @@ class HiPPOExperiment(configs.EnvGroup):
       raise ValueError('every swept range needs 1 <= p_min <= p_max')
     if len(set(zip(lows, highs))) != len(lows):
       raise ValueError('the time-commitment sweep repeats a range')
+    self.validate_skills()
+
+  def validate_skills(self) -> None:
+    if not self.pretrained_skills:
+      if self.skill_run:
+        raise ValueError('skill_run is for pretrained_skills')
+      if not self.hippo.train_skills:
+        raise ValueError('train_skills off keeps the skills as they start: '
+                         'it needs pretrained_skills')
+      return
+    if self.method not in ('hippo', 'option_critic') or self.p_min_sweep:
+      raise ValueError('pretrained skills are for --method hippo or '
+                       'option_critic, without a sweep')
+    if not self.skill_run:
+      raise ValueError('pretrained skills need skill_run DIR, a '
+                       'skill-pretraining (snn_* or diayn_*) run folder')
+    if not pathlib.Path(self.skill_run, 'config.json').is_file():
+      raise ValueError(f'skill_run {self.skill_run!r} is not a run folder '
+                       '(no config.json)')
+    if self.hippo.skill_time_feature:
+      raise ValueError('a pretrained skill reads no time feature: '
+                       'skill_time_feature must be off')
+    if self.skill_seed < 0:
+      raise ValueError(f'skill_seed must be >= 0, got {self.skill_seed}')
 
 
 BASE = HiPPOExperiment()
@@ -252,6 +301,29 @@ _FIG_2_9_TASKS = (
 # 300 x 300 ReLU nets, discount 0.99, 4 envs of one episode each.
 _HIRO = dict(method='hiro', p_min=10, p_max=10, skill_hidden=(300, 300),
              gamma=0.99, num_envs=4)
+# Fig. 2.12's Gather penalty on the CoM's speed, per metre the CoM moves
+# (the thesis gives no weight): covering 10 m costs as much as one apple.
+COM_PENALTY = 0.1
+# Fig. 2.12's tasks, their A.2 batches, and the pretraining preset whose
+# run folder gives each one's skills: DIAYN on the wall-less Block robots,
+# the SNN on the Snake and the low-gear Ant (train/skill_presets.py).
+_FIG_2_12_TASKS = (
+    ('block_hopper', 'Block Hopper', dict(task='block_hopper', num_envs=50),
+     'diayn'),
+    ('block_half_cheetah', 'Block Half-Cheetah',
+     dict(task='block_half_cheetah', num_envs=50), 'diayn'),
+    ('snake_gather', 'Snake Gather',
+     dict(task='snake_gather', com_penalty=COM_PENALTY), 'snn'),
+    ('ant_gather', 'Ant Gather',
+     dict(task='ant_gather', num_envs=20, com_penalty=COM_PENALTY), 'snn'),
+)
+SKILL_SOURCES = {'block_hopper': 'diayn_block_hopper',
+                 'block_half_cheetah': 'diayn_block_half_cheetah',
+                 'snake_gather': 'snn_snake',
+                 'ant_gather': 'snn_low_gear_ant'}
+# Skills from a run folder read the robot's observation and z only.
+_GIVEN = dict(pretrained_skills=True, skill_time_feature=False)
+_MLSH = dict(mlsh_period=60, mlsh_warmup=20, p_min=10, p_max=10)
 
 
 def presets() -> dict[str, registry.Preset]:
@@ -326,9 +398,7 @@ def presets() -> dict[str, registry.Preset]:
          for prefix, spec, what in (
              ('hier_vpg', dict(clip_ratio=False),
               'HierVPG (HiPPO without PPO\'s clipping)'),
-             ('mlsh', dict(mlsh_period=60, mlsh_warmup=20, p_min=10,
-                           p_max=10), 'MLSH (manager reset every 60, '
-              'warm-up 20)'),
+             ('mlsh', _MLSH, 'MLSH (manager reset every 60, warm-up 20)'),
              ('option_critic', dict(method='option_critic'),
               'Option-Critic (PPOC)'),
              ('hiro', dict(_HIRO, hiro_goal='xy'),
@@ -359,14 +429,92 @@ def presets() -> dict[str, registry.Preset]:
                algo='trpo', value_learning_rate=1e-3, com_reward=1.0,
                gamma=0.99), 'ch. 2.5 Fig. 2.7d, A.1',
           'flat TRPO with the CoM proxy reward added, Swimmer Gather'),
+      # The same baseline on the mazes (Figs. 2.7a-c, A.4a) at A.1's maze
+      # batch, 1M steps: 100 episodes of 10k (Swimmer), 28 of 35k (Snake).
+      **{f'com_reward_{task}': (
+          dict(task=task, num_envs=envs_, method='flat', algo='trpo',
+               value_learning_rate=1e-3, com_reward=1.0, gamma=0.99), ref,
+          f'flat TRPO with the CoM proxy reward added, {title}')
+         for task, envs_, ref, title in (
+             *((f'swimmer_maze{k}', 100, f'ch. 2.5 Fig. 2.7{"abcc"[k]}, A.1',
+                f'Swimmer Maze {k}') for k in range(4)),
+             ('snake_maze0', 28, 'ch. 2.5, A.1 Figs. A.4a, A.6b',
+              'Snake Maze 0'))},
+      # Fig. 2.12: given skills (a pretraining run folder, `skill_run`)
+      # fine-tuned by HiPPO, kept fixed under a manager trained with PPO,
+      # and fine-tuned by MLSH's schedule and by Option-Critic; on Gather
+      # with the CoM-speed penalty.
+      **{f'{prefix}_{source}_{task}': (
+          dict(task_spec, **_GIVEN, **spec), 'ch. 2.7 Fig. 2.12, A.2',
+          f'{what}, {title}')
+         for task, title, task_spec, source in _FIG_2_12_TASKS
+         for prefix, spec, what in (
+             ('hippo', {}, f'HiPPO fine-tuning {source.upper()} skills'),
+             ('ppo_manager', dict(train_skills=False),
+              f'PPO manager over fixed {source.upper()} skills'),
+             ('mlsh', _MLSH, f'MLSH fine-tuning {source.upper()} skills'),
+             ('option_critic', dict(method='option_critic'),
+              f'Option-Critic fine-tuning {source.upper()} skills'))},
+      # Fig. 2.12's Gather from scratch (HiPPO) and HIRO, under the
+      # penalty; on the Block tasks hippo_block_* are the same setting.
+      **{f'{prefix}_com_penalty_{task}': (
+          dict(task_spec, **spec), 'ch. 2.7 Fig. 2.12',
+          f'{what}, {title} with the CoM-speed penalty')
+         for task, title, task_spec, _ in _FIG_2_12_TASKS[2:]
+         for prefix, spec, what in (
+             ('hippo', {}, 'HiPPO from scratch'),
+             ('hiro', dict(_HIRO, hiro_goal='xy'),
+              'HIRO, goals in the ground-truth (x, y)'))},
   }
-  return {name: registry.Preset(configs.replace_keys(BASE, spec), ref, what)
+  return {name: registry.Preset(
+      configs.replace_keys(BASE, spec), ref, what,
+      required_fields=('skill_run',) if spec.get('pretrained_skills') else ())
           for name, (spec, ref, what) in rows.items()}
+
+
+def load_skills(config: HiPPOExperiment, env):
+  """(pretrained skills' params, config naming the checkpoint loaded) for
+  a `pretrained_skills` config; (None, config) otherwise.
+
+  Raises:
+    UsageError: the run folder holds no skills, or skills for another
+      robot or number of skills.
+  """
+  if not config.pretrained_skills:
+    return None, config
+  params, skill_config, step, robot = skill_presets.load_skill_run(
+      config.skill_run, config.skill_checkpoint, config.skill_seed)
+  run, k = config.skill_run, skill_config.training.num_skills
+  if k != config.hippo.num_skills:
+    raise UsageError(f'{run} has {k} skills, this preset '
+                     f'{config.hippo.num_skills} (num_skills)')
+  if (robot.observation_size, robot.action_size) != (env.agent_obs_size,
+                                                     env.action_size):
+    raise UsageError(
+        f'the skills of {run} see {robot.observation_size} robot inputs and '
+        f'act on {robot.action_size}; {config.env.task} gives '
+        f'{env.agent_obs_size} and {env.action_size}')
+  # config.json names the checkpoint loaded, so a resume gets the same
+  # skills while the pretraining run goes on.
+  return params, dataclasses.replace(config, skill_checkpoint=step)
+
+
+def _pretrained_trainer(make, config: HiPPOExperiment, skill):
+  """`make(skill_params, skill_obs_stats)`, a trainer, with a shape mismatch
+  of the pretrained skills as a one-line UsageError."""
+  if skill is None:
+    return make(None, None)
+  try:
+    return make(skill.policy, skill.obs_stats)
+  except ValueError as e:
+    raise UsageError(f'cannot load the skills of {config.skill_run}: {e}'
+                     ) from None
 
 
 def build_experiment(config: HiPPOExperiment, name: str = '') -> Experiment:
   config.validate()
   env = config.env.make()
+  skill, config = load_skills(config, env)
   training = trainer_lib.resolve_horizon(config.training, env)
   nets_config = config.networks
   hippo_config = config.hippo
@@ -396,15 +544,20 @@ def build_experiment(config: HiPPOExperiment, name: str = '') -> Experiment:
   if config.method == 'hippo':
     nets = hippo.make_nets(env.observation_size, env.agent_obs_size,
                            env.action_size, hippo_config, **level_nets)
-    trainer = hippo.make_hippo_trainer(env, nets, hippo_config, training)
+    trainer = _pretrained_trainer(
+        lambda weights, stats: hippo.make_hippo_trainer(
+            env, nets, hippo_config, training, skill_params=weights,
+            skill_obs_stats=stats), config, skill)
     policies = {d: hippo.hippo_policy(nets, hippo_config, env.agent_obs_size,
                                       deterministic=d) for d in (False, True)}
   elif config.method == 'option_critic':
     nets = option_critic.make_nets(env.observation_size, env.agent_obs_size,
                                    env.action_size, hippo_config,
                                    config.option_critic, **level_nets)
-    trainer = option_critic.make_option_critic_trainer(
-        env, nets, hippo_config, config.option_critic, training)
+    trainer = _pretrained_trainer(
+        lambda weights, stats: option_critic.make_option_critic_trainer(
+            env, nets, hippo_config, config.option_critic, training,
+            skill_params=weights, skill_obs_stats=stats), config, skill)
     policies = {d: option_critic.option_critic_policy(
         nets, hippo_config, env.agent_obs_size, deterministic=d)
                 for d in (False, True)}

@@ -44,6 +44,9 @@ class Preset:
   config: Any
   thesis_ref: str = ''
   description: str = ''
+  # Fields without a usable default (a run folder to load): the command
+  # line must give them, and the preset's config alone does not validate.
+  required_fields: tuple[str, ...] = ()
 
   def __call__(self, **values: Any) -> Any:
     return configs.replace_keys(self.config, values)

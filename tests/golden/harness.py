@@ -158,9 +158,18 @@ def with_overrides(name: str, config: dict[str, Any],
   return out
 
 
+def _needs_skills(name: str) -> bool:
+  """Whether preset `name` loads a pretraining run's skills."""
+  return (family(name) == 'HierarchicalTask'
+          or getattr(registry().PRESETS[name](), 'pretrained_skills', False))
+
+
 def _skill_source(name: str) -> tuple[str, list[str]]:
   """(pretraining preset, extra flags) whose run a manager preset loads."""
   config = registry().PRESETS[name]()
+  if family(name) == 'HiPPOExperiment':
+    from train import hippo_presets  # pylint: disable=import-outside-toplevel
+    return hippo_presets.SKILL_SOURCES[config.env.task], []
   snake = config.task.startswith('snake')
   if config.skill_kind == 'multi_policy':
     return 'single_policy_swimmer', ['--seeds', '2'] + (
@@ -223,7 +232,7 @@ def first_iteration(name: str) -> dict[str, Any]:
       _fast_compile():
     tmp = pathlib.Path(tmp)
     extra = []
-    if family(name) == 'HierarchicalTask':
+    if _needs_skills(name):
       skill, skill_flags = _skill_source(name)
       _launch([skill, *flags(small_overrides(skill)), *skill_flags,
                '--iterations', '1', '--run-dir', str(tmp / 'skills')])
