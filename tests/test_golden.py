@@ -94,8 +94,8 @@ def _check_first_iteration(name):
   assert written == expected, f'{name}: config.json differs from the golden ' \
       'config plus the small overrides'
   # The record may predate the config trees: its flat keys are read through
-  # the tree's short forms.
-  assert harness.flat_view(name, got['config'], want['config']) == \
+  # the tree's short forms (a tree's record is compared as it is).
+  assert harness.recorded_view(name, got['config'], want['config']) == \
       want['config'], f'{name}: config changed'
   for key in ('overrides', 'env_steps_per_iteration', 'task_metric'):
     assert got[key] == want[key], f'{name}: {key} changed'

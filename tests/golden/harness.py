@@ -123,6 +123,17 @@ def small_overrides(name: str) -> dict[str, Any]:
   return out
 
 
+def recorded_view(name: str, config: dict[str, Any],
+                  recorded: dict[str, Any]) -> dict[str, Any]:
+  """Saved config data `config` of preset `name` in the shape of the record
+  `recorded`: read through the short forms for a record the flat presets
+  wrote (`flat_view`), as it is for one a config tree wrote."""
+  from train import configs  # pylint: disable=import-outside-toplevel
+  if configs.is_flat_record(config_type(name), recorded):
+    return flat_view(name, config, recorded)
+  return config
+
+
 def flat_view(name: str, config: dict[str, Any],
               keys) -> dict[str, Any]:
   """{key: value} of saved config data `config` of preset `name` for flat
