@@ -12,7 +12,7 @@ import pytest
 
 import envs
 import tolerances
-from mjx_scales import agent, hippo, networks, rollout, skills
+from mjx_scales import agent, hippo, networks, rollout, skills, task_training
 from train import configs, hippo_presets, presets
 
 B, H = 6, 40
@@ -615,7 +615,6 @@ def test_a_trainer_starts_from_the_pretrained_skills_and_rejects_others():
   pretrained = networks.snn_policy(env.agent_obs_size, env.action_size,
                                    config.num_skills, 'bilinear', (16,))
   weights = pretrained.init(jax.random.PRNGKey(7))
-  from mjx_scales import task_training  # pylint: disable=import-outside-toplevel
   training = task_training.TaskTrainingConfig(num_envs=2, horizon=10)
   trainer = hippo.make_hippo_trainer(env, nets, config, training,
                                      skill_params=weights)
