@@ -101,9 +101,10 @@ def test_the_converted_families_are_instances_of_one_tree_each():
                    her_presets.HERExperiment,
                    hier_presets.HierExperiment,
                    guapo_presets.GUAPOExperiment}
-  # Goal 74, start 19, skill 5, HiPPO and its comparisons 43, HER 41,
+  # Goal 74, start 19, skill 8 (SNN 6, DIAYN 2), HiPPO and its comparisons
+  # 68 (Fig. 2.12's 20 and the mazes' CoM-reward baselines 5), HER 41,
   # managers over frozen skills 14, GUAPO 8: every preset.
-  assert len(names) == 74 + 19 + 5 + 43 + 41 + 14 + 8
+  assert len(names) == 74 + 19 + 8 + 68 + 41 + 14 + 8
   assert names == sorted(presets.PRESETS)
   config = presets.PRESETS['goalgan_ant_maze'].config
   # The library's own configs, nested as they are.

@@ -86,7 +86,7 @@ def test_multipath_gives_each_goal_up_to_four_attempts():
 
 def test_every_preset_validates_and_cites_the_thesis():
   for name, entry in presets.PRESETS.items():
-    required = getattr(registry.config_type(entry), 'required_fields', ())
+    required = registry.required_fields(entry)
     if required:  # e.g. a manager's skill run: named in one clear line
       with pytest.raises(ValueError, match=required[0]):
         entry().validate()

@@ -40,6 +40,9 @@ class Preset:
   config: Any
   thesis_ref: str = ''
   description: str = ''
+  # Fields without a usable default (a run folder to load): the command
+  # line must give them, and the preset's config alone does not validate.
+  required_fields: tuple[str, ...] = ()
 
   def __call__(self, **values: Any) -> Any:
     return configs.replace_keys(self.config, values)
@@ -53,6 +56,13 @@ def preset_config(entry: Any) -> Any:
 def config_type(entry: Any) -> type:
   """The config class of a registry entry."""
   return type(entry.config) if isinstance(entry, Preset) else entry
+
+
+def required_fields(entry: Any) -> tuple[str, ...]:
+  """The fields a registry entry's command line must give: the preset's
+  own, else its config class's (every manager needs its skill run)."""
+  own = entry.required_fields if isinstance(entry, Preset) else ()
+  return own or tuple(getattr(config_type(entry), 'required_fields', ()))
 
 
 class Registry:

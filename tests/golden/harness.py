@@ -123,6 +123,17 @@ def small_overrides(name: str) -> dict[str, Any]:
   return out
 
 
+def recorded_view(name: str, config: dict[str, Any],
+                  recorded: dict[str, Any]) -> dict[str, Any]:
+  """Saved config data `config` of preset `name` in the shape of the record
+  `recorded`: read through the short forms for a record the flat presets
+  wrote (`flat_view`), as it is for one a config tree wrote."""
+  from train import configs  # pylint: disable=import-outside-toplevel
+  if configs.is_flat_record(config_type(name), recorded):
+    return flat_view(name, config, recorded)
+  return config
+
+
 def flat_view(name: str, config: dict[str, Any],
               keys) -> dict[str, Any]:
   """{key: value} of saved config data `config` of preset `name` for flat
@@ -192,10 +203,19 @@ def with_overrides(name: str, config: dict[str, Any],
   return out
 
 
+def _needs_skills(name: str) -> bool:
+  """Whether preset `name` loads a pretraining run's skills."""
+  return (family(name) == 'HierExperiment'
+          or getattr(registry().PRESETS[name](), 'pretrained_skills', False))
+
+
 def _skill_source(name: str) -> tuple[str, list[str]]:
   """(pretraining preset, extra flags) whose run a manager preset loads."""
   from train import configs  # pylint: disable=import-outside-toplevel
   config = registry().PRESETS[name]()
+  if family(name) == 'HiPPOExperiment':
+    from train import hippo_presets  # pylint: disable=import-outside-toplevel
+    return hippo_presets.SKILL_SOURCES[config.env.task], []
   snake = config.task.startswith('snake')
   if configs.value_of(config, 'skill_kind') == 'multi_policy':
     return 'single_policy_swimmer', ['--seeds', '2'] + (
@@ -258,7 +278,7 @@ def first_iteration(name: str) -> dict[str, Any]:
       _fast_compile():
     tmp = pathlib.Path(tmp)
     extra = []
-    if family(name) == 'HierExperiment':
+    if _needs_skills(name):
       skill, skill_flags = _skill_source(name)
       _launch([skill, *flags(small_overrides(skill)), *skill_flags,
                '--iterations', '1', '--run-dir', str(tmp / 'skills')])
