@@ -107,7 +107,7 @@ def test_generator_target_reaches_the_gan(target):
   config = presets.PRESETS['goalgan_point2d'](gan_generator_target=target,
                                                 gan_pretrain_iterations=1)
   env = goal_presets.make_env(config)
-  curriculum, _, _ = config.curriculum.build(env, horizon=100)
+  curriculum = config.curriculum.build(env, horizon=100)
   state = curriculum.init(jax.random.PRNGKey(0), np.zeros((8, 2), np.float32))
   assert state.gan.config.c == target
 
