@@ -2,7 +2,7 @@
 
 Every component is a pure function of pytrees; import the pieces you need:
 `mjx_scales.rollout`, `mjx_scales.ppo`, `mjx_scales.trpo`,
-`mjx_scales.goal_training`, `mjx_scales.curricula`; `mjx_scales.sweep` to
+`mjx_scales.curriculum_training`, `mjx_scales.curricula`; `mjx_scales.sweep` to
 vmap seeds as the launcher does.
 """
 

@@ -19,7 +19,7 @@ import optax
 from flax import struct
 
 from mjx_scales import ddpg, normalizer, replay, rollout, sweep
-from mjx_scales.goal_training import last_eval_iteration
+from mjx_scales.curriculum_training import last_eval_iteration
 from mjx_scales.her_training import coverage_evaluator
 from mjx_scales.networks import Network
 from mjx_scales.trainer import Trainer, on_params

@@ -26,7 +26,7 @@ import jax.numpy as jp
 from flax import struct
 
 from mjx_scales import normalizer, replay, rollout, sac, sweep
-from mjx_scales.goal_training import last_eval_iteration
+from mjx_scales.curriculum_training import last_eval_iteration
 from mjx_scales.trainer import Trainer, on_params
 
 METHODS = ('guapo', 'sac', 'residual', 'model_based')

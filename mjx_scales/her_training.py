@@ -27,7 +27,7 @@ from flax import struct
 
 from mjx_scales import ddpg, normalizer, replay, rollout, sac, sweep
 from mjx_scales import discriminator as discriminator_lib
-from mjx_scales.goal_training import last_eval_iteration
+from mjx_scales.curriculum_training import last_eval_iteration
 from mjx_scales.optimizers import PolicyOptimizer
 from mjx_scales.trainer import Trainer, on_params
 
@@ -188,7 +188,7 @@ def make_her_trainer(env, learner: OffPolicyLearner,
                      | None = None,
                      discriminator: discriminator_lib.DiscriminatorConfig
                      | None = None) -> Trainer:
-  """The `Trainer` of HER, as `goal_training.make_goal_trainer`'s.
+  """The `Trainer` of HER, as `curriculum_training.make_curriculum_trainer`'s.
 
   init(key) -> HERTrainState (empty replay, first evaluation done);
   step(state) -> (state, metrics): one epoch, jittable;

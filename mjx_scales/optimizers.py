@@ -2,7 +2,7 @@
 functions, as optax's `GradientTransformation(init, update)`.
 
 PPO, TRPO, DDPG, SAC and HiPPO's PPO build one; the trainers
-(goal_training, task_training, skill_training, her_training, guapo) take
+(curriculum_training, task_training, skill_training, her_training, guapo) take
 any of them.
 """
 

@@ -4,7 +4,7 @@ A curriculum proposes points [B, d] and learns from how the policy did on
 them; it never builds env tasks itself. A `TaskSpace` is the bridge: it turns
 points into per-episode `envs.base.Task`s, reads the point a simulator state
 stands for, and holds the test distribution the headline metric averages
-over. One trainer (`goal_training`) serves both spaces through it.
+over. One trainer (`curriculum_training`) serves both spaces through it.
 """
 
 from __future__ import annotations

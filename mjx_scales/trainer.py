@@ -5,7 +5,8 @@ A `Trainer` is the whole of a method as the library builds it: pure
 functions over a train-state pytree plus two static facts. Nothing in it
 knows about run folders, plots or the launcher, so a notebook can run one:
 
-    trainer = goal_training.make_goal_trainer(env, nets, opt, curriculum, cfg)
+    trainer = curriculum_training.make_curriculum_trainer(
+        env, nets, opt, curriculum, cfg)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
     step = jax.jit(trainer.step)
     for _ in range(10):

@@ -4,7 +4,7 @@ Run by tests/test_env_sharding.py with
 `--xla_force_host_platform_device_count=4`; prints one JSON object:
 
   step:    point_ppo's outer iteration (the curriculum trainer of
-           mjx_scales/goal_training.py) from one state, on one device and
+           mjx_scales/curriculum_training.py) from one state, on one device and
            with its 8 envs split over 4 devices: the largest relative
            difference of any metric and of any parameter, and how many
            all-reduces XLA put into each compiled program.

@@ -12,7 +12,7 @@ from typing import ClassVar
 
 import pytest
 
-from mjx_scales import goal_training, ppo, trainer, trpo
+from mjx_scales import curriculum_training, ppo, trainer, trpo
 from train import cli, configs, goal_presets, presets, registry, runner
 from train import guapo_presets, her_presets, hier_presets, hippo_presets
 from train import skill_presets, start_presets
@@ -110,7 +110,8 @@ def test_the_converted_families_are_instances_of_one_tree_each():
   # The library's own configs, nested as they are.
   assert isinstance(config.optimizer.trpo, trpo.TRPOConfig)
   assert isinstance(config.optimizer.ppo, ppo.PPOConfig)
-  assert isinstance(config.training, goal_training.GoalTrainingConfig)
+  assert isinstance(config.training,
+                    curriculum_training.CurriculumTrainingConfig)
 
 
 def test_dotted_and_short_forms_set_the_same_leaf():
@@ -270,7 +271,7 @@ def test_retired_fields_of_a_tree_record_are_dropped_on_resume():
 def test_horizon_zero_is_resolved_once_to_the_task_default():
   env = types.SimpleNamespace(config=types.SimpleNamespace(
       episode_length=500))
-  training = goal_training.GoalTrainingConfig(horizon=0)
+  training = curriculum_training.CurriculumTrainingConfig(horizon=0)
   assert trainer.resolve_horizon(training, env).horizon == 500
   kept = dataclasses.replace(training, horizon=30)
   assert trainer.resolve_horizon(kept, env) is kept

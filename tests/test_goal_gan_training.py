@@ -72,7 +72,7 @@ def test_other_goal_methods_step(method):
 def test_queued_episodes_give_fast_goals_more_tries():
   """rllab's batch of steps: a goal reached at once is tried again and again,
   an unreachable one once per env that starts on it; cut episodes don't count."""
-  from mjx_scales import curricula, goal_training
+  from mjx_scales import curricula, curriculum_training
   config = presets.PRESETS['uniform_point2d'](num_envs=8, horizon=10,
                                              policy_iterations=2)
   env = goal_presets.make_env(config)
@@ -80,11 +80,11 @@ def test_queued_episodes_give_fast_goals_more_tries():
   goals = np.array([[0.0, 0.0]] * 4 + [[4.0, 0.5]] * 4, np.float32)
   curriculum = curricula.make_uniform(lambda key, num: jax.numpy.asarray(goals),
                                       num_goals=8)
-  training = goal_training.GoalTrainingConfig(
+  training = curriculum_training.CurriculumTrainingConfig(
       num_envs=8, horizon=10, policy_iterations=2, episodes_per_env=4,
       eval_every=100, bootstrap_points=8)
   nets = goal_presets.make_nets(config, env)
-  init, step, *_ = goal_training.make_goal_trainer(
+  init, step, *_ = curriculum_training.make_curriculum_trainer(
       env, nets, config.optimizer.make(nets), curriculum, training)
   state, metrics = jax.jit(step)(jax.jit(init)(jax.random.PRNGKey(0)))
   tries = np.asarray(metrics['goal_tries'])
@@ -98,7 +98,7 @@ def test_queued_episodes_give_fast_goals_more_tries():
 
 
 def test_learning_progress_compares_each_goal_with_its_own_first_try():
-  from mjx_scales import goal_training
+  from mjx_scales import curriculum_training
   from mjx_scales.curricula import labels
   # [P=3 policy iterations, G=5 goals].
   hits = np.array([[1., 0., 0., 0., 0.],
@@ -107,7 +107,7 @@ def test_learning_progress_compares_each_goal_with_its_own_first_try():
   tries = np.array([[2., 0., 0., 0., 0.],
                     [2., 2., 0., 0., 2.],
                     [0., 2., 2., 0., 2.]])
-  before, after = goal_training.progress_returns(hits, tries)
+  before, after = curriculum_training.progress_returns(hits, tries)
   # Goal 0: 1/2 in its first iteration, 2/2 after. Goal 1 was first tried in
   # iteration 1 (1/2), then 2/2. Goal 2, tried once, and goal 3, never, have
   # no progress to measure. Goal 4, first tried in iteration 1 and mastered

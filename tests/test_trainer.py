@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import envs
-from mjx_scales import curricula, goal_training, networks, ppo
+from mjx_scales import curricula, curriculum_training, networks, ppo
 from mjx_scales import trainer as trainer_lib
 from mjx_scales import optimizers
 
@@ -37,10 +37,10 @@ def test_a_goal_trainer_runs_in_a_notebook_without_the_launcher():
                                           minval=jp.asarray(low),
                                           maxval=jp.asarray(high)),
       num_goals=8)
-  config = goal_training.GoalTrainingConfig(
+  config = curriculum_training.CurriculumTrainingConfig(
       num_envs=8, horizon=20, policy_iterations=2, eval_every=1,
       bootstrap_points=8)
-  trainer = goal_training.make_goal_trainer(
+  trainer = curriculum_training.make_curriculum_trainer(
       env, nets, ppo.make_ppo(nets, ppo.PPOConfig(num_minibatches=2)),
       curriculum, config)
   assert isinstance(trainer, trainer_lib.Trainer)
@@ -145,10 +145,10 @@ def _point_trainer(learning_rate):
       networks.gaussian_policy(env.observation_size, env.action_size, (8,)),
       networks.value_net(env.observation_size, (8,)))
   curriculum = curricula.make_uniform(env.sample_goals, num_goals=8)
-  config = goal_training.GoalTrainingConfig(
+  config = curriculum_training.CurriculumTrainingConfig(
       num_envs=8, horizon=15, policy_iterations=2, eval_every=2,
       bootstrap_points=8)
-  return goal_training.make_goal_trainer(
+  return curriculum_training.make_curriculum_trainer(
       env, nets, ppo.make_ppo(nets, ppo.PPOConfig(
           learning_rate=learning_rate, num_minibatches=2)), curriculum, config)
 

@@ -70,10 +70,10 @@ def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
 
   Runs older than the eval_iteration field measured every `eval_every`.
   """
-  from mjx_scales import goal_training  # pylint: disable=import-outside-toplevel
+  from mjx_scales import curriculum_training  # pylint: disable=import-outside-toplevel
   measured_at = iteration
   if eval_every:
-    measured_at = goal_training.last_eval_iteration(iteration, eval_every)
+    measured_at = curriculum_training.last_eval_iteration(iteration, eval_every)
   out = {}
   path = run_dir / run_folder.METRICS
   if not path.is_file():

@@ -3,7 +3,8 @@ experiments of ch. 3.3-3.5, each citing the thesis section it reproduces.
 
 A preset is a named instance of one config tree, `GoalExperiment`, whose
 groups are the library's own configs (env, networks, optimizer.trpo /
-optimizer.ppo, curriculum, training: goal_training.GoalTrainingConfig);
+optimizer.ppo, curriculum,
+training: curriculum_training.CurriculumTrainingConfig);
 command-line overrides set leaves by dotted path or short form
 (`--training.num_envs 128`, `--num_envs 128`). `build_experiment(config)`
 turns one into the launcher's `Experiment`, passing the library configs
@@ -19,7 +20,7 @@ import numpy as np
 
 import envs
 from envs import c_physics
-from mjx_scales import agent, goal_training, networks, ppo, task_spaces
+from mjx_scales import agent, curriculum_training, networks, ppo, task_spaces
 from mjx_scales import curricula
 from mjx_scales import trainer as trainer_lib
 from train import configs, goal_plots, on_policy, registry
@@ -122,8 +123,8 @@ class GoalExperiment(configs.EnvGroup):
   # Rollouts: episodes per policy iteration and policy iterations per outer
   # iteration (A.3: 5). 64 episodes x 400 steps is close to rllab's 20k
   # batch. Horizon 0: the task's own episode length.
-  training: goal_training.GoalTrainingConfig = dataclasses.field(
-      default_factory=lambda: goal_training.GoalTrainingConfig(
+  training: curriculum_training.CurriculumTrainingConfig = dataclasses.field(
+      default_factory=lambda: curriculum_training.CurriculumTrainingConfig(
           horizon=0, gamma=0.99, gae_lambda=0.95))
 
   def validate(self) -> None:
@@ -333,8 +334,8 @@ def build_experiment(config: GoalExperiment, name: str = '') -> Experiment:
   config.validate()
   env = config.env.make()
   training, nets, optimizer, curriculum = trainer_parts(config, env)
-  trainer = goal_training.make_goal_trainer(env, nets, optimizer, curriculum,
-                                            training)
+  trainer = curriculum_training.make_curriculum_trainer(
+      env, nets, optimizer, curriculum, training)
   return Experiment(
       name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations, plot=goal_plots.goal_plotter(env),

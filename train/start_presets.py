@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jp
 import numpy as np
 
-from mjx_scales import curricula, goal_training, task_spaces
+from mjx_scales import curricula, curriculum_training, task_spaces
 from mjx_scales import trainer as trainer_lib
 from mjx_scales.curricula import brownian
 from train import goal_presets as presets_lib
@@ -110,8 +110,8 @@ class StartExperiment(presets_lib.GoalExperiment):
   # 0.98 to 0.31 in one outer iteration; without, the same run reached
   # success 1.0 from rho_0. One bootstrap point: the curriculum seeds
   # itself from s_g.
-  training: goal_training.GoalTrainingConfig = dataclasses.field(
-      default_factory=lambda: goal_training.GoalTrainingConfig(
+  training: curriculum_training.CurriculumTrainingConfig = dataclasses.field(
+      default_factory=lambda: curriculum_training.CurriculumTrainingConfig(
           num_envs=300, horizon=0, policy_iterations=5, gamma=0.998,
           gae_lambda=0.995, normalize_observations=False,
           bootstrap_points=1))
@@ -256,7 +256,7 @@ def build_experiment(config: StartExperiment, name: str = '') -> Experiment:
   nets = config.networks.build(env)
   curriculum = make_curriculum(config.curriculum, env, space,
                                training.horizon)
-  trainer = goal_training.make_goal_trainer(
+  trainer = curriculum_training.make_curriculum_trainer(
       env, nets, config.optimizer.make(nets), curriculum, training, space)
   return Experiment(
       name=name or type(config).__name__, config=config, trainer=trainer,

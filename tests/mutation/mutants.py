@@ -88,13 +88,13 @@ MUTANTS = (
            '((returns >= r_min) & (returns < r_max))',
            (_CURRICULA + 'test_goid_labels_include_both_bounds',)),
     Mutant('learning_progress_before_from_first_iteration', 'Goal GAN',
-           'mjx_scales/goal_training.py',
+           'mjx_scales/curriculum_training.py',
            'before_mask = (order == first) & tried',
            'before_mask = (order == 0) & tried',
            ('tests/test_goal_gan_training.py::test_learning_progress_compares_'
             'each_goal_with_its_own_first_try',)),
     Mutant('learning_progress_after_from_first_iteration', 'Goal GAN',
-           'mjx_scales/goal_training.py',
+           'mjx_scales/curriculum_training.py',
            'after_mask = order > first', 'after_mask = order > 0',
            ('tests/test_goal_gan_training.py::test_learning_progress_compares_'
             'each_goal_with_its_own_first_try',)),

@@ -27,7 +27,7 @@ from mjx_scales.trainer import Trainer
 
 
 @dataclasses.dataclass(frozen=True)
-class GoalTrainingConfig:
+class CurriculumTrainingConfig:
   # Envs per policy iteration, each `horizon` steps: 64 x 400 is close to
   # rllab's 20k-step batch (A.3), the goal presets' default.
   num_envs: int = 64
@@ -81,7 +81,7 @@ def last_eval_iteration(iteration, eval_every: int):
 
 
 @struct.dataclass
-class GoalTrainState:
+class CurriculumTrainState:
   params: agent.AgentParams
   opt_state: Any
   curriculum: Any
@@ -137,8 +137,9 @@ def progress_returns(hits: jax.Array, tries: jax.Array):
   return jp.where(measured, before, after), after
 
 
-def steps_per_iteration(config: GoalTrainingConfig, curriculum: Curriculum,
-                        env, space: task_spaces.TaskSpace | None = None) -> int:
+def steps_per_iteration(config: CurriculumTrainingConfig,
+                        curriculum: Curriculum, env,
+                        space: task_spaces.TaskSpace | None = None) -> int:
   """Env steps one outer iteration simulates for training and labelling.
 
   Evaluation rollouts are not counted (they are the metric). The rejection
@@ -152,14 +153,14 @@ def steps_per_iteration(config: GoalTrainingConfig, curriculum: Curriculum,
   return episodes * config.horizon
 
 
-def make_goal_trainer(env, nets: networks.ActorCritic,
-                      optimizer: PolicyOptimizer, curriculum: Curriculum,
-                      config: GoalTrainingConfig,
-                      space: task_spaces.TaskSpace | None = None
-                      ) -> Trainer:
+def make_curriculum_trainer(env, nets: networks.ActorCritic,
+                            optimizer: PolicyOptimizer, curriculum: Curriculum,
+                            config: CurriculumTrainingConfig,
+                            space: task_spaces.TaskSpace | None = None
+                            ) -> Trainer:
   """The `Trainer` of curriculum training.
 
-  init(key) -> GoalTrainState
+  init(key) -> CurriculumTrainState
   step(state) -> (state, metrics): one outer iteration, jittable.
   evaluate(state, key, episodes, deterministic) -> [K] per-point success on
     space.eval_points, the mean over `episodes` episodes per point.
@@ -216,13 +217,13 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                                  weights))
     return visited[pick]
 
-  def init(key: jax.Array) -> GoalTrainState:
+  def init(key: jax.Array) -> CurriculumTrainState:
     key, param_key, boot_key, cur_key, eval_key = jax.random.split(key, 5)
     params = agent.init_params(nets, obs_size, param_key)
     if not config.normalize_observations:
       params = params.replace(obs_stats=normalizer.identity(obs_size))
     points = bootstrap_points(params, boot_key)
-    return GoalTrainState(
+    return CurriculumTrainState(
         params=params, opt_state=optimizer.init(params),
         curriculum=curriculum.init(cur_key, points), key=key,
         iteration=jp.zeros((), jp.int32), env_steps=jp.zeros(()),
@@ -272,7 +273,7 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
                    episodes=jp.sum(tries))
     return (params, opt_state), (hits, tries, achieved, steps_taken, metrics)
 
-  def propose(state: GoalTrainState, key):
+  def propose(state: CurriculumTrainState, key):
     # The rejection oracle labels its candidates with fresh rollouts; the
     # closure is traced only by a curriculum that calls it.
     view = PolicyView(
@@ -281,7 +282,7 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
             state.params, goals, k, config.label_episodes, policy))
     return curriculum.propose(state.curriculum, key, view)
 
-  def step(state: GoalTrainState):
+  def step(state: CurriculumTrainState):
     key, propose_key, inner_key, update_key, eval_key, label_key = (
         jax.random.split(state.key, 6))
     goals, cur_state = propose(state, propose_key)
@@ -313,8 +314,8 @@ def make_goal_trainer(env, nets: networks.ActorCritic,
         iteration % config.eval_every == 0,
         lambda: evaluate(params, eval_key), lambda: state.eval_success)
     env_steps = state.env_steps + steps
-    new_state = GoalTrainState(params, opt_state, cur_state, key, iteration,
-                               env_steps, eval_success)
+    new_state = CurriculumTrainState(params, opt_state, cur_state, key,
+                                     iteration, env_steps, eval_success)
     metrics = jax.tree.map(jp.mean, metrics)
     metrics.update({f'curriculum/{k}': v for k, v in cur_metrics.items()})
     # The metric is measured every eval_every iterations and carried in
