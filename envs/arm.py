@@ -82,7 +82,7 @@ goal (same size) and site - goal: 23-D for the ring, 41-D for the key.
 
 Starts (A.4). The default task starts at `goal_state_qpos()` at rest (found
 by `solve_goal_qpos`, hard-coded). rho_0 is approximated by a Brownian data
-set grown from the goal state (`train/make_start_set.py`, stored in
+set grown from the goal state (`train/tables/make_start_set.py`, stored in
 envs/data/), read by `rho0_starts`.
 """
 
@@ -745,12 +745,12 @@ def start_set_path(name: str) -> str:
 def load_start_set(name: str) -> np.ndarray:
   """[K, 7] float32 start qpos of the stored rho_0 proxy set of task `name`.
 
-  Written by `python -m train.make_start_set NAME`; rows are in random
+  Written by `python -m train.tables.make_start_set NAME`; rows are in random
   order, so any prefix is a uniform subsample.
   """
   path = start_set_path(name)
   if not os.path.exists(path):
     raise FileNotFoundError(
         f'no rho_0 start set for {name!r} at {path}; make it with '
-        f'`python -m train.make_start_set {name} --out {path}`')
+        f'`python -m train.tables.make_start_set {name} --out {path}`')
   return _load(path).copy()

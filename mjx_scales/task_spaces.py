@@ -85,3 +85,19 @@ def start_space(env, eval_starts: np.ndarray | jax.Array) -> TaskSpace:
       point_of=lambda data: data.qpos, eval_points=jp.asarray(eval_starts),
       home_tasks=home_tasks, seed_points=goal_qpos, plot_xy=plot_xy,
       metric='success_rho0')
+
+
+def rho0_sampler(env):
+  """(key, num) -> [num, nq] starts from rho_0.
+
+  Uniform over the feasible positions where the env can draw them (mazes);
+  otherwise uniform over its stored rho_0 data set (the arm, A.4).
+  """
+  if hasattr(env, 'sample_feasible_starts'):
+    return env.sample_feasible_starts
+  pool = jp.asarray(env.rho0_starts())
+
+  def sample(key, num):
+    return pool[jax.random.randint(key, (num,), 0, pool.shape[0])]
+
+  return sample

@@ -30,7 +30,8 @@ import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec as P
 
 from mjx_scales import agent, rollout, sharding
-from train import goal_presets, presets, runner
+from train import presets, runner
+from train.presets import goal as goal_presets
 # pylint: enable=g-import-not-at-top,wrong-import-position
 
 TINY = dict(num_envs=8, policy_iterations=2, horizon=20, num_goals=16,

@@ -1,4 +1,4 @@
-"""A toy preset registry for the launcher tests (train/presets.py's API).
+"""A toy preset registry for the launcher tests (train.presets's API).
 
 `toy` fits a linear model to fresh random data with Adam: its state holds
 params, an optax Adam state, an RNG key and an iteration counter, and each

@@ -13,9 +13,14 @@ from typing import ClassVar
 import pytest
 
 from mjx_scales import curriculum_training, ppo, trainer, trpo
-from train import cli, configs, goal_presets, presets, registry, runner
-from train import guapo_presets, her_presets, hier_presets, hippo_presets
-from train import skill_presets, start_presets
+from train import cli, configs, presets, registry, runner
+from train.presets import goal as goal_presets
+from train.presets import guapo as guapo_presets
+from train.presets import her as her_presets
+from train.presets import hier as hier_presets
+from train.presets import hippo as hippo_presets
+from train.presets import skill as skill_presets
+from train.presets import start as start_presets
 from train.errors import UsageError
 
 FLAT_RUN = (pathlib.Path(__file__).parent / 'fixtures' /

@@ -24,7 +24,7 @@ from mujoco import mjx
 
 import envs
 from envs import arm
-from train import make_start_set
+from train.tables import make_start_set
 
 NAMES = ('arm_ring_peg', 'arm_key')
 NUM_STEPS = 100
@@ -497,7 +497,7 @@ def test_stored_rho0_set_mostly_leaves_the_task_object(name):
 
 
 def test_start_set_builder_c_engine():
-  """A tiny run of train/make_start_set.py's procedure with the C engine."""
+  """A tiny run of train/tables/make_start_set.py's procedure with the C engine."""
   qpos, stats = make_start_set.build(
       'arm_ring_peg', num=40, horizon=100, seed=0, engine='c', rollouts=4,
       rounds=2, record_every=5, num_seeds=1, log=lambda *_: None)

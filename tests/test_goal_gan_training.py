@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from mjx_scales import sweep
-from train import goal_presets, presets
+from train import presets
+from train.presets import goal as goal_presets
 
 _TINY = dict(iterations=3, num_envs=16, num_goals=48, num_new_goals=32,
              gan_iterations=5, gan_pretrain_iterations=5, eval_every=1,

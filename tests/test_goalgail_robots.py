@@ -13,7 +13,8 @@ import pytest
 
 import envs
 from mjx_scales import discriminator, normalizer, replay
-from train import configs, her_presets, presets
+from train import configs, presets
+from train.presets import her as her_presets
 
 TASKS = {'block_pusher': 'b', 'fetch_pick_place': 'c', 'fetch_stack_two': 'd'}
 METHODS = ('her', 'bc_her', 'gail', 'goalgail', 'bc', 'bc_no_relabel')
@@ -104,7 +105,8 @@ def test_block_pusher_demos_succeed_and_relabel_the_4d_goal():
 def test_goalgail_block_pusher_first_iteration_and_discriminator_map(
     tmp_path):
   from tests.golden import harness
-  from train import cli, evaluate, pictures
+  from train import cli, evaluate
+  from train.plots import pictures
   name = 'goalgail_block_pusher'
   run = tmp_path / 'run'
   code = cli.main([name, *harness.flags(harness.small_overrides(name)),

@@ -13,7 +13,8 @@ import pytest
 import envs
 from envs import base, peg_insertion
 from mjx_scales import guapo, networks, replay, sac
-from train import guapo_presets, presets
+from train import presets
+from train.presets import guapo as guapo_presets
 
 GOAL = np.array([0.05, -0.03, peg_insertion.BOX_TOP])
 
@@ -302,7 +303,7 @@ def test_bad_guapo_configs_fail_in_one_line_before_building():
 
 def test_table_4_1_reads_the_last_trials_of_each_run(tmp_path):
   import json
-  from train import guapo_table
+  from train.tables import guapo_table
   run = tmp_path / 'run'
   run.mkdir()
   (run / 'config.json').write_text(json.dumps({'preset': 'guapo_peg',

@@ -244,7 +244,8 @@ def test_her_sweep_compiles_once_fills_the_ring_and_keeps_state_fixed():
 
 def test_her_rejects_a_dense_reward_and_a_goal_free_task():
   from mjx_scales import her_training
-  from train import her_presets, presets
+  from train import presets
+  from train.presets import her as her_presets
   config = presets.PRESETS['her_four_rooms'](**_TINY_HER)
   learner = None  # checked before the learner is used
   with pytest.raises(ValueError, match='reward=indicator'):

@@ -14,7 +14,8 @@ import pytest
 import envs
 import tolerances
 from mjx_scales import agent, hierarchy, networks, skills
-from train import cli, hier_presets, presets
+from train import cli, presets
+from train.presets import hier as hier_presets
 from train.errors import UsageError
 
 T = 4
@@ -183,7 +184,7 @@ def test_bad_skill_runs_fail_in_one_line(skill_run, tmp_path):
 
 
 def test_fig_2_6_exploration_runs_over_a_runs_skills(skill_run, tmp_path):
-  from train import skill_exploration  # pylint: disable=import-outside-toplevel
+  from train.plots import skill_exploration  # pylint: disable=import-outside-toplevel
   out, summary = tmp_path / 'fig.png', tmp_path / 'summary.json'
   with contextlib.redirect_stdout(io.StringIO()):
     code = skill_exploration.main([

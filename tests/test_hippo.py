@@ -13,7 +13,8 @@ import pytest
 import envs
 import tolerances
 from mjx_scales import agent, hippo, networks, rollout, skills, task_training
-from train import configs, hippo_presets, presets
+from train import configs, presets
+from train.presets import hippo as hippo_presets
 
 B, H = 6, 40
 
@@ -456,7 +457,8 @@ def test_transfer_table_evaluates_a_checkpoint_under_each_perturbation(
     tmp_path, monkeypatch):
   import contextlib
   import io
-  from train import cli, evaluate, transfer_table
+  from train import cli, evaluate
+  from train.tables import transfer_table
   from train.errors import UsageError
   run_dir = tmp_path / 'run'
   # The CoM reward makes a 20-step return depend on the robot's mass.
@@ -728,7 +730,7 @@ def _given(name, run_dir, **values):
 
 
 def test_a_preset_fine_tunes_or_fixes_a_runs_skills(diayn_run):
-  from train import skill_presets  # pylint: disable=import-outside-toplevel
+  from train.presets import skill as skill_presets  # pylint: disable=import-outside-toplevel
   loaded, skill_config, step, robot = skill_presets.load_skill_run(
       str(diayn_run))
   assert step == 1 and skill_config.method == 'diayn'

@@ -6,8 +6,8 @@ import struct
 
 from tensorboardX.proto import event_pb2
 
-from train import goal_plots
-from train import learning_curve
+from train.plots import goal_plots
+from train.plots import learning_curve
 from train import metrics_log
 
 

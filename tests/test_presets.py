@@ -9,8 +9,9 @@ import pytest
 
 import envs
 from mjx_scales.curricula import goal_gan, lsgan
-from train import goal_presets, presets, registry
-from train import start_presets
+from train import presets, registry
+from train.presets import goal as goal_presets
+from train.presets import start as start_presets
 
 
 @pytest.mark.parametrize('n', range(2, 7))

@@ -12,7 +12,9 @@ import envs
 from envs import point_maze
 from mjx_scales import curricula, sweep
 from mjx_scales.curricula import brownian
-from train import goal_presets, presets, runner, start_plots
+from train import presets, runner
+from train.plots import start_plots
+from train.presets import goal as goal_presets
 
 import tiny
 

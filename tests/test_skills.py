@@ -13,7 +13,8 @@ import pytest
 
 import envs
 from mjx_scales import agent, networks, rollout, skill_training, skills
-from train import configs, presets, skill_presets
+from train import configs, presets
+from train.presets import skill as skill_presets
 
 
 @functools.cache

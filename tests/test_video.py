@@ -187,7 +187,7 @@ def test_flat_manager_policy_commits_to_each_choice_for_switch_time_steps():
 
 
 def test_com_paths_hold_the_last_position_once_an_episode_ends():
-  from train import pictures
+  from train.plots import pictures
   # Episode 0 ends after 2 steps (the engine then zeroes its metrics),
   # episode 1 runs all 3.
   played = {'com_x': np.array([[1.0, 5.0], [2.0, 6.0], [0.0, 7.0]]),

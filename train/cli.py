@@ -41,9 +41,9 @@ usage: python -m train PRESET [--FIELD VALUE ...] --run-dir DIR [options]
                                       [--episodes K] [--task-from eval|goals|starts]
                                       [--seed-index S]   (train/video_command.py)
        python -m train pictures RUN_DIR [--out DIR] [--checkpoint N]
-                                         (train/pictures.py)
+                                         (train/plots/pictures.py)
 
-Runs a preset (train/presets.py) into a run folder: config.json,
+Runs a preset (train/presets/__init__.py) into a run folder: config.json,
 metrics.jsonl, tb/, checkpoints/, plots/.
 
   PRESET                  a preset name; `python -m train list` lists them
@@ -172,7 +172,7 @@ def load_registry() -> Any:
       from train import presets  # pylint: disable=g-import-not-at-top
   except ModuleNotFoundError as e:
     if e.name in ('train.presets',):
-      raise UsageError('train/presets.py does not exist yet') from None
+      raise UsageError('train/presets/__init__.py does not exist yet') from None
     raise
   return presets
 
@@ -320,7 +320,8 @@ def _run(argv: Sequence[str], registry: Any) -> int:
     from train import campaign  # pylint: disable=g-import-not-at-top
     return campaign.main(list(argv[1:]), argv[0])
   if argv and argv[0] in ('video', 'pictures'):
-    from train import pictures, video_command  # pylint: disable=g-import-not-at-top
+    from train import video_command  # pylint: disable=g-import-not-at-top
+    from train.plots import pictures  # pylint: disable=g-import-not-at-top
     return {'video': video_command, 'pictures': pictures}[argv[0]].main(
         argv[1:], registry)
   cmd = _split(argv)

@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 from train import arguments  # noqa: E402
 from train import configs  # noqa: E402
-from train import learning_curve  # noqa: E402
+from train.plots import learning_curve  # noqa: E402
 from train import metrics_log  # noqa: E402
 from train.errors import UsageError  # noqa: E402
 
@@ -136,8 +136,8 @@ def _introduced_default(key):
   old behaviour; a preset may change it later (point6d's episodes_per_env),
   so the base config's value is used, not the preset's.
   """
-  from train import goal_presets, start_presets  # pylint: disable=import-outside-toplevel
-  for base in (goal_presets.BASE, start_presets.BASE):
+  from train import presets  # pylint: disable=import-outside-toplevel
+  for base in (presets.goal.BASE, presets.start.BASE):
     values = comparable_config('', configs.to_json(base))
     if key in values:
       return values[key]

@@ -91,7 +91,7 @@ def _logged(run_dir: pathlib.Path, iteration: int, metric: str,
 
 
 def _registry(registry: Any) -> Any:
-  """`registry`, else every preset (train/presets.py)."""
+  """`registry`, else every preset (train/presets/__init__.py)."""
   if registry is not None:
     return registry
   # The presets import envs, whose dependencies print import chatter on

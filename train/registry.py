@@ -1,8 +1,8 @@
 """The preset registry: named configs, and which family builds each one.
 
-Below every method family: a family (train/*_presets.py) declares its
-presets and its builder as a `Family`; train/presets.py gathers the families
-into the launcher's `Registry`. Nothing here imports a family.
+Below every method family: a family (train/presets/*.py) declares its
+presets and its builder as a `Family`; train/presets/__init__.py gathers
+the families into the launcher's `Registry`. Nothing here imports a family.
 """
 
 from __future__ import annotations

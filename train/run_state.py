@@ -3,7 +3,7 @@ checkpoint's train state.
 
 What `python -m train evaluate`, `video` and `pictures` restore
 (train/evaluate.py), and what a manager preset loads its frozen skills from
-(train/hier_presets.py). Both functions take the registry the run's preset
+(train/presets/hier.py). Both functions take the registry the run's preset
 is in (train/registry.py); nothing here imports a preset family.
 """
 

@@ -43,7 +43,7 @@ from mjx_scales import sweep
 from train import checkpoints as checkpoints_lib
 from train import configs
 from train import distributed
-from train import learning_curve
+from train.plots import learning_curve
 from train import metrics_log
 from train import progress as progress_lib
 from train import run_folder

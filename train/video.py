@@ -91,12 +91,12 @@ def make_tasks(acting, source: str, key: jax.Array, num: int):
     goal_key, task_key = jax.random.split(key)
     return env.make_tasks(task_key, env.sample_goals(goal_key, num))
   if source == 'starts':
-    from train import start_presets  # pylint: disable=import-outside-toplevel
+    from mjx_scales import task_spaces  # pylint: disable=import-outside-toplevel
     if not (hasattr(env, 'sample_feasible_starts')
             or hasattr(env, 'rho0_starts')):
       raise UsageError(f'{type(env).__name__} has no start distribution '
                        'rho_0; use --task-from eval')
-    return env.make_start_tasks(start_presets.rho0_sampler(env)(key, num))
+    return env.make_start_tasks(task_spaces.rho0_sampler(env)(key, num))
   raise UsageError(f'--task-from must be one of {", ".join(TASK_SOURCES)}')
 
 

@@ -214,7 +214,7 @@ def _skill_source(name: str) -> tuple[str, list[str]]:
   from train import configs  # pylint: disable=import-outside-toplevel
   config = registry().PRESETS[name]()
   if family(name) == 'HiPPOExperiment':
-    from train import hippo_presets  # pylint: disable=import-outside-toplevel
+    from train.presets import hippo as hippo_presets  # pylint: disable=import-outside-toplevel
     return hippo_presets.SKILL_SOURCES[config.env.task], []
   snake = config.task.startswith('snake')
   if configs.value_of(config, 'skill_kind') == 'multi_policy':

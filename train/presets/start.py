@@ -10,16 +10,17 @@ maze) and asymmetric self-play.
 from __future__ import annotations
 
 import dataclasses
-import jax
-import jax.numpy as jp
+
 import numpy as np
 
 from mjx_scales import curricula, curriculum_training, task_spaces
 from mjx_scales import trainer as trainer_lib
 from mjx_scales.curricula import brownian
-from train import goal_presets as presets_lib
-from train import configs, on_policy, registry, start_plots
+from train import configs, registry
 from train.experiment import Experiment
+from train.plots import start_plots
+from train.presets import on_policy
+from train.presets import goal as presets_lib
 
 START_CURRICULA = ('brownian', 'brownian_all', 'uniform', 'rejection',
                    'self_play')
@@ -140,7 +141,7 @@ _START_TASKS = {
     'antmaze': dict(task='ant_maze_rc', iterations=300, num_envs=300,
                     ref='ch. 3.7 Fig. 3.9b, A.4'),
     # Figs. 3.9c-d, 3.10: the 7-DoF arm (envs/arm.py); eps 3 cm, T = 500;
-    # rho_0 is the stored proxy set of A.4 (train/make_start_set.py).
+    # rho_0 is the stored proxy set of A.4 (train/tables/make_start_set.py).
     'ring': dict(task='arm_ring_peg', iterations=1000,
                  ref='ch. 3.7 Figs. 3.9c, 3.10a, A.4'),
     'key': dict(task='arm_key', iterations=2000,
@@ -187,22 +188,6 @@ def presets() -> dict[str, registry.Preset]:
   return out
 
 
-def rho0_sampler(env):
-  """(key, num) -> [num, nq] starts from rho_0.
-
-  Uniform over the feasible positions where the env can draw them (mazes);
-  otherwise uniform over its stored rho_0 data set (the arm, A.4).
-  """
-  if hasattr(env, 'sample_feasible_starts'):
-    return env.sample_feasible_starts
-  pool = jp.asarray(env.rho0_starts())
-
-  def sample(key, num):
-    return pool[jax.random.randint(key, (num,), 0, pool.shape[0])]
-
-  return sample
-
-
 def eval_starts(env, num: int) -> np.ndarray:
   """The fixed rho_0 test starts: the first `num` of the env's set."""
   starts = np.asarray(env.rho0_starts())
@@ -235,10 +220,10 @@ def make_curriculum(curriculum: StartCurriculum, env, space, horizon: int):
         select='good' if method == 'brownian' else 'all',
         r_min=curriculum.r_min, r_max=curriculum.r_max)
   if method == 'uniform':
-    return curricula.make_uniform(rho0_sampler(env), num)
+    return curricula.make_uniform(task_spaces.rho0_sampler(env), num)
   if method == 'rejection':
     return curricula.make_rejection_oracle(
-        rho0_sampler(env), num, num_candidates=curriculum.oracle_candidates,
+        task_spaces.rho0_sampler(env), num, num_candidates=curriculum.oracle_candidates,
         r_min=curriculum.r_min, r_max=curriculum.r_max)
   # Asymmetric self-play: Alice starts at s_g and proposes where she stops.
   from mjx_scales.curricula import alice  # pylint: disable=import-outside-toplevel

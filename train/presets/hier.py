@@ -26,11 +26,12 @@ import envs
 from envs import c_physics
 from mjx_scales import agent, distributions, hierarchy, networks, task_training
 from mjx_scales import trainer as trainer_lib
-from train import configs, on_policy, registry, run_folder, run_state
-from train import skill_plots
-from train import skill_presets
+from train import configs, registry, run_folder, run_state
 from train.errors import UsageError
 from train.experiment import Acting, Experiment, own_tasks
+from train.plots import skill_plots
+from train.presets import on_policy
+from train.presets import skill as skill_presets
 
 SKILL_KINDS = ('snn', 'multi_policy')
 _SKILL_REGISTRY = registry.Registry((skill_presets.FAMILY,))

@@ -1,4 +1,4 @@
-"""`python -m train.guapo_table RUN_DIR ...`: Table 4.1 from GUAPO run folders.
+"""`python -m train.tables.guapo_table RUN_DIR ...`: Table 4.1 from GUAPO run folders.
 
 For each run (every seed of it): the greedy trials of its last iteration,
 as Table 4.1's rows: insertion success, steps to insert (over the trials
@@ -48,7 +48,7 @@ def table(run_dirs) -> str:
 
 
 def main(argv=None) -> int:
-  parser = argparse.ArgumentParser(prog='python -m train.guapo_table',
+  parser = argparse.ArgumentParser(prog='python -m train.tables.guapo_table',
                                    description=__doc__.splitlines()[0])
   parser.add_argument('runs', nargs='+', help='run folders')
   args = parser.parse_args(argv)

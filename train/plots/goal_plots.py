@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import os
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from train import learning_curve  # noqa: E402
+from train.plots import learning_curve
 
 R_MIN, R_MAX = 0.1, 0.9
 

@@ -11,7 +11,7 @@ checked with MuJoCo C). Velocities are zero (A.4: quasi-static). It then
 draws `--num` distinct states uniformly from the pool, shuffles them and
 saves them with their metadata:
 
-  python -m train.make_start_set arm_key --out envs/data/arm_key_starts.npz \\
+  python -m train.tables.make_start_set arm_key --out envs/data/arm_key_starts.npz \\
       --num 20000 --horizon 500 --seed 0
 
 Engines. `--engine mjx` (the default) is
@@ -31,7 +31,7 @@ occupied 2 cm cubes instead, and has 11% in the lock (A.16b's thesis set:
 22%); it regenerates, bit for bit on one machine, in about 3 minutes on a
 core:
 
-  python -m train.make_start_set arm_key --engine c \
+  python -m train.tables.make_start_set arm_key --engine c \
       --out envs/data/arm_key_starts.npz --num 20000 --horizon 1000 \
       --rollouts 64 --rounds 8 --record-every 20 --num-seeds 64 --calls 40 \
       --seed-from cells --cell 0.02 --seed 0
@@ -303,7 +303,7 @@ def main(argv=None) -> None:
       calls=args.calls, action_std=args.action_std,
       seed_from=args.seed_from, cell=args.cell)
   meta = {
-      'command': ' '.join(['python -m train.make_start_set']
+      'command': ' '.join(['python -m train.tables.make_start_set']
                           + list(sys.argv[1:] if argv is None else argv)),
       'env': args.name, 'seed': args.seed, 'num': args.num,
       'engine': args.engine, 'horizon': args.horizon,

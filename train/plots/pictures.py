@@ -4,7 +4,7 @@ What is drawn depends on the run's preset:
   skill pretraining (snn_*, single_policy_*): Fig. 2.5's visitation, the
     CoM paths of `--episodes` episodes per skill coloured by the skill
     (skills.png), and Fig. 2.6's exploration of a random manager over these
-    skills (exploration.png, train/skill_exploration.py; `--exploration-steps
+    skills (exploration.png, train/plots/skill_exploration.py; `--exploration-steps
     0` skips it);
   HiPPO (hippo_*) and managers over skills (hier_*): the skill-switch
     timeline, which latent is active at each step of each episode, ticks
@@ -33,16 +33,12 @@ gl_backend.choose()  # before MuJoCo is imported
 
 import jax  # noqa: E402
 import jax.numpy as jp  # noqa: E402
-import matplotlib  # noqa: E402
-
-matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from train import configs  # noqa: E402
-from train import evaluate, learning_curve, run_folder, skill_plots  # noqa: E402
-from train import video  # noqa: E402
+from train import configs, evaluate, run_folder, video  # noqa: E402
 from train.errors import UsageError  # noqa: E402
+from train.plots import learning_curve, skill_plots  # noqa: E402
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -223,7 +219,7 @@ def discriminator_map(env, config, state, goal, plane: Plane | None = None,
   """
   from mjx_scales import discriminator as discriminator_lib  # pylint: disable=import-outside-toplevel
   from mjx_scales import normalizer  # pylint: disable=import-outside-toplevel
-  from train import her_presets  # pylint: disable=import-outside-toplevel
+  from train.presets import her as her_presets  # pylint: disable=import-outside-toplevel
   plane = plane or discriminator_planes(env)[0]
   disc_config = her_presets.discriminator_config(config)
   _, _, log_d = discriminator_lib.make_discriminator(
@@ -265,7 +261,10 @@ def discriminator_map(env, config, state, goal, plane: Plane | None = None,
 def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
          registry: Any = None) -> list[pathlib.Path]:
   """Draws the pictures that apply to the run; returns their paths."""
-  from train import her_presets, hier_presets, hippo_presets, skill_presets  # pylint: disable=import-outside-toplevel
+  from train.presets import her as her_presets  # pylint: disable=import-outside-toplevel
+  from train.presets import hier as hier_presets  # pylint: disable=import-outside-toplevel
+  from train.presets import hippo as hippo_presets  # pylint: disable=import-outside-toplevel
+  from train.presets import skill as skill_presets  # pylint: disable=import-outside-toplevel
   record, exp, step, state = evaluate.load_acting(
       run_dir, args.checkpoint, args.seed_index, 'draw pictures of',
       registry)
@@ -283,7 +282,7 @@ def draw(run_dir: pathlib.Path, out: pathlib.Path, args,
                      f'skill, checkpoint {step}')
     written.append(path)
     if args.exploration_steps and num_skills > 1:
-      from train import skill_exploration  # pylint: disable=import-outside-toplevel
+      from train.plots import skill_exploration  # pylint: disable=import-outside-toplevel
       path = out / f'exploration_{step:05d}.png'
       skill_exploration.main([
           '--skill-run', str(run_dir), '--out', str(path),

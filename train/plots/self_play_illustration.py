@@ -1,6 +1,6 @@
 """Thesis Fig. A.18: Alice against a synthetic Bob on the 2-D point mass.
 
-  python -m train.self_play_illustration --out DIR [--iterations 32 --grow-at 10]
+  python -m train.plots.self_play_illustration --out DIR [--iterations 32 --grow-at 10]
 
 Alice (mjx_scales.curricula.alice) starts at the point mass's default start
 s_g = (0, 0) and proposes the positions where she STOPs. Bob is synthetic
@@ -133,7 +133,7 @@ def save_plots(out, env, snapshots, goal, history):
   import matplotlib  # pylint: disable=g-import-not-at-top
   matplotlib.use('Agg')
   import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
-  from train import learning_curve  # pylint: disable=g-import-not-at-top
+  from train.plots import learning_curve  # pylint: disable=g-import-not-at-top
   goal = np.asarray(goal)
   for it, (points, radius) in snapshots.items():
     fig, ax = plt.subplots(figsize=(6, 2.4))

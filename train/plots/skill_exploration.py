@@ -1,6 +1,6 @@
 """Thesis Fig. 2.6: how far a random manager over pretrained skills explores.
 
-  python -m train.skill_exploration --skill-run DIR --out PNG
+  python -m train.plots.skill_exploration --skill-run DIR --out PNG
       [--steps 1000000 --switch-time 500 --gaussian]
 
 One long rollout from the origin in the skills' pretraining env (no task):
@@ -26,7 +26,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_scales import hierarchy, rollout
-from train import configs, hier_presets, presets, skill_plots, skill_presets
+from train import configs, presets
+from train.plots import skill_plots
+from train.presets import hier as hier_presets
+from train.presets import skill as skill_presets
 
 
 def parse_args(argv=None):

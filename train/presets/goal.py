@@ -9,7 +9,7 @@ command-line overrides set leaves by dotted path or short form
 (`--training.num_envs 128`, `--num_envs 128`). `build_experiment(config)`
 turns one into the launcher's `Experiment`, passing the library configs
 through as they are. The groups and the helpers below are shared with the
-reverse-curriculum presets (train/start_presets.py); train/presets.py
+reverse-curriculum presets (train/presets/start.py); train/presets/__init__.py
 gathers every family into the registry.
 """
 
@@ -23,8 +23,10 @@ from envs import c_physics
 from mjx_scales import agent, curriculum_training, networks, ppo, task_spaces
 from mjx_scales import curricula
 from mjx_scales import trainer as trainer_lib
-from train import configs, goal_plots, on_policy, registry
+from train import configs, registry
 from train.experiment import Acting, Experiment, cycled
+from train.plots import goal_plots
+from train.presets import on_policy
 
 # 'uniform_feasible' samples the feasible goals directly (a sanity baseline,
 # not in the thesis); the rest are ch. 3.5 / A.3's methods.

@@ -7,7 +7,7 @@ values are those of rllab's released swimmer and snake scripts
 (docs/reference-facts.md). Fig. 2.12's skills: the same SNN on the low-gear
 Ant (for Ant Gather), and DIAYN (`method='diayn'`, mjx_scales/diayn.py) on
 the wall-less Block Hopper and Half-Cheetah; a HiPPO preset then starts
-from such a run (train/hippo_presets.py, `skill_run`).
+from such a run (train/presets/hippo.py, `skill_run`).
 """
 
 from __future__ import annotations
@@ -21,10 +21,11 @@ import envs
 from envs import c_physics, wrappers
 from mjx_scales import diayn, networks, skill_training, skills
 from mjx_scales import trainer as trainer_lib
-from train import configs, on_policy, registry, run_folder, run_state
-from train import skill_plots
+from train import configs, registry, run_folder, run_state
 from train.errors import UsageError
 from train.experiment import Acting, Experiment, own_tasks
+from train.plots import skill_plots
+from train.presets import on_policy
 
 
 @dataclasses.dataclass(frozen=True)

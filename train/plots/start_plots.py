@@ -9,14 +9,11 @@ from __future__ import annotations
 
 import os
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from train import goal_plots  # noqa: E402
-from train import learning_curve  # noqa: E402
+from train.plots import goal_plots
+from train.plots import learning_curve
 
 
 def _frame(ax, env, points) -> None:

@@ -1,4 +1,4 @@
-"""`python -m train.transfer_table RUN_DIR ...`: Table 2.1's zero-shot transfer.
+"""`python -m train.tables.transfer_table RUN_DIR ...`: Table 2.1's zero-shot transfer.
 
 For each HiPPO or flat run folder (Snake or Ant Gather): the mean return of
 its latest checkpoint over `--episodes` (25, the thesis's) fresh episodes,
@@ -63,7 +63,7 @@ def table(results: list[dict], scale: float, episodes: int) -> str:
 
 
 def main(argv=None) -> int:
-  parser = argparse.ArgumentParser(prog='python -m train.transfer_table',
+  parser = argparse.ArgumentParser(prog='python -m train.tables.transfer_table',
                                    description=__doc__.splitlines()[0])
   parser.add_argument('runs', nargs='+', help='HiPPO / flat run folders')
   parser.add_argument('--episodes', type=int, default=25)

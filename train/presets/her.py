@@ -31,8 +31,9 @@ from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
 from mjx_scales import sac, sweep
 from mjx_scales import trainer as trainer_lib
-from train import configs, goal_plots, learning_curve, registry
+from train import configs, registry
 from train.experiment import Acting, Experiment, cycled
+from train.plots import goal_plots, learning_curve
 
 
 # 'bc': pure behavioural cloning on the demonstrations, no RL and no env

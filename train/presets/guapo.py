@@ -24,18 +24,14 @@ import types
 from typing import ClassVar
 
 import jax.numpy as jp
-import matplotlib
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-import envs  # noqa: E402
-from envs import c_physics  # noqa: E402
-from mjx_scales import guapo, networks, sac  # noqa: E402
-from mjx_scales import trainer as trainer_lib  # noqa: E402
-from train import configs, learning_curve, registry  # noqa: E402
-from train.experiment import Acting, Experiment, cycled  # noqa: E402
+import envs
+from envs import c_physics
+from mjx_scales import guapo, networks, sac
+from mjx_scales import trainer as trainer_lib
+from train import configs, registry
+from train.experiment import Acting, Experiment, cycled
+from train.plots import guapo_plots
 
 
 @dataclasses.dataclass(frozen=True)
@@ -225,32 +221,6 @@ def guapo_task(env, config: GUAPOExperiment) -> guapo.GUAPOTask:
       std=jp.asarray([std, std, 0.0]))
 
 
-def plot_fig_4_9(path, history) -> None:
-  """Fig. 4.9: insertion success and steps to insert against iteration
-  (greedy trials solid, training episodes dashed; steps only where some
-  trial inserted), one line a seed."""
-  fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
-  for prefix, style in (('', '-'), ('train_', '--')):
-    for seed, records in sorted(learning_curve.measured_series(
-        history, prefix + 'success').items()):
-      its = np.array([r['iteration'] for r in records])
-      success = np.array([r[prefix + 'success'] for r in records])
-      steps = np.array([r[prefix + 'steps'] for r in records], float)
-      label = f'{"trials" if not prefix else "training"} seed {seed}'
-      axes[0].plot(its, success, style, label=label)
-      axes[1].plot(its, np.where(success > 0, steps, np.nan), style,
-                   label=label)
-  axes[0].set_ylim(-0.05, 1.05)
-  for ax, title in zip(axes, ('task success', 'steps to insert')):
-    ax.set_xlabel('iteration')
-    ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-  axes[0].legend(fontsize=7)
-  fig.tight_layout()
-  learning_curve.save_figure(fig, path)
-  plt.close(fig)
-
-
 def build_experiment(config: GUAPOExperiment, name: str = '') -> Experiment:
   config.validate()
   env = config.env.make()
@@ -267,7 +237,7 @@ def build_experiment(config: GUAPOExperiment, name: str = '') -> Experiment:
   return Experiment(
       name=name or type(config).__name__, config=config, trainer=trainer,
       num_iterations=config.iterations,
-      plot=lambda out, history, arrays: plot_fig_4_9(
+      plot=lambda out, history, arrays: guapo_plots.plot_fig_4_9(
           os.path.join(out, 'fig_4_9.png'), history),
       acting=Acting(
           env=env,

@@ -12,7 +12,7 @@ and the mazes with the pretraining CoM reward added (Figs. 2.7, A.4a), is
 here too.
 
 Fig. 2.12 adapts given skills: `pretrained_skills` starts the skills from
-a pretraining run folder (`skill_run`, a train/skill_presets.py run: DIAYN
+a pretraining run folder (`skill_run`, a train/presets/skill.py run: DIAYN
 on the wall-less Block robots, the SNN on the Snake or the low-gear Ant),
 which HiPPO then fine-tunes, or (`train_skills` off) keeps fixed while a
 manager learns over them; on Gather with a penalty on the CoM's speed.
@@ -33,10 +33,12 @@ from envs import locomotion, wrappers
 from mjx_scales import agent, hippo, hiro, networks, option_critic, ppo
 from mjx_scales import sweep, task_training, trpo
 from mjx_scales import trainer as trainer_lib
-from train import configs, learning_curve, on_policy, registry, skill_plots
-from train import skill_presets
+from train import configs, registry
 from train.errors import UsageError
 from train.experiment import Acting, Experiment, own_tasks
+from train.plots import learning_curve, skill_plots
+from train.presets import on_policy
+from train.presets import skill as skill_presets
 
 # 'flat': one Gaussian policy trained by --algo, PPO (Fig. 2.11's baseline)
 # or TRPO (SNN4HRL's, Fig. 2.7, with `com_reward`); 'option_critic': the
@@ -69,7 +71,7 @@ class GatherTaskSpec:
   # envs/locomotion.DynamicsFields, listed here so that --help shows them
   # with the task: multipliers on the robot's masses, joint damping,
   # inertias and frictions. Table 2.1 evaluates a run with each raised
-  # (`python -m train.transfer_table`); 1 trains on the thesis's robot.
+  # (`python -m train.tables.transfer_table`); 1 trains on the thesis's robot.
   mass_scale: float = 1.0
   damping_scale: float = 1.0
   inertia_scale: float = 1.0
@@ -197,7 +199,7 @@ class HiPPOExperiment(configs.EnvGroup):
   p_min_sweep: tuple[int, ...] = ()
   p_max_sweep: tuple[int, ...] = ()
   # Fig. 2.12: the skills (HiPPO's, MLSH's or the options) start from a
-  # pretraining run folder's latent policy (train/skill_presets.py),
+  # pretraining run folder's latent policy (train/presets/skill.py),
   # checkpoint skill_checkpoint (-1: its latest), seed skill_seed of a
   # sweep. Its network must be the skills': the same widths, integration
   # and number of skills, over this task's robot observation.
@@ -306,7 +308,7 @@ _HIRO = dict(method='hiro', p_min=10, p_max=10, skill_hidden=(300, 300),
 COM_PENALTY = 0.1
 # Fig. 2.12's tasks, their A.2 batches, and the pretraining preset whose
 # run folder gives each one's skills: DIAYN on the wall-less Block robots,
-# the SNN on the Snake and the low-gear Ant (train/skill_presets.py).
+# the SNN on the Snake and the low-gear Ant (train/presets/skill.py).
 _FIG_2_12_TASKS = (
     ('block_hopper', 'Block Hopper', dict(task='block_hopper', num_envs=50),
      'diayn'),

@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import os
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from train import learning_curve  # noqa: E402
+from train.plots import learning_curve
 
 
 def plot_visitation(path, paths, latents, num_skills: int, title: str,

@@ -6,13 +6,9 @@ import os
 import pathlib
 from typing import Any, Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt  # Agg: train/plots/__init__.py
 
-matplotlib.use('Agg')  # no display on training machines
-# pylint: disable-next=g-import-not-at-top,wrong-import-position
-import matplotlib.pyplot as plt
-
-from train import metrics_log  # pylint: disable=g-import-not-at-top,wrong-import-position
+from train import metrics_log
 
 FILENAME = 'learning_curve.png'
 
