@@ -8,6 +8,17 @@ across. Every import counts: at module level, inside a function (deferred
 for speed) or under `if TYPE_CHECKING`, since each is a dependency that
 the reader of the importing module has to know about.
 
+Inside train/ the roles stack too. The launcher and run machinery are
+the top-level modules (train/*.py); train/presets/ holds one module per
+method family and, in its __init__, the catalog that gathers them into the
+registry; train/plots/ draws figures; train/tables/ holds the tools that
+write a thesis table or set. The launcher reaches a family only through the
+catalog (`from train import presets`), so no run-machinery module depends
+on which families exist; a family imports from the launcher only what a
+preset is made of (configs, registry, experiment, errors, run_folder,
+run_state), the figures of train/plots/ and other families; nothing
+imports a table tool (each is a `python -m` entry point).
+
 The graph is read from the source with `ast`, nothing is imported, so the
 check is fast and sees every branch. tests/ is outside it: tests may
 import anything. This test is the layering contract that CI checks (the
@@ -151,6 +162,46 @@ def cycles(edges: list[Import]) -> list[tuple[set[str], list[Import]]]:
   return out
 
 
+CATALOG = 'train.presets'
+# What a family may import from the launcher's top level.
+PRESET_PARTS = frozenset(f'train.{name}' for name in (
+    'configs', 'registry', 'experiment', 'errors', 'run_folder', 'run_state'))
+
+
+def _role(module: str) -> str:
+  """'launcher' (train/*.py), 'catalog', 'family', 'plots', 'tables', or
+  'other' (not in train/)."""
+  parts = module.split('.')
+  if parts[0] != 'train':
+    return 'other'
+  if len(parts) == 1:
+    return 'launcher'
+  if parts[1] == 'presets':
+    return 'catalog' if len(parts) == 2 else 'family'
+  if parts[1] in ('plots', 'tables'):
+    return parts[1]
+  return 'launcher'
+
+
+def launcher_imports_of_a_family(edges: list[Import]) -> list[Import]:
+  """Imports of a family module by the launcher, past the catalog."""
+  return [e for e in edges
+          if _role(e.source) == 'launcher' and _role(e.target) == 'family']
+
+
+def family_imports_outside_a_preset(edges: list[Import]) -> list[Import]:
+  """Imports by a family of train/ modules that are not what a preset is
+  made of."""
+  return [e for e in edges
+          if _role(e.source) == 'family' and _role(e.target) != 'other'
+          and not (e.target in PRESET_PARTS
+                   or _role(e.target) in ('family', 'plots'))]
+
+
+def imports_of_a_table_tool(edges: list[Import]) -> list[Import]:
+  return [e for e in edges if _role(e.target) == 'tables']
+
+
 def _describe(e: Import) -> str:
   return f'  {e.path}:{e.line}: {e.source} -> {e.target}   ({e.text})'
 
@@ -172,6 +223,66 @@ def test_no_modules_import_each_other_in_a_cycle():
                     f'({", ".join(sorted(group))}), e.g.:\n'
                     + '\n'.join(map(_describe, cycle))
                     for group, cycle in found), pytrace=False)
+
+
+def test_the_launcher_reaches_a_family_only_through_the_catalog():
+  edges = imports()
+  # Not vacuous: the catalog imports every family module.
+  families = {m for m in _modules() if _role(m) == 'family'}
+  assert {'train.presets.goal', 'train.presets.start'} <= families
+  assert families - {'train.presets.on_policy'} <= {
+      e.target for e in edges if e.source == CATALOG}
+  bad = launcher_imports_of_a_family(edges)
+  if bad:
+    pytest.fail('train/*.py reaches the method families only through '
+                f'{CATALOG} (`from train import presets`, then '
+                '`presets.goal...`); these import a family module:\n'
+                + '\n'.join(map(_describe, bad)), pytrace=False)
+
+
+def test_a_family_imports_only_what_a_preset_is_made_of():
+  bad = family_imports_outside_a_preset(imports())
+  if bad:
+    pytest.fail('a family (train/presets/*.py) imports from train/ only '
+                + ', '.join(sorted(PRESET_PARTS)) + ', train/plots/ and '
+                'other families; these import more:\n'
+                + '\n'.join(map(_describe, bad)), pytrace=False)
+
+
+def test_nothing_imports_a_table_tool():
+  bad = imports_of_a_table_tool(imports())
+  if bad:
+    pytest.fail('train/tables/ holds `python -m` tools that nothing '
+                'imports (move what is shared into train/):\n'
+                + '\n'.join(map(_describe, bad)), pytrace=False)
+
+
+def test_the_role_checks_see_what_they_must(tmp_path):
+  """On a tree of its own: the launcher importing a family directly, a
+  family importing the runner, and an import of a table tool are each
+  found; the same modules through the catalog are not."""
+  for package, files in {
+      'train': {'__init__.py': '', 'configs.py': '', 'runner.py': '',
+                'cli.py': 'from train import presets\n'
+                          'def f():\n  from train.presets import goal\n',
+                'compare.py': 'from train.tables import table\n'},
+      'train/presets': {'__init__.py': 'from train.presets import goal\n',
+                        'goal.py': 'from train import configs, runner\n'
+                                   'from train.plots import curve\n'},
+      'train/plots': {'__init__.py': '', 'curve.py': ''},
+      'train/tables': {'__init__.py': '', 'table.py': ''}}.items():
+    (tmp_path / package).mkdir()
+    for name, text in files.items():
+      (tmp_path / package / name).write_text(text)
+  edges = imports(tmp_path)
+  assert [(e.source, e.target, str(e.path), e.line)
+          for e in launcher_imports_of_a_family(edges)] == [
+              ('train.cli', 'train.presets.goal', 'train/cli.py', 3)]
+  assert [(e.source, e.target) for e in
+          family_imports_outside_a_preset(edges)] == [
+              ('train.presets.goal', 'train.runner')]
+  assert [(e.source, e.target) for e in imports_of_a_table_tool(edges)] == [
+      ('train.compare', 'train.tables.table')]
 
 
 def test_the_check_sees_what_it_must(tmp_path):
