@@ -4,7 +4,7 @@ Run by tests/test_env_sharding.py with
 `--xla_force_host_platform_device_count=4`; prints one JSON object:
 
   step:    point_ppo's outer iteration (the curriculum trainer of
-           mjx_scales/goal_training.py) from one state, on one device and
+           mjx_scales/curriculum_training.py) from one state, on one device and
            with its 8 envs split over 4 devices: the largest relative
            difference of any metric and of any parameter, and how many
            all-reduces XLA put into each compiled program.
@@ -30,7 +30,8 @@ import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec as P
 
 from mjx_scales import agent, rollout, sharding
-from train import goal_presets, presets, runner
+from train import presets, runner
+from train.presets import goal as goal_presets
 # pylint: enable=g-import-not-at-top,wrong-import-position
 
 TINY = dict(num_envs=8, policy_iterations=2, horizon=20, num_goals=16,
