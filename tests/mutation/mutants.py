@@ -26,9 +26,8 @@ _METHODS = 'tests/test_algorithms_methods.py::'
 MUTANTS = (
     # -- PPO, TRPO, GAE (every method trains with one of them) ------------
     Mutant('ppo_clip_removed', 'PPO', 'mjx_scales/ppo.py',
-           'objective = jp.minimum(ratio * batch.advantage, '
-           'clipped * batch.advantage)',
-           'objective = ratio * batch.advantage',
+           'clipped = jp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps)',
+           'clipped = ratio',
            (_POLICY + 'test_ppo_objective_clips_both_signs_of_the_advantage',)),
     Mutant('ppo_min_to_max', 'PPO', 'mjx_scales/ppo.py',
            'objective = jp.minimum(', 'objective = jp.maximum(',
