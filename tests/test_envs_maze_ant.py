@@ -49,7 +49,9 @@ _GOALLESS = ('swimmer', 'snake', 'swimmer_gather', 'snake_gather',
              'snake_gather_10', 'swimmer_maze0', 'swimmer_maze1',
              'swimmer_maze2', 'swimmer_maze3', 'snake_maze0', 'peg_insertion',
              'low_gear_ant', 'ant_gather', 'block_hopper',
-             'block_half_cheetah')
+             'block_half_cheetah', 'block_hopper_no_walls',
+             'block_half_cheetah_no_walls', 'snake_gather_15',
+             'snake_maze0_9')
 NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # The free Ant is the U-maze Ant without walls (envs/ant.py), whose MJX
 # against C check runs by default, from its start and beside walls: the free
@@ -59,13 +61,16 @@ NAMES = _slow_marked([n for n in envs.ALL_ENVS if n not in _GOALLESS])
 # HiPPO's low-gear Ant's and its Gather's (tests/test_ant_gather.py checks
 # the Gather's walls against C with `-m slow`), as do HiPPO's Block tasks'
 # (tests/test_block_tasks.py checks them at a wall with `-m slow`).
-# The Snake and its Gathers differ from the Swimmer's in link count only.
-# Mazes 1-3 differ from Maze 0 only in their walls.
+# The Snake and its Gathers differ from the Swimmer's in link count only,
+# and the larger Gather and maze (Fig. A.5) and the wall-less Block planes
+# from their defaults only in size or walls. Mazes 1-3 differ from Maze 0
+# only in their walls.
 C_CHECKED = _slow_marked(envs.ALL_ENVS, _SLOW + (
     'ant_free', 'peg_insertion', 'low_gear_ant', 'ant_gather',
-    'block_hopper', 'block_half_cheetah', 'snake',
-    'snake_gather', 'snake_gather_10', 'snake_maze0', 'swimmer_maze1',
-    'swimmer_maze2', 'swimmer_maze3'))
+    'block_hopper', 'block_half_cheetah', 'block_hopper_no_walls',
+    'block_half_cheetah_no_walls', 'snake', 'snake_gather',
+    'snake_gather_10', 'snake_gather_15', 'snake_maze0', 'snake_maze0_9',
+    'swimmer_maze1', 'swimmer_maze2', 'swimmer_maze3'))
 # Tasks with wall geoms; ant_maze_rc shares ant_u_maze's model.
 WALLED = _slow_marked(('point_u_maze', 'point_g_maze', 'point_multi_path_maze',
                        'point_four_rooms', 'ant_u_maze'))
