@@ -14,11 +14,16 @@ branch.
 `over_values(build, values)` sweeps a hyperparameter the same way, as
 PureJaxRL vmaps `make_train` over its config: one Trainer that trains
 `build(v)` for every v in one program.
+
+`together({'goal_gan': a, 'uniform': b})` puts methods whose train states
+differ (so cannot be vmapped together) into one Trainer, so one XLA
+program steps them all; the launcher's seed vmap then runs methods x seeds
+as one program.
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -149,3 +154,58 @@ def over_values(build: Callable[[Any], trainer_lib.Trainer], values: Any,
       init=init, step=step, evaluate=evaluate,
       env_steps_per_iteration=first.env_steps_per_iteration * count,
       task_metric=f'{first.task_metric}/{labels[0]}')
+
+
+def together(trainers: Mapping[str, trainer_lib.Trainer]
+             ) -> trainer_lib.Trainer:
+  """One `Trainer` that steps every named trainer in one program.
+
+  Unlike `over_values`, the methods need not share a state pytree (Goal
+  GAN's curriculum keeps a GAN, Uniform's nothing): each keeps its own.
+  Vmapping the result over seeds (`vmap`, as the launcher does) vmaps each
+  method's seeds, so methods x seeds compile to one program.
+
+  Args:
+    trainers: method name -> `mjx_scales.trainer.Trainer`, in the order
+      the metrics and evaluate list them. Names must not contain '/'.
+
+  Returns:
+    The Trainer. Its state is {method: that method's state}; every method
+    starts from the key init is given (the key a run of it alone would
+    get, so each method's numbers are its own run's). step's metrics are
+    each method's metrics as `NAME/METHOD`; the task metric is the first
+    method's. env steps are the methods' sum. evaluate (where every method
+    has one) returns the methods' per-point results one after the other
+    ([K_1 + K_2 + ...]).
+  """
+  names = tuple(trainers)
+  if not names:
+    raise ValueError('together needs at least one trainer')
+  if any('/' in name or not name for name in names):
+    raise ValueError(f'method names must be non-empty, without "/": {names}')
+  members = {name: trainers[name] for name in names}
+  first = members[names[0]]
+
+  def init(key):
+    return {name: t.init(key) for name, t in members.items()}
+
+  def step(state):
+    new_state, metrics = {}, {}
+    for name, t in members.items():
+      new_state[name], own = t.step(state[name])
+      metrics.update({f'{metric}/{name}': value
+                      for metric, value in own.items()})
+    return new_state, metrics
+
+  evaluate = None
+  if all(t.evaluate is not None for t in members.values()):
+    def evaluate(state, key, episodes, deterministic):
+      return jnp.concatenate([
+          t.evaluate(state[name], key, episodes, deterministic)
+          for name, t in members.items()])
+
+  return trainer_lib.Trainer(
+      init=init, step=step, evaluate=evaluate,
+      env_steps_per_iteration=sum(t.env_steps_per_iteration
+                                  for t in members.values()),
+      task_metric=f'{first.task_metric}/{names[0]}')

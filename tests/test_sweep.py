@@ -1,9 +1,13 @@
-"""Branches in a seed sweep: run only when some seed takes them, same values."""
+"""Branches in a seed sweep: run only when some seed takes them, same values;
+methods whose states differ stepped together as one program."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+import envs
+from mjx_scales import curricula, curriculum_training, networks, ppo
 from mjx_scales import sweep
 
 
@@ -68,3 +72,55 @@ def test_switch_in_a_named_sweep_runs_only_the_taken_branches():
   assert ran[0] and ran[2] and not ran[1]
   single = jax.jit(one_seed)(jnp.array(1), jnp.array(2.0))
   assert float(single) == 4.0
+
+
+def _point_trainer(learning_rate, num_goals):
+  env = envs.make('point_2d')
+  nets = networks.ActorCritic(
+      networks.gaussian_policy(env.observation_size, env.action_size, (8,)),
+      networks.value_net(env.observation_size, (8,)))
+  curriculum = curricula.make_uniform(env.sample_goals, num_goals=num_goals)
+  config = curriculum_training.CurriculumTrainingConfig(
+      num_envs=8, horizon=15, policy_iterations=2, eval_every=2,
+      bootstrap_points=8)
+  return curriculum_training.make_curriculum_trainer(
+      env, nets, ppo.make_ppo(nets, ppo.PPOConfig(
+          learning_rate=learning_rate, num_minibatches=2)), curriculum, config)
+
+
+def _seeds_run(trainer, iterations=2):
+  """The launcher's sweep program (`sweep.vmap` over seeds 0 and 1)."""
+  keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
+  state = jax.jit(sweep.vmap(trainer.init))(keys)
+  step = jax.jit(sweep.vmap(trainer.step))
+  for _ in range(iterations):
+    state, metrics = step(state)
+  return state, metrics
+
+
+def test_methods_together_are_one_program_giving_each_method_s_own_run():
+  """sweep.together: two methods whose states differ in shape (8 and 12
+  buffered goals, so over_values cannot vmap them), 2 seeds each, in one
+  program: each method's metrics are its own run's, bit for bit."""
+  methods = {'a': _point_trainer(1e-3, 8), 'b': _point_trainer(3e-2, 12)}
+  both = sweep.together(methods)
+  assert both.task_metric == 'coverage/a'
+  assert both.env_steps_per_iteration == 2 * (2 * 8 * 15)
+  state, metrics = _seeds_run(both)
+  alone = {name: _seeds_run(t)[1] for name, t in methods.items()}
+  # Every method's every metric, none missing and none extra.
+  assert set(metrics) == {f'{k}/{name}' for name, m in alone.items()
+                          for k in m}
+  for name, own in alone.items():
+    for k, value in own.items():
+      np.testing.assert_array_equal(metrics[f'{k}/{name}'], value,
+                                    err_msg=f'{k}/{name}')
+  # The methods trained differently, so a swap would show.
+  assert not np.array_equal(alone['a']['approx_kl'], alone['b']['approx_kl'])
+  assert np.shape(metrics['approx_kl/a']) == (2,)  # one value per seed
+  points = len(envs.make('point_2d').eval_goals())
+  per_point = jax.jit(sweep.vmap(lambda s: both.evaluate(
+      s, jax.random.PRNGKey(1), 1, True)))(state)
+  assert per_point.shape == (2, 2 * points)
+  with pytest.raises(ValueError, match='without "/"'):
+    sweep.together({'a/b': methods['a']})
