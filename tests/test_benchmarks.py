@@ -99,3 +99,19 @@ def test_scaling_table_speedup_is_against_the_fewest_devices():
   assert table.splitlines()[0] == 'strong scaling'
   assert [line.split('|')[-2].strip() for line in table.splitlines()[3:]] == [
       '1.00', '2.00', '4.00'] * 2
+
+
+@pytest.mark.parametrize('argv', [['no_such_preset', 'uniform_point2d'],
+                                  ['uniform_point2d'],
+                                  ['goalgan_point2d', 'uniform_point2d',
+                                   '--set', 'bogus=1']])
+def test_together_bad_arguments_are_one_usage_line(argv, capsys):
+  """benchmarks/together.py refuses before it starts any process: an
+  unknown preset, one preset alone, a bad override."""
+  from benchmarks import together
+  with pytest.raises(SystemExit) as exit_info:
+    together.main(argv)
+  assert exit_info.value.code == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert 'error:' in err[-1]
+  assert 'Traceback' not in '\n'.join(err)
