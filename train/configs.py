@@ -292,6 +292,18 @@ class EnvGroup:
     return self.env.physics
 
 
+def check_env_group(task: str, physics: str) -> None:
+  """Raises ValueError, one line, for an unregistered task or an unknown
+  physics backend: the check every tree's env group makes."""
+  # Imported here: this module is read before JAX and MuJoCo are loaded.
+  import envs  # pylint: disable=import-outside-toplevel
+  from envs import c_physics  # pylint: disable=import-outside-toplevel
+  if task not in envs.ALL_ENVS:
+    raise ValueError(f'unknown task {task!r}; choose from '
+                     f'{", ".join(envs.ALL_ENVS)}')
+  c_physics.check(physics)
+
+
 def is_tree(cls: type) -> bool:
   """Whether config class `cls` nests groups (a config tree)."""
   return any(_is_dataclass_type(tp) for tp in field_types(cls).values())

@@ -26,7 +26,6 @@ from typing import ClassVar
 import jax.numpy as jp
 
 import envs
-from envs import c_physics
 from mjx_scales import guapo, networks, sac
 from mjx_scales import trainer as trainer_lib
 from train import configs, registry
@@ -48,10 +47,7 @@ class PegTaskSpec:
   approach_height: float = 0.03  # pi_MB's target above the estimate.
 
   def validate(self) -> None:
-    if self.task not in envs.ALL_ENVS:
-      raise ValueError(f'unknown task {self.task!r}; choose from '
-                       f'{", ".join(envs.ALL_ENVS)}')
-    c_physics.check(self.physics)
+    configs.check_env_group(self.task, self.physics)
     if self.perception_std < 0:
       raise ValueError('horizon and perception_std must be >= 0')
 

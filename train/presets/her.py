@@ -25,7 +25,6 @@ import jax
 import jax.numpy as jp
 
 import envs
-from envs import c_physics
 from envs import experts
 from mjx_scales import behavior_cloning, ddpg, demos, discriminator
 from mjx_scales import her_training, networks
@@ -55,10 +54,7 @@ class GoalTaskSpec:
   physics: str = 'auto'
 
   def validate(self) -> None:
-    if self.task not in envs.ALL_ENVS:
-      raise ValueError(f'unknown task {self.task!r}; choose from '
-                       f'{", ".join(envs.ALL_ENVS)}')
-    c_physics.check(self.physics)
+    configs.check_env_group(self.task, self.physics)
 
   def make(self):
     return envs.make(self.task, reward=self.reward, physics=self.physics)

@@ -23,7 +23,6 @@ from typing import ClassVar
 import jax
 
 import envs
-from envs import c_physics
 from mjx_scales import agent, distributions, hierarchy, networks, task_training
 from mjx_scales import trainer as trainer_lib
 from train import configs, registry, run_folder, run_state
@@ -49,10 +48,7 @@ class DownstreamTaskSpec:
   sim_dt: float = 0.0
 
   def validate(self) -> None:
-    if self.task not in envs.ALL_ENVS:
-      raise ValueError(f'unknown task {self.task!r}; choose from '
-                       f'{", ".join(envs.ALL_ENVS)}')
-    c_physics.check(self.physics)
+    configs.check_env_group(self.task, self.physics)
     if self.sim_dt < 0:
       raise ValueError('horizon, skill_seed and sim_dt must be >= 0')
 

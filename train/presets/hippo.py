@@ -28,7 +28,6 @@ from typing import ClassVar
 import jax.numpy as jp
 
 import envs
-from envs import c_physics
 from envs import locomotion, wrappers
 from mjx_scales import agent, hippo, hiro, networks, option_critic, ppo
 from mjx_scales import sweep, task_training, trpo
@@ -81,10 +80,7 @@ class GatherTaskSpec:
   action_repeat: int = 1
 
   def validate(self) -> None:
-    if self.task not in envs.ALL_ENVS:
-      raise ValueError(f'unknown task {self.task!r}; choose from '
-                       f'{", ".join(envs.ALL_ENVS)}')
-    c_physics.check(self.physics)
+    configs.check_env_group(self.task, self.physics)
     if self.sim_dt < 0:
       raise ValueError('horizon and sim_dt must be >= 0 (0: the task '
                        'default)')

@@ -18,7 +18,7 @@ import pathlib
 from typing import ClassVar
 
 import envs
-from envs import c_physics, wrappers
+from envs import wrappers
 from mjx_scales import diayn, networks, skill_training, skills
 from mjx_scales import trainer as trainer_lib
 from train import configs, registry, run_folder, run_state
@@ -41,10 +41,7 @@ class RobotSpec:
   sim_dt: float = 0.0
 
   def validate(self) -> None:
-    if self.task not in envs.ALL_ENVS:
-      raise ValueError(f'unknown task {self.task!r}; choose from '
-                       f'{", ".join(envs.ALL_ENVS)}')
-    c_physics.check(self.physics)
+    configs.check_env_group(self.task, self.physics)
     if self.sim_dt < 0:
       raise ValueError('horizon and sim_dt must be >= 0 (0: task default)')
 
