@@ -10,6 +10,19 @@ import numpy as np
 from train.plots import learning_curve
 
 
+def _com_axes(ax, extent: float, num_skills: int) -> None:
+  """The CoM plane's square axes around the origin (marked), and the skill
+  legend when there is more than one skill."""
+  ax.plot(0.0, 0.0, 'k+', ms=10)
+  ax.set_xlim(-extent, extent)
+  ax.set_ylim(-extent, extent)
+  ax.set_aspect('equal')
+  ax.set_xlabel('CoM x (m)')
+  ax.set_ylabel('CoM y (m)')
+  if num_skills > 1:
+    ax.legend(loc='upper right', fontsize=7)
+
+
 def plot_visitation(path, paths, latents, num_skills: int, title: str,
                     limit: float | None = None) -> None:
   """CoM paths [T, B, 2] from the origin, each coloured by its latent [B]."""
@@ -22,15 +35,8 @@ def plot_visitation(path, paths, latents, num_skills: int, title: str,
       ax.plot(chosen[..., 0], chosen[..., 1], lw=0.6, alpha=0.6,
               color=colors(z % 10))
       ax.plot([], [], color=colors(z % 10), label=f'z = {z}')
-  ax.plot(0.0, 0.0, 'k+', ms=10)
-  extent = limit or max(1.0, float(np.abs(paths).max()) * 1.05)
-  ax.set_xlim(-extent, extent)
-  ax.set_ylim(-extent, extent)
-  ax.set_aspect('equal')
-  ax.set_xlabel('CoM x (m)')
-  ax.set_ylabel('CoM y (m)')
-  if num_skills > 1:
-    ax.legend(loc='upper right', fontsize=7)
+  _com_axes(ax, limit or max(1.0, float(np.abs(paths).max()) * 1.05),
+            num_skills)
   ax.set_title(title)
   learning_curve.save_figure(fig, path)
   plt.close(fig)
@@ -47,15 +53,7 @@ def plot_skill_path(path, xy, latents, num_skills: int, title: str) -> None:
     ax.plot(xy[k:k + 2, 0], xy[k:k + 2, 1], lw=0.8, color=colors(int(z) % 10))
   for z in range(num_skills if num_skills > 1 else 0):
     ax.plot([], [], color=colors(z % 10), label=f'z = {z}')
-  ax.plot(0.0, 0.0, 'k+', ms=10)
-  extent = max(2.0, float(np.abs(xy).max()) * 1.05)
-  ax.set_xlim(-extent, extent)
-  ax.set_ylim(-extent, extent)
-  ax.set_aspect('equal')
-  ax.set_xlabel('CoM x (m)')
-  ax.set_ylabel('CoM y (m)')
-  if num_skills > 1:
-    ax.legend(loc='upper right', fontsize=7)
+  _com_axes(ax, max(2.0, float(np.abs(xy).max()) * 1.05), num_skills)
   ax.set_title(title, fontsize=9)
   learning_curve.save_figure(fig, path)
   plt.close(fig)
