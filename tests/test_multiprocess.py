@@ -100,3 +100,22 @@ def test_two_processes_run_one_sweep_as_one_process_does(tmp_path):
   # Both processes' shards of each checkpoint are in place.
   assert sorted(p.name for p in (run_dir / 'checkpoints').iterdir()
                 if p.name.isdigit()) == ['0', '1', '2']
+
+
+def test_a_cluster_without_a_coordinator_runs_as_one_process(monkeypatch,
+                                                             capsys):
+  # A container on Kubernetes (KUBERNETES_SERVICE_HOST set) that is no
+  # multi-process job: JAX's autodetection then names no coordinator.
+  from train import distributed  # pylint: disable=g-import-not-at-top
+  import jax  # pylint: disable=g-import-not-at-top
+
+  def no_coordinator():
+    raise ValueError('coordinator_address should be defined.')
+
+  monkeypatch.setattr(distributed, 'cluster_detected', lambda: 'K8sCluster')
+  monkeypatch.setattr(distributed, '_cpu_collectives', lambda: None)
+  monkeypatch.setattr(jax.distributed, 'initialize', no_coordinator)
+  assert distributed.initialize(None, None, None) is False
+  assert 'K8sCluster environment detected' in capsys.readouterr().err
+  monkeypatch.setattr(distributed, 'cluster_detected', lambda: None)
+  assert distributed.initialize(None, None, None) is False

@@ -9,16 +9,21 @@ its own shards (Orbax's multi-process save).
 
 from __future__ import annotations
 
+import sys
+
 import jax
 
 from train.errors import UsageError
 
 
-def cluster_detected() -> bool:
-  """Whether JAX's cluster autodetection finds a cluster (Slurm, Open MPI,
-  Kubernetes, Cloud TPU) in the environment."""
+def cluster_detected() -> str | None:
+  """The name of the cluster (Slurm, Open MPI, Kubernetes, Cloud TPU) that
+  JAX's autodetection finds in the environment, or None."""
   from jax._src import clusters  # pylint: disable=g-import-not-at-top
-  return any(c.is_env_present() for c in clusters.ClusterEnv._cluster_types)  # pylint: disable=protected-access
+  for cluster in clusters.ClusterEnv._cluster_types:  # pylint: disable=protected-access
+    if cluster.is_env_present():
+      return cluster.__name__
+  return None
 
 
 def initialize(coordinator: str | None, num_processes: int | None,
@@ -27,17 +32,28 @@ def initialize(coordinator: str | None, num_processes: int | None,
 
   With --coordinator, --num-processes and --process-id, those; with none
   of them, JAX's own autodetection where a cluster is detected, else a
-  single process (nothing to join). Must run before JAX starts a backend.
+  single process (nothing to join). A detected cluster that cannot name a
+  coordinator (a container on Kubernetes that is no multi-process job,
+  say) runs as a single process, with a one-line notice on stderr. Must
+  run before JAX starts a backend.
 
   Raises:
     UsageError: only some of the three flags, or a process id out of range.
   """
   given = [coordinator, num_processes, process_id]
   if all(v is None for v in given):
-    if not cluster_detected():
+    cluster = cluster_detected()
+    if cluster is None:
       return False
     _cpu_collectives()
-    jax.distributed.initialize()
+    try:
+      jax.distributed.initialize()
+    except ValueError as e:  # autodetection found no coordinator or count
+      print(f'note: {cluster} environment detected but it names no '
+            f'multi-process job ({e}); running as one process; pass '
+            '--coordinator, --num-processes and --process-id to join one',
+            file=sys.stderr)
+      return False
     return True
   if any(v is None for v in given):
     raise UsageError('--coordinator HOST:PORT, --num-processes N and '
