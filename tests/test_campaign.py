@@ -144,3 +144,22 @@ def test_a_stored_run_checkpoints_every_few_minutes_of_its_last_launch(
   state = campaign.RunStatus(run, tmp_path, 2, [], None)
   command = campaign.launch_command(state, 60.0, launcher=('train',))
   assert command[command.index('--checkpoint-every') + 1] == '4'
+
+
+def test_pruning_keeps_the_plot_grid_and_the_latest_pictures(tmp_path):
+  # Launches that paused at 26, 63 and 182 drew pictures off the grid.
+  (tmp_path / 'config.json').write_text(json.dumps({'plot_every': 30}))
+  seed = tmp_path / 'plots' / 'seed_0'
+  seed.mkdir(parents=True)
+  names = ['coverage.png', 'goals_00026.png', 'goals_00030.png',
+           'goals_00063.png', 'coverage_map_00060.png', 'goals_00182.png',
+           'goals_00190.png']
+  for name in names:
+    (seed / name).write_bytes(b'png')
+  doomed = campaign.prune_plots(tmp_path)
+  assert [p.name for p in doomed] == ['goals_00026.png', 'goals_00063.png',
+                                      'goals_00182.png']
+  assert sorted(p.name for p in seed.iterdir()) == [
+      'coverage.png', 'coverage_map_00060.png', 'goals_00030.png',
+      'goals_00190.png']
+  assert campaign.prune_plots(tmp_path) == []

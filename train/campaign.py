@@ -17,8 +17,12 @@ steps, wall time and the preset's departures from the thesis.
 
 A stored run keeps one checkpoint (`--keep-checkpoints 1`), and the store's
 .gitignore leaves TensorBoard events out of git (metrics.jsonl holds the
-same numbers), so a committed run folder is its config, metrics, plots and
-one state: tens of kB to a few MB for on-policy methods. An off-policy run
+same numbers). Each launch draws its pictures when it stops; after it the
+campaign deletes those of iterations off the run's `plot_every` grid but
+the latest (`prune_plots`), so a run resumed many times keeps the pictures
+of one run. A committed run folder is then its config, metrics, plots and
+one state: tens of kB to a few MB for on-policy methods (the 3-seed Ant
+U-maze Goal GAN at 300 iterations: 4.3 MB). An off-policy run
 (HER, goalGAIL, SAC) checkpoints its replay buffer with the rest of the
 state, as exact resume needs: a few hundred kB per iteration until the
 buffer is full, 10-100 MB at the thesis's 1e6 transitions, more than a git
@@ -137,6 +141,14 @@ def _read_jsonl(path: pathlib.Path) -> list[dict[str, Any]]:
   return records
 
 
+def _read_json(path: pathlib.Path) -> Any:
+  """The file's JSON; None if it is missing or torn."""
+  try:
+    return json.loads(path.read_text())
+  except (OSError, ValueError):
+    return None
+
+
 def checkpointed_iteration(folder: pathlib.Path) -> int | None:
   """The latest complete checkpoint's iteration, None if there is none.
 
@@ -167,12 +179,7 @@ class RunStatus:
 
 def status(store: pathlib.Path, run: PlannedRun) -> RunStatus:
   folder = run.folder(store)
-  config = None
-  if (folder / 'config.json').exists():
-    try:
-      config = json.loads((folder / 'config.json').read_text())
-    except ValueError:
-      config = None
+  config = _read_json(folder / 'config.json')
   iteration = checkpointed_iteration(folder) or 0
   records = [r for r in _read_jsonl(folder / 'metrics.jsonl')
              if r.get('iteration', 0) <= iteration]
@@ -206,6 +213,26 @@ def checkpoint_every(folder: pathlib.Path) -> int:
     if timing.get('steady_iter_s'):
       return int(max(1, min(10, MAX_LOST_S // float(timing['steady_iter_s']))))
   return 10
+
+
+def prune_plots(folder: pathlib.Path) -> list[pathlib.Path]:
+  """Deletes the run's numbered pictures (`<name>_<iteration>.png`) of
+  iterations off its `plot_every` grid, but the latest; returns them."""
+  config = _read_json(folder / 'config.json') or {}
+  every = int(config.get('plot_every') or 0)
+  pictures = []
+  for path in (folder / 'plots').rglob('*.png'):
+    stem, _, number = path.stem.rpartition('_')
+    if stem and number.isdigit():
+      pictures.append((int(number), path))
+  if not pictures:
+    return []
+  latest = max(it for it, _ in pictures)
+  doomed = [path for it, path in pictures
+            if it != latest and (every <= 0 or it % every)]
+  for path in doomed:
+    path.unlink()
+  return sorted(doomed)
 
 
 def launch_command(state: RunStatus, budget_s: float,
@@ -280,6 +307,7 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
     if dry_run:
       continue
     code = subprocess.call(command)
+    prune_plots(state.folder)
     if code != 0:
       failed.append(f'{state.folder} (exit {code})')
       if code == 130:
