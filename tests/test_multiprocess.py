@@ -119,3 +119,16 @@ def test_a_cluster_without_a_coordinator_runs_as_one_process(monkeypatch,
   assert 'K8sCluster environment detected' in capsys.readouterr().err
   monkeypatch.setattr(distributed, 'cluster_detected', lambda: None)
   assert distributed.initialize(None, None, None) is False
+
+
+def test_an_installed_mpi4py_is_no_cluster(monkeypatch):
+  # JAX's autodetection skips opt-in-only methods; mpi4py's is "present"
+  # wherever the package is installed.
+  from jax._src.clusters import mpi4py_cluster  # pylint: disable=g-import-not-at-top
+  from train import distributed  # pylint: disable=g-import-not-at-top
+  monkeypatch.setattr(mpi4py_cluster.Mpi4pyCluster, 'is_env_present',
+                      classmethod(lambda cls: True))
+  for name in ('SLURM_JOB_ID', 'OMPI_MCA_orte_hnp_uri', 'PMIX_SERVER_URI',
+               'KUBERNETES_SERVICE_HOST', 'TPU_WORKER_HOSTNAMES'):
+    monkeypatch.delenv(name, raising=False)
+  assert distributed.cluster_detected() is None

@@ -18,10 +18,14 @@ from train.errors import UsageError
 
 def cluster_detected() -> str | None:
   """The name of the cluster (Slurm, Open MPI, Kubernetes, Cloud TPU) that
-  JAX's autodetection finds in the environment, or None."""
+  JAX's autodetection finds in the environment, or None.
+
+  As in JAX's own autodetection, opt-in-only methods are skipped: mpi4py's
+  is "present" wherever the package is installed.
+  """
   from jax._src import clusters  # pylint: disable=g-import-not-at-top
   for cluster in clusters.ClusterEnv._cluster_types:  # pylint: disable=protected-access
-    if cluster.is_env_present():
+    if not cluster.opt_in_only_method and cluster.is_env_present():
       return cluster.__name__
   return None
 
