@@ -214,11 +214,12 @@ def seed_program(fn: Callable[[Any], Any], mesh: Mesh, num_seeds: int,
   single run's program. block None vmaps all local seeds at once (fastest;
   its last bits change with the device count).
 
-  One difference remains (docs/architecture.md, "Seeds over a device
-  mesh"): XLA compiles a program for one device without its partitioner,
-  and there its simplifier rewrites some quotients (x / sqrt(v) as
-  x * rsqrt(v)) that a partitioned program keeps, so 1 device and 2+
-  devices may differ in the last bits where such ops occur.
+  XLA compiles a program for one device without its partitioner, and there
+  its simplifier rewrites some quotients (x / sqrt(v) as x * rsqrt(v))
+  that a partitioned program keeps; code that would meet such a rewrite
+  writes its result directly (`normalizer.normalize`), so 1 and 4 devices
+  give the Goal GAN the same bits (docs/architecture.md, "Seeds over a
+  device mesh").
   """
   devices = mesh.shape[SEEDS]
   if num_seeds % devices:

@@ -1,7 +1,6 @@
 """A sweep split over a device mesh: the toy's seeds keep their bits on 1,
-2 and 4 devices and resume across meshes (a real preset may still differ in
-its last bits between meshes: docs/architecture.md, "Seeds over a device
-mesh").
+2 and 4 devices and resume across meshes, and so do a Goal GAN's
+(`-m slow`; docs/architecture.md, "Seeds over a device mesh").
 
 The multi-device launches run in subprocesses with
 `--xla_force_host_platform_device_count`, so that the flag (which JAX reads
@@ -130,3 +129,33 @@ def test_devices_flag_in_process_is_checked_before_compiling(
   assert code == 2, err.getvalue()
   assert needle in err.getvalue()
   assert not (tmp_path / 'r').exists()
+
+
+# The golden records' small Goal GAN (tests/golden/harness.py).
+GOALGAN_SMALL = ('--num_envs', '8', '--policy_iterations', '2', '--horizon',
+                 '20', '--num_goals', '16', '--num_new_goals', '8',
+                 '--gan_iterations', '4', '--gan_pretrain_iterations', '4',
+                 '--label_episodes', '1', '--eval_every', '1',
+                 '--ppo_minibatches', '2')
+
+
+@pytest.mark.slow
+def test_goalgan_point2d_same_bits_on_4_devices_as_on_1(tmp_path):
+  """`python -m train goalgan_point2d --seeds 4 --devices 4` against
+  `--devices 1` (4 forced CPU devices, 2 iterations): every per-seed metric
+  equal. Before the normaliser was written with rsqrt, 24 of the 224
+  values differed in their last bits (2026-12-21, CPU, 2 cores: 2 min 19 s
+  alone, 6 min beside other jobs)."""
+  lines = {}
+  for devices in ('1', '4'):
+    run_dir = tmp_path / f'd{devices}'
+    done = subprocess.run(
+        [sys.executable, '-m', 'train', 'goalgan_point2d', *GOALGAN_SMALL,
+         '--seeds', '4', '--devices', devices, '--iterations', '2',
+         '--checkpoint-every', '0', '--plot-every', '0', '--run-dir',
+         str(run_dir)], env=_env(), cwd=REPO, capture_output=True,
+        text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    lines[devices] = _lines(run_dir)
+  assert len(lines['1']) == 8
+  assert lines['4'] == lines['1']
