@@ -1,0 +1,80 @@
+"""Chapter 2's prior methods and baselines learn at small scale.
+
+Each test launches a preset as a user does (`python -m train NAME ...`,
+tests/learning_runs.py) with one fixed seed, at sizes that run in about a
+minute or two on a CPU, and compares a metric over the run's first
+iterations with the same metric over its last. The margins were checked
+against the same run with every learning rate at 1e-12 (the launcher
+refuses 0; TRPO's step size max_kl likewise), which moves no weight
+measurably: that control misses each margin by far (the numbers are in
+each test's docstring).
+
+Times: CPU, 2 cores shared with other work, 2026-12-21; the first
+iteration's compile is most of each.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests import learning_runs
+
+
+def _early_late(name, overrides, iterations, key, window, **kwargs):
+  runs = learning_runs.train(name, overrides, iterations,
+                             extra=('--seeds', '1'), **kwargs)
+  values = learning_runs.series(runs, key)
+  assert len(values) == iterations, values
+  early, late = learning_runs.early_late(values, window)
+  print(f'{name} {key}: {[round(v, 3) for v in values]}; '
+        f'early {early:.3f} late {late:.3f}')
+  return early, late
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_com_reward_trpo_swimmer_maze0_return_rises():
+  """SNN4HRL's flat baseline (Fig. 2.7a): TRPO on Swimmer Maze 0 with the
+  CoM-speed proxy reward added. The return (which includes the proxy)
+  over the first 3 of 15 iterations 2.77, over the last 3 11.73; with
+  max_kl 1e-12 (no step) 2.47 -> 2.02. 8 envs of 200 steps (the preset's
+  100 episodes of 10k steps shrunk to a minute). 60 s."""
+  early, late = _early_late(
+      'com_reward_swimmer_maze0', {'num_envs': 8, 'horizon': 200}, 15,
+      'return', 3)
+  assert late > early + 5.0
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_option_critic_snake_gather_return_rises():
+  """Option-Critic (PPOC, Fig. 2.11) on Snake Gather. At a 200-step horizon
+  the apples are too sparse for a signal (the return stays 0), so the run
+  adds the CoM-speed proxy reward (`com_reward 1`, SNN4HRL's flat
+  baseline's shaping): the manager, options and terminations must learn to
+  move the Snake. The return over the first 5 of 15 iterations 2.43, over
+  the last 5 4.15 (+1.72); with both learning rates at 1e-12 2.22 -> 2.43
+  (+0.21). 8 envs of 200 steps. 80 s."""
+  early, late = _early_late(
+      'option_critic_snake_gather',
+      {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0}, 15, 'return', 5)
+  assert late > early + 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_mlsh_snake_gather_return_rises_across_a_manager_reset():
+  """MLSH's schedule (Fig. 2.11) on Snake Gather with the CoM proxy reward
+  added (`com_reward 1`, as in the Option-Critic test: the apples alone
+  give no signal at this horizon). The schedule is shortened in proportion
+  to the run, from 60 iterations a period (20 warm-up) to 10 (3 warm-up),
+  so that 20 iterations hold a manager reset (after iteration 10) and the
+  last window is the next period's joint phase: what the skills learned
+  carries over to a fresh manager. The return over the first 5 of 20
+  iterations 5.20, over the last 5 6.45 (+1.26); with both learning rates
+  at 1e-12 5.24 -> 5.37 (+0.13). 8 envs of 200 steps. 110 s."""
+  early, late = _early_late(
+      'mlsh_snake_gather',
+      {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0, 'mlsh_period': 10,
+       'mlsh_warmup': 3}, 20, 'return', 5)
+  assert late > early + 0.8
