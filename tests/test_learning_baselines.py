@@ -78,3 +78,17 @@ def test_mlsh_snake_gather_return_rises_across_a_manager_reset():
       {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0, 'mlsh_period': 10,
        'mlsh_warmup': 3}, 20, 'return', 5)
   assert late > early + 0.8
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_snn_low_gear_ant_pretraining_speeds_up_the_ant():
+  """SNN pretraining (Algorithm 1) on the low-gear Ant, the source of Fig.
+  2.12's Ant Gather skills: the CoM-speed proxy return over the first 5 of
+  30 iterations 55.6, over the last 5 75.4 (+19.8); with TRPO's max_kl
+  1e-12 (no step) 50.3 -> 52.3 (+2.0). 16 envs of 200 steps (the preset's
+  100 of 500 shrunk). 25 s."""
+  early, late = _early_late(
+      'snn_low_gear_ant', {'num_envs': 16, 'horizon': 200}, 30,
+      'proxy_return', 5)
+  assert late > early + 10.0
