@@ -1,7 +1,7 @@
 """Chapter 2's prior methods and baselines learn at small scale.
 
 Each test launches a preset as a user does (`python -m train NAME ...`,
-tests/learning_runs.py) with one fixed seed, at sizes that run in about a
+tests/learning_runs.py) with one fixed seed, at sizes that run in under a
 minute or two on a CPU, and compares a metric over the run's first
 iterations with the same metric over its last. The margins were checked
 against the same run with every learning rate at 1e-12 (the launcher
@@ -9,8 +9,15 @@ refuses 0; TRPO's step size max_kl likewise), which moves no weight
 measurably: that control misses each margin by far (the numbers are in
 each test's docstring).
 
-Times: CPU, 2 cores shared with other work, 2026-12-21; the first
-iteration's compile is most of each.
+The numbers are this module's runs under pytest: the launched run inherits
+the test process's $XLA_FLAGS (tests/conftest.py turns XLA's CPU fusion
+emitters off), which compile slightly different programs, so the same
+command typed in a shell reads the same first iterations and then drifts
+apart (a shell run of each gave a rise of the same order: +9.0, +1.72,
++1.26, +19.8 for the four tests below, in order).
+
+Times: pytest's wall time per test, CPU, 2 cores shared with other work,
+2026-12-21; the first iteration's compile is much of each.
 """
 
 from __future__ import annotations
@@ -36,9 +43,9 @@ def _early_late(name, overrides, iterations, key, window, **kwargs):
 def test_com_reward_trpo_swimmer_maze0_return_rises():
   """SNN4HRL's flat baseline (Fig. 2.7a): TRPO on Swimmer Maze 0 with the
   CoM-speed proxy reward added. The return (which includes the proxy)
-  over the first 3 of 15 iterations 2.77, over the last 3 11.73; with
-  max_kl 1e-12 (no step) 2.47 -> 2.02. 8 envs of 200 steps (the preset's
-  100 episodes of 10k steps shrunk to a minute). 60 s."""
+  over the first 3 of 15 iterations 2.84, over the last 3 10.74 (+7.9);
+  with max_kl 1e-12 (no step) 2.47 -> 2.03 (-0.44). 8 envs of 200 steps
+  (the preset's 100 episodes of 10k steps shrunk to under a minute). 44 s."""
   early, late = _early_late(
       'com_reward_swimmer_maze0', {'num_envs': 8, 'horizon': 200}, 15,
       'return', 3)
@@ -52,9 +59,10 @@ def test_option_critic_snake_gather_return_rises():
   the apples are too sparse for a signal (the return stays 0), so the run
   adds the CoM-speed proxy reward (`com_reward 1`, SNN4HRL's flat
   baseline's shaping): the manager, options and terminations must learn to
-  move the Snake. The return over the first 5 of 15 iterations 2.43, over
-  the last 5 4.15 (+1.72); with both learning rates at 1e-12 2.22 -> 2.43
-  (+0.21). 8 envs of 200 steps. 80 s."""
+  move the Snake. The return over the first 5 of 15 iterations 2.31, over
+  the last 5 3.89 (+1.58); with both learning rates at 1e-12 (policies,
+  terminations and baselines) 2.22 -> 2.43 (+0.21). 8 envs of 200 steps.
+  45 s."""
   early, late = _early_late(
       'option_critic_snake_gather',
       {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0}, 15, 'return', 5)
@@ -71,13 +79,13 @@ def test_mlsh_snake_gather_return_rises_across_a_manager_reset():
   so that 20 iterations hold a manager reset (after iteration 10) and the
   last window is the next period's joint phase: what the skills learned
   carries over to a fresh manager. The return over the first 5 of 20
-  iterations 5.20, over the last 5 6.45 (+1.26); with both learning rates
-  at 1e-12 5.24 -> 5.37 (+0.13). 8 envs of 200 steps. 110 s."""
+  iterations 5.20, over the last 5 7.06 (+1.87); with both learning rates
+  at 1e-12 5.24 -> 5.37 (+0.13). 8 envs of 200 steps. 61 s."""
   early, late = _early_late(
       'mlsh_snake_gather',
       {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0, 'mlsh_period': 10,
        'mlsh_warmup': 3}, 20, 'return', 5)
-  assert late > early + 0.8
+  assert late > early + 1.0
 
 
 @pytest.mark.slow
@@ -85,10 +93,10 @@ def test_mlsh_snake_gather_return_rises_across_a_manager_reset():
 def test_snn_low_gear_ant_pretraining_speeds_up_the_ant():
   """SNN pretraining (Algorithm 1) on the low-gear Ant, the source of Fig.
   2.12's Ant Gather skills: the CoM-speed proxy return over the first 5 of
-  30 iterations 55.6, over the last 5 75.4 (+19.8); with TRPO's max_kl
-  1e-12 (no step) 50.3 -> 52.3 (+2.0). 16 envs of 200 steps (the preset's
-  100 of 500 shrunk). 25 s."""
+  30 iterations 55.4, over the last 5 69.0 (+13.5); with TRPO's max_kl
+  1e-12 (no step) 50.3 -> 52.0 (+1.7). 16 envs of 200 steps (the preset's
+  100 of 500 shrunk). 32 s."""
   early, late = _early_late(
       'snn_low_gear_ant', {'num_envs': 16, 'horizon': 200}, 30,
       'proxy_return', 5)
-  assert late > early + 10.0
+  assert late > early + 8.0
