@@ -14,7 +14,7 @@ the test process's $XLA_FLAGS (tests/conftest.py turns XLA's CPU fusion
 emitters off), which compile slightly different programs, so the same
 command typed in a shell reads the same first iterations and then drifts
 apart (a shell run of each gave a rise of the same order: +9.0, +1.72,
-+1.26, +19.8 for the four tests below, in order).
++1.26, +19.8 for the first four tests below, in order).
 
 Times: pytest's wall time per test, CPU, 2 cores shared with other work,
 2026-12-21; the first iteration's compile is much of each.
@@ -100,3 +100,29 @@ def test_snn_low_gear_ant_pretraining_speeds_up_the_ant():
       'snn_low_gear_ant', {'num_envs': 16, 'horizon': 200}, 30,
       'proxy_return', 5)
   assert late > early + 8.0
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_hiro_low_level_learns_to_reach_joint_goals():
+  """HIRO's low level (Fig. A.7, goals in the joint positions) on Snake
+  Gather: its goal-reaching reward -||s + g - s'||, the mean per step over
+  each iteration's episodes ('low_reward'). The high level's learning rates
+  are 1e-12: at this horizon Gather gives it no apple, so its goals would
+  only drift with its critic's noise and change the metric's scale; held,
+  they are a fixed distribution that the low level must learn to reach.
+  The low level gets the original's update ratio, one DDPG step per env
+  step (800 per iteration), 64 x 64 nets, an actor rate of 1e-3 in place
+  of 1e-4, discount 0.5 and target rate 0.05, so that its critic settles
+  within the run (at the preset's 100 steps per iteration, 1e-4 and 0.99
+  the reward had not moved after 20 iterations). Over the first 5 of 30
+  iterations -1.001, over the last 5 -0.736 (+0.27); with the low level's
+  rates at 1e-12 too -0.925 -> -0.956 (-0.03). 8 envs of 100 steps. 102 s."""
+  early, late = _early_late(
+      'hiro_no_xy_snake_gather',
+      {'num_envs': 8, 'horizon': 100, 'skill_hidden': [64, 64],
+       'hiro_updates': 800, 'hiro.low.actor_learning_rate': 1e-3,
+       'hiro.low.gamma': 0.5, 'hiro.low.target_rate': 0.05,
+       'hiro.high.actor_learning_rate': 1e-12,
+       'hiro.high.critic_learning_rate': 1e-12}, 30, 'low_reward', 5)
+  assert late > early + 0.15
