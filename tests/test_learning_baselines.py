@@ -126,3 +126,20 @@ def test_hiro_low_level_learns_to_reach_joint_goals():
        'hiro.high.actor_learning_rate': 1e-12,
        'hiro.high.critic_learning_rate': 1e-12}, 30, 'low_reward', 5)
   assert late > early + 0.15
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_option_critic_fine_tuning_snn_skills_return_rises():
+  """Option-Critic fine-tuning given skills (Fig. 2.12) on Snake Gather with
+  the CoM-speed penalty: the options start from a snn_snake run folder (the
+  golden records' small pretraining run, one iteration of 4 envs x 10
+  steps: the test is that loaded skills fine-tune, not that the
+  pretraining helps). The CoM proxy reward is added (`com_reward 1`) as in
+  the from-scratch test; the penalty stays. The return over the first 5 of
+  30 iterations 3.36, over the last 5 5.29 (+1.93); with both learning
+  rates at 1e-12 3.28 -> 3.07 (-0.21). 8 envs of 200 steps. 104 s."""
+  early, late = _early_late(
+      'option_critic_snn_snake_gather',
+      {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0}, 30, 'return', 5)
+  assert late > early + 1.0
