@@ -6,8 +6,8 @@ minute or two on a CPU, and compares a metric over the run's first
 iterations with the same metric over its last. The margins were checked
 against the same run with every learning rate at 1e-12 (the launcher
 refuses 0; TRPO's step size max_kl likewise), which moves no weight
-measurably: that control misses each margin by far (the numbers are in
-each test's docstring).
+measurably: that control stays below each margin, most by far (the numbers
+are in each test's docstring).
 
 The numbers are this module's runs under pytest: the launched run inherits
 the test process's $XLA_FLAGS (tests/conftest.py turns XLA's CPU fusion
@@ -27,9 +27,9 @@ import pytest
 from tests import learning_runs
 
 
-def _early_late(name, overrides, iterations, key, window, **kwargs):
+def _early_late(name, overrides, iterations, key, window):
   runs = learning_runs.train(name, overrides, iterations,
-                             extra=('--seeds', '1'), **kwargs)
+                             extra=('--seeds', '1'))
   values = learning_runs.series(runs, key)
   assert len(values) == iterations, values
   early, late = learning_runs.early_late(values, window)
