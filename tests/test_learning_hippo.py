@@ -23,11 +23,15 @@ from tests import learning_runs
 @pytest.mark.slow
 @pytest.mark.optimized
 def test_diayn_block_hopper_discriminator_tells_the_skills_apart():
-  """DIAYN pretraining (Fig. 2.12, wall-less Block Hopper): the
-  discriminator's skill accuracy over iterations 1-5 -> 16-20 rose
-  0.17 -> 0.69 (chance: 1/6); with the discriminator's learning rate
-  and TRPO's max_kl at 1e-12 (the configs refuse 0) it went 0.16 -> 0.25.
-  60 s."""
+  """DIAYN pretraining (Fig. 2.12, wall-less Block Hopper) learns skills
+  that its discriminator tells apart. Over iterations 1-5 -> 16-20 the
+  discriminator's skill accuracy on each new batch, before it trains on
+  it, rose 0.17 -> 0.70 (chance: 1/6), and DIAYN's reward (the mutual
+  information bound, log q(z|s') - log p(z)) -0.15 -> 0.89. With the
+  discriminator's learning rate and TRPO's max_kl at 1e-12 (the configs
+  refuse 0) they went 0.16 -> 0.25 and -0.17 -> -0.02. 26-51 s
+  as the host's load varied, compile included.
+  """
   # 8 envs of 100 steps: 800 samples an iteration are enough for the
   # 6-way discriminator and small enough to run 20 iterations in a minute.
   runs = learning_runs.train('diayn_block_hopper',
@@ -37,3 +41,7 @@ def test_diayn_block_hopper_discriminator_tells_the_skills_apart():
   assert early < 0.3, early
   assert late > 0.5, (early, late)
   assert late > early + 0.25, (early, late)
+  early, late = learning_runs.early_late(
+      learning_runs.series(runs, 'mutual_information_bound'), 5)
+  assert late > 0.5, (early, late)
+  assert late > early + 0.5, (early, late)
