@@ -3,10 +3,31 @@ user launches them (tests/learning_runs.py), with a metric that rises.
 
 Each test trains one preset at a small size with a fixed seed and compares
 a metric early in the run with the same metric late in it. Each margin was
-checked against the same run with its learning rates set to 0 (the
-numbers are in the docstrings): a learner that does not learn misses it.
+checked against the same run with its learning rates at 1e-12 (the
+configs refuse 0; the numbers are in the docstrings): a learner that
+does not learn misses it.
 Times are wall-clock on CPU, 2 cores (shared), 2026-12-21, compile
 included; the presets step MuJoCo C physics there (physics auto).
+
+The presets that train on the walled Block tasks and on Gather (HiPPO,
+its ablations, HierVPG, flat PPO with and without action repeat, the
+managers over DIAYN skills, HiPPO under the CoM-speed penalty) have no
+test here: their rewards are sparse, and at the sizes that train within
+about two minutes there (2026-12-21) none rose clearly. Block Hopper: the
+untrained Hopper falls before the first wall, 3 m out, so every return
+was 0 and there is nothing to learn from (HiPPO, 8 envs x 100 steps, 3
+iterations; flat PPO, 16 envs x 1000 steps, 20 iterations, its episodes
+ending after about 45 steps).
+Block Half-Cheetah, 16 envs x 1000 steps: flat PPO 0.15 -> 0.31 walls an
+episode over iterations 1-5 -> 26-30 in one launch, 0.28 -> 0.30 in
+another of the same flags, against 0.19 -> 0.13 with its learning rates at
+1e-12; HiPPO 0.10 -> 0.06 over 25 iterations; PPO with action repeat 10
+fell to 0 from iteration 2; the PPO manager over DIAYN skills (20
+pretraining iterations) 0.04 -> 0.11 over 15. DIAYN on the wall-less
+Half-Cheetah (16 envs x 100 steps): skill accuracy 0.17 -> 0.22 over
+iterations 1-10 -> 91-100. Gather under the CoM-speed penalty: HiPPO's
+return stayed at -0.09 (Snake, 8 envs x 500 steps, 25 iterations) and
+-0.08 (Ant, 8 envs x 250 steps, discount 0.99, 70 iterations).
 """
 
 from __future__ import annotations
