@@ -66,3 +66,78 @@ def test_diayn_block_hopper_discriminator_tells_the_skills_apart():
       learning_runs.series(runs, 'mutual_information_bound'), 5)
   assert late > 0.5, (early, late)
   assert late > early + 0.5, (early, late)
+
+
+# Ant Gather's own reward (+1 an apple, -1 a bomb) almost never pays at a
+# size that trains in a minute: flat PPO at 8 envs x 1000 steps returned
+# between -0.125 and 0.25, mostly 0, in each of 40 iterations. These tests
+# add the Gather env's dense CoM-speed reward (`com_reward` 1, the
+# pretraining task's reward, which SNN4HRL's flat baseline adds): each
+# method's updates then learn, on the preset's robot, networks and
+# optimiser, to move the Ant's CoM faster. 8 envs x 250 steps, discount
+# 0.99 (a 100-step horizon, inside the 250-step episode; A.2's 0.999 is
+# for 5000 steps), 40 iterations: 35-60 s each.
+_ANT_COM_SPEED = dict(com_reward=1.0, num_envs=8, horizon=250, gamma=0.99)
+
+
+def _ant_com_speed_returns(name: str) -> tuple[float, float]:
+  """The mean return over iterations 1-10 and 31-40 of preset `name` on
+  Ant Gather with the CoM-speed reward."""
+  runs = learning_runs.train(name, _ANT_COM_SPEED, iterations=40)
+  return learning_runs.early_late(learning_runs.series(runs, 'return'), 10)
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_hippo_ant_gather_learns_to_move_its_com_faster():
+  """HiPPO (p ~ U{5..15}): return over iterations 1-10 -> 31-40 rose
+  74.6 -> 87.8; with its learning rates at 1e-12, 76.2 -> 74.4, and no
+  10-iteration window of that run above 78.1. 55 s."""
+  early, late = _ant_com_speed_returns('hippo_ant_gather')
+  assert late > 83.0, (early, late)
+  assert late > early + 7.0, (early, late)
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_hippo_fixed_p_ant_gather_learns_to_move_its_com_faster():
+  """HiPPO with a fixed p = 10 (Fig. 2.9): return over iterations 1-10 ->
+  31-40 rose 80.8 -> 104.9; with its learning rates at 1e-12, 75.2 ->
+  75.9, no 10-iteration window above 78.0. 47 s."""
+  early, late = _ant_com_speed_returns('hippo_fixed_p_ant_gather')
+  assert late > 92.0, (early, late)
+  assert late > early + 12.0, (early, late)
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_hippo_p1_ant_gather_learns_to_move_its_com_faster():
+  """HiPPO with p = 1 (Fig. 2.9, the manager choosing every step): return
+  over iterations 1-10 -> 31-40 rose 78.5 -> 108.3; with its learning
+  rates at 1e-12, 73.1 -> 71.7, no 10-iteration window above 73.1. 34 s."""
+  early, late = _ant_com_speed_returns('hippo_p1_ant_gather')
+  assert late > 92.0, (early, late)
+  assert late > early + 12.0, (early, late)
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_hier_vpg_ant_gather_learns_to_move_its_com_faster():
+  """HierVPG (Fig. 2.11, HiPPO's ratios unclipped): return over iterations
+  1-10 -> 31-40 rose 57.6 -> 96.9 (the unclipped first updates lose some
+  first); with its learning rates at 1e-12, 76.2 -> 74.4, no 10-iteration
+  window above 78.1. 40 s."""
+  early, late = _ant_com_speed_returns('hier_vpg_ant_gather')
+  assert late > 85.0, (early, late)
+  assert late > early + 15.0, (early, late)
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_flat_ppo_ant_gather_learns_to_move_its_com_faster():
+  """Flat PPO (Fig. 2.11's baseline, A.2's optimiser): return over
+  iterations 1-10 -> 31-40 rose 82.0 -> 96.1; with its learning rates at
+  1e-12, 79.1 -> 79.7, no 10-iteration window above 82.1. 32 s."""
+  early, late = _ant_com_speed_returns('ppo_ant_gather')
+  assert late > 89.0, (early, late)
+  assert late > early + 7.0, (early, late)
