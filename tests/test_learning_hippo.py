@@ -9,16 +9,16 @@ does not learn misses it.
 Times are wall-clock on CPU, 2 cores (shared), 2026-12-21, compile
 included; the presets step MuJoCo C physics there (physics auto).
 
-The presets that train on the walled Block tasks and on Gather (HiPPO,
-its ablations, HierVPG, flat PPO with and without action repeat, the
-managers over DIAYN skills, HiPPO under the CoM-speed penalty) have no
-test here: their rewards are sparse, and at the sizes that train within
-about two minutes there (2026-12-21) none rose clearly. Block Hopper: the
-untrained Hopper falls before the first wall, 3 m out, so every return
+HiPPO, its fixed-p and p = 1 ablations, HierVPG and flat PPO are tested
+on Ant Gather with the env's dense CoM-speed reward added (see
+_ANT_COM_SPEED). The other presets have no test here: their rewards are
+sparse, and at the sizes that train within about two minutes there
+(2026-12-21) none rose clearly.
+
+Block Hopper: the untrained Hopper falls before the first wall, 3 m out, so every return
 was 0 and there is nothing to learn from (HiPPO, 8 envs x 100 steps, 3
 iterations; flat PPO, 16 envs x 1000 steps, 20 iterations, its episodes
-ending after about 45 steps).
-Block Half-Cheetah, 16 envs x 1000 steps: flat PPO 0.15 -> 0.31 walls an
+ending after about 45 steps). Block Half-Cheetah, 16 envs x 1000 steps: flat PPO 0.15 -> 0.31 walls an
 episode over iterations 1-5 -> 26-30 in one launch, 0.28 -> 0.30 in
 another of the same flags, against 0.19 -> 0.13 with its learning rates at
 1e-12; HiPPO 0.10 -> 0.06 over 25 iterations; PPO with action repeat 10
@@ -27,7 +27,10 @@ pretraining iterations) 0.04 -> 0.11 over 15. DIAYN on the wall-less
 Half-Cheetah (16 envs x 100 steps): skill accuracy 0.17 -> 0.22 over
 iterations 1-10 -> 91-100. Gather under the CoM-speed penalty: HiPPO's
 return stayed at -0.09 (Snake, 8 envs x 500 steps, 25 iterations) and
--0.08 (Ant, 8 envs x 250 steps, discount 0.99, 70 iterations).
+-0.08 (Ant, 8 envs x 250 steps, discount 0.99, 70 iterations). Flat
+PPO with action repeat 10 on Ant Gather with the CoM-speed reward (as the
+tests below, 40 iterations): 1279 -> 1296 over iterations 1-5 -> 36-40,
+against 1194 -> 1199 with its learning rates at 1e-12.
 """
 
 from __future__ import annotations
@@ -37,8 +40,9 @@ import pytest
 from tests import learning_runs
 
 # The tests measure learning, not the preset sizes: they run the presets'
-# own code paths (networks, optimiser, task) at fewer envs and shorter
-# horizons, so that a run compiles and trains within about a minute.
+# own code paths (networks, optimiser, and the task, except where a test
+# adds a reward) at fewer envs and shorter horizons, so that a run
+# compiles and trains within about a minute.
 
 
 @pytest.mark.slow
@@ -76,7 +80,7 @@ def test_diayn_block_hopper_discriminator_tells_the_skills_apart():
 # method's updates then learn, on the preset's robot, networks and
 # optimiser, to move the Ant's CoM faster. 8 envs x 250 steps, discount
 # 0.99 (a 100-step horizon, inside the 250-step episode; A.2's 0.999 is
-# for 5000 steps), 40 iterations: 35-60 s each.
+# for 5000 steps), 40 iterations: 25-75 s each.
 _ANT_COM_SPEED = dict(com_reward=1.0, num_envs=8, horizon=250, gamma=0.99)
 
 
@@ -92,7 +96,7 @@ def _ant_com_speed_returns(name: str) -> tuple[float, float]:
 def test_hippo_ant_gather_learns_to_move_its_com_faster():
   """HiPPO (p ~ U{5..15}): return over iterations 1-10 -> 31-40 rose
   74.6 -> 87.8; with its learning rates at 1e-12, 76.2 -> 74.4, and no
-  10-iteration window of that run above 78.1. 55 s."""
+  10-iteration window of that run above 78.1. 55-74 s."""
   early, late = _ant_com_speed_returns('hippo_ant_gather')
   assert late > 83.0, (early, late)
   assert late > early + 7.0, (early, late)
@@ -103,7 +107,7 @@ def test_hippo_ant_gather_learns_to_move_its_com_faster():
 def test_hippo_fixed_p_ant_gather_learns_to_move_its_com_faster():
   """HiPPO with a fixed p = 10 (Fig. 2.9): return over iterations 1-10 ->
   31-40 rose 80.8 -> 104.9; with its learning rates at 1e-12, 75.2 ->
-  75.9, no 10-iteration window above 78.0. 47 s."""
+  75.9, no 10-iteration window above 78.0. 47-49 s."""
   early, late = _ant_com_speed_returns('hippo_fixed_p_ant_gather')
   assert late > 92.0, (early, late)
   assert late > early + 12.0, (early, late)
@@ -114,7 +118,8 @@ def test_hippo_fixed_p_ant_gather_learns_to_move_its_com_faster():
 def test_hippo_p1_ant_gather_learns_to_move_its_com_faster():
   """HiPPO with p = 1 (Fig. 2.9, the manager choosing every step): return
   over iterations 1-10 -> 31-40 rose 78.5 -> 108.3; with its learning
-  rates at 1e-12, 73.1 -> 71.7, no 10-iteration window above 73.1. 34 s."""
+  rates at 1e-12, 73.1 -> 71.7, no 10-iteration window above 73.1.
+  34-52 s."""
   early, late = _ant_com_speed_returns('hippo_p1_ant_gather')
   assert late > 92.0, (early, late)
   assert late > early + 12.0, (early, late)
@@ -126,7 +131,7 @@ def test_hier_vpg_ant_gather_learns_to_move_its_com_faster():
   """HierVPG (Fig. 2.11, HiPPO's ratios unclipped): return over iterations
   1-10 -> 31-40 rose 57.6 -> 96.9 (the unclipped first updates lose some
   first); with its learning rates at 1e-12, 76.2 -> 74.4, no 10-iteration
-  window above 78.1. 40 s."""
+  window above 78.1. 40-41 s."""
   early, late = _ant_com_speed_returns('hier_vpg_ant_gather')
   assert late > 85.0, (early, late)
   assert late > early + 15.0, (early, late)
@@ -137,7 +142,7 @@ def test_hier_vpg_ant_gather_learns_to_move_its_com_faster():
 def test_flat_ppo_ant_gather_learns_to_move_its_com_faster():
   """Flat PPO (Fig. 2.11's baseline, A.2's optimiser): return over
   iterations 1-10 -> 31-40 rose 82.0 -> 96.1; with its learning rates at
-  1e-12, 79.1 -> 79.7, no 10-iteration window above 82.1. 32 s."""
+  1e-12, 79.1 -> 79.7, no 10-iteration window above 82.1. 24-32 s."""
   early, late = _ant_com_speed_returns('ppo_ant_gather')
   assert late > 89.0, (early, late)
   assert late > early + 7.0, (early, late)
