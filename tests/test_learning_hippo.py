@@ -25,7 +25,8 @@ another of the same flags, against 0.19 -> 0.13 with its learning rates at
 fell to 0 from iteration 2; the PPO manager over DIAYN skills (20
 pretraining iterations) 0.04 -> 0.11 over 15. DIAYN on the wall-less
 Half-Cheetah (16 envs x 100 steps): skill accuracy 0.17 -> 0.22 over
-iterations 1-10 -> 91-100. Gather under the CoM-speed penalty: HiPPO's
+iterations 1-10 -> 91-100, and 0.17 -> 0.20 over 1-10 -> 31-40 with a
+discriminator learning rate of 3e-3 (the preset's: 3e-4). Gather under the CoM-speed penalty: HiPPO's
 return stayed at -0.09 (Snake, 8 envs x 500 steps, 25 iterations) and
 -0.08 (Ant, 8 envs x 250 steps, discount 0.99, 70 iterations). Flat
 PPO with action repeat 10 on Ant Gather with the CoM-speed reward (as the
