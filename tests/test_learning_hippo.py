@@ -15,7 +15,12 @@ _ANT_COM_SPEED). The other presets have no test here: their rewards are
 sparse, and at the sizes that train within about two minutes there
 (2026-12-21) none rose clearly.
 
-Block Hopper: the untrained Hopper falls before the first wall, 3 m out, so every return
+Flat PPO is tested on Block Half-Cheetah with the first wall 1 m out
+(_NEAR_WALL), the walls' own reward: there it learns. HiPPO at the same
+settings did not rise clearly (0.184 -> 0.228 walls an episode over
+iterations 1-10 -> 91-100, 108 s).
+
+At the tasks' own first walls: the untrained Hopper falls before the first wall, 3 m out, so every return
 was 0 and there is nothing to learn from (HiPPO, 8 envs x 100 steps, 3
 iterations; flat PPO, 16 envs x 1000 steps, 20 iterations, its episodes
 ending after about 45 steps). Block Half-Cheetah, 16 envs x 1000 steps: flat PPO 0.15 -> 0.31 walls an
@@ -147,3 +152,29 @@ def test_flat_ppo_ant_gather_learns_to_move_its_com_faster():
   early, late = _ant_com_speed_returns('ppo_ant_gather')
   assert late > 89.0, (early, late)
   assert late > early + 7.0, (early, late)
+
+
+# Block Half-Cheetah with its first wall 1 m out (`first_wall`; the task's
+# 4 m): an untrained Cheetah clears it in about one episode of five, so
+# the walls' own reward (+1 a wall) is a signal a short run learns from.
+# 32 envs x 200 steps, PPO's step 1e-3 (A.2's 3e-4 moves too little in
+# 100 short iterations), 100 iterations.
+_NEAR_WALL = dict(first_wall=1.0, num_envs=32, horizon=200,
+                  learning_rate=1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_ppo_block_half_cheetah_learns_to_clear_a_near_wall():
+  """Flat PPO on Block Half-Cheetah (Fig. 2.9), the walls' reward alone:
+  walls cleared an episode over iterations 1-10 -> 91-100 rose 0.175 ->
+  0.375 (0.174 -> 0.356 from a shell); with the learning rate at 1e-12,
+  0.153 -> 0.222, no 10-iteration window above 0.25. 59 s, CPU, 2 cores
+  shared, 2026-12-21."""
+  runs = learning_runs.train('ppo_block_half_cheetah', _NEAR_WALL,
+                             iterations=100)
+  early, late = learning_runs.early_late(
+      learning_runs.series(runs, 'return'), 10)
+  print(f'walls an episode: early {early:.3f} late {late:.3f}')
+  assert late > 0.3, (early, late)
+  assert late > early + 0.12, (early, late)

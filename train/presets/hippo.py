@@ -78,6 +78,10 @@ class GatherTaskSpec:
   # Each action held for this many control steps (Fig. 2.9's "PPO with
   # action repeat", `envs.wrappers.ActionRepeat`); 1: none.
   action_repeat: int = 1
+  # The Block tasks' first wall, metres from the start (0: the task's own,
+  # 3 m for the Hopper, 4 m for the Half-Cheetah); nearer, an untrained
+  # robot clears it now and then, which short runs learn from.
+  first_wall: float = 0.0
 
   def validate(self) -> None:
     configs.check_env_group(self.task, self.physics)
@@ -93,6 +97,11 @@ class GatherTaskSpec:
     if self.action_repeat < 1:
       raise ValueError(f'action_repeat must be a positive integer, got '
                        f'{self.action_repeat}')
+    if self.first_wall < 0:
+      raise ValueError(f'first_wall must be >= 0, got {self.first_wall}')
+    if self.first_wall and not self.task.startswith('block_'):
+      raise ValueError(f'first_wall is a Block task setting; {self.task} '
+                       'has no walls to place')
 
   def make(self):
     overrides = {name: getattr(self, name)
@@ -103,6 +112,8 @@ class GatherTaskSpec:
                       if getattr(self, name) != 1.0})
     if self.sim_dt:
       overrides['sim_dt'] = self.sim_dt
+    if self.first_wall:
+      overrides['first_wall'] = self.first_wall
     env = envs.make(self.task, **overrides)
     if self.action_repeat > 1:
       env = wrappers.ActionRepeat(env, self.action_repeat)
