@@ -625,3 +625,17 @@ def test_a_flat_run_folder_resumes_through_the_launcher(name, tmp_path):
   (run / 'config.json').write_text(json.dumps(record))
   code, _, err = _launch('--resume', str(run), '--iterations', '4')
   assert code != 0 and 'seed' in err
+
+
+def test_first_wall_is_a_block_setting_and_bad_values_are_one_line(tmp_path):
+  for name, flags, message in (
+      ('hippo_snake_gather', ['--first_wall', '1'],
+       'first_wall is a Block task setting'),
+      ('ppo_block_hopper', ['--first_wall', '-1'], 'first_wall must be >= 0')):
+    code, _, err = _launch(name, *flags, '--run-dir', str(tmp_path / 'run'))
+    assert code != 0 and message in err, (flags, err)
+    assert err.count('\n') == 1, err
+    assert not (tmp_path / 'run').exists()
+  env = presets.PRESETS['ppo_block_half_cheetah']().env
+  assert dataclasses.replace(env, first_wall=1.0).make().config.first_wall \
+      == 1.0
