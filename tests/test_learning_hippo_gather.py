@@ -1,19 +1,19 @@
 """HiPPO, its Fig. 2.9 ablations and Fig. 2.11's HierVPG and flat PPO
-learn on Snake Gather at small scale.
+learn on Snake Gather at small scale, and HiPPO and flat PPO on Ant Gather.
 
 Each test launches a preset as a user does (`python -m train NAME ...`,
-tests/learning_runs.py) with one fixed seed, 8 envs of 200 steps, and
-compares the return over the run's first iterations with the return over
-its last. At this horizon Gather's apples are too sparse for a signal (the
-return stays near 0), so every run adds the CoM-speed proxy reward through
-the env group's field (`com_reward 1`, SNN4HRL's flat baseline's shaping,
-envs/gather.py): the policy must learn to move the Snake. The return
-includes the proxy.
+tests/learning_runs.py) with one fixed seed, 8 envs of 200 steps (16 on
+the Ant), and compares the return over the run's first iterations with
+the return over its last. At this horizon Gather's apples are too sparse for a signal
+(HiPPO's return on Snake Gather is 0.0 in each of 10 iterations), so every
+run adds the CoM-speed proxy reward through the env group's field
+(`com_reward 1`, SNN4HRL's flat baseline's shaping, envs/gather.py): the
+policy must learn to move the robot. The return includes the proxy.
 
 Each margin was checked once against the same run with both learning rates
-(policies and baselines) at 1e-12 (the launcher refuses 0), which moves no
-weight measurably: the return of that control drifts only with the
-episodes' noise, and misses the margin (the numbers are in each test's
+(policies and baselines) at 1e-12 (the launcher refuses 0): Adam moves
+each weight by about the rate a step, so the control's return drifts only
+with the episodes' noise, and misses the margin (the numbers are in each test's
 docstring). The numbers are these runs under the test process's XLA flags
 (tests/conftest.py), with XLA's optimisation passes on (`optimized`).
 
@@ -116,3 +116,25 @@ def test_ppo_action_repeat_snake_gather_return_rises():
   early, late = _early_late('ppo_action_repeat_snake_gather', 20, 5,
                             horizon=40)
   assert late > early + 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_hippo_ant_gather_return_rises():
+  """HiPPO on Ant Gather (Fig. 2.8d), 16 envs of 200 steps (at 8 envs and
+  20 iterations the return's noise hid any trend: 55.98 -> 55.75). The
+  return over the first 10 of 40 iterations 59.45, over the last 10 73.19
+  (+13.74); with both learning rates at 1e-12 58.81 -> 58.57 (-0.24).
+  49 s (55 s on a second run)."""
+  early, late = _early_late('hippo_ant_gather', 40, 10, num_envs=16)
+  assert late > early + 7.0
+
+
+@pytest.mark.slow
+@pytest.mark.optimized
+def test_ppo_ant_gather_return_rises():
+  """Flat PPO on Ant Gather, 16 envs of 200 steps: the return over the
+  first 5 of 30 iterations 62.28, over the last 5 77.32 (+15.04); with both
+  learning rates at 1e-12 59.70 -> 62.94 (+3.24). 25 s."""
+  early, late = _early_late('ppo_ant_gather', 30, 5, num_envs=16)
+  assert late > early + 8.0
