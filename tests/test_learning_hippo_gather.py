@@ -2,18 +2,19 @@
 learn on Snake Gather at small scale, and HiPPO and flat PPO on Ant Gather.
 
 Each test launches a preset as a user does (`python -m train NAME ...`,
-tests/learning_runs.py) with one fixed seed, 8 envs of 200 steps (16 on
-the Ant), and compares the return over the run's first iterations with
-the return over its last. At this horizon Gather's apples are too sparse for a signal
-(HiPPO's return on Snake Gather is 0.0 in each of 10 iterations), so every
-run adds the CoM-speed proxy reward through the env group's field
-(`com_reward 1`, SNN4HRL's flat baseline's shaping, envs/gather.py): the
-policy must learn to move the robot. The return includes the proxy.
+tests/learning_runs.py) with one fixed seed, 8 envs of 200 steps (16 on the
+Ant; with action repeat, 40 decisions of 10 steps), and compares the return
+over the run's first iterations with the return over its last. At this
+horizon Gather's apples are too sparse for a signal (HiPPO's return on
+Snake Gather is 0.0 in each of 10 iterations), so every run adds the
+CoM-speed proxy reward through the env group's field (`com_reward 1`,
+SNN4HRL's flat baseline's shaping, envs/gather.py): the policy must learn
+to move the robot. The return includes the proxy.
 
 Each margin was checked once against the same run with both learning rates
-(policies and baselines) at 1e-12 (the launcher refuses 0): Adam moves
-each weight by about the rate a step, so the control's return drifts only
-with the episodes' noise, and misses the margin (the numbers are in each test's
+(policies and baselines) at 1e-12 (the launcher refuses 0): Adam moves each
+weight by about the rate a step, so the control's return drifts only with
+the episodes' noise, and misses the margin (the numbers are in each test's
 docstring). The numbers are these runs under the test process's XLA flags
 (tests/conftest.py), with XLA's optimisation passes on (`optimized`).
 
