@@ -21,7 +21,12 @@ docstring). The numbers are these runs under the test process's XLA flags
 Times: pytest's wall time per test, CPU, 2 cores shared with other work,
 2026-12-21, each test run alone; the first iteration's compile (about 30 s
 in a fresh process) is much of each, and the shared load moves them by
-tens of seconds.
+tens of seconds. All eight in one process: 251 s.
+
+Two runs did not rise at first and are tested changed, as their docstrings
+say: HierVPG at A.2's learning rate 3e-3 leaps and then falls (-4.16), so
+its test runs at 3e-4; HiPPO on Ant Gather at 8 envs and 20 iterations
+stays flat (-0.23), so its test runs 16 envs for 40.
 """
 
 from __future__ import annotations
