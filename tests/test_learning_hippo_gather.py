@@ -1,9 +1,10 @@
 """HiPPO, its Fig. 2.9 ablations and Fig. 2.11's HierVPG and flat PPO
-learn on Snake Gather at small scale, and HiPPO and flat PPO on Ant Gather.
+learn on Snake Gather at small scale (on Ant Gather:
+tests/test_learning_hippo.py).
 
 Each test launches a preset as a user does (`python -m train NAME ...`,
-tests/learning_runs.py) with one fixed seed, 8 envs of 200 steps (16 on the
-Ant; with action repeat, 40 decisions of 10 steps), and compares the return
+tests/learning_runs.py) with one fixed seed, 8 envs of 200 steps (with action
+repeat, 40 decisions of 10 steps), and compares the return
 over the run's first iterations with the return over its last. At this
 horizon Gather's apples are too sparse for a signal (HiPPO's return on
 Snake Gather is 0.0 in each of 10 iterations), so every run adds the
@@ -23,10 +24,9 @@ Times: pytest's wall time per test, CPU, 2 cores shared with other work,
 in a fresh process) is much of each, and the shared load moves them by
 tens of seconds. All eight in one process: 251 s.
 
-Two runs did not rise at first and are tested changed, as their docstrings
-say: HierVPG at A.2's learning rate 3e-3 leaps and then falls (-4.16), so
-its test runs at 3e-4; HiPPO on Ant Gather at 8 envs and 20 iterations
-stays flat (-0.23), so its test runs 16 envs for 40.
+One run did not rise at first and is tested changed, as its docstring
+says: HierVPG at A.2's learning rate 3e-3 leaps and then falls (-4.16), so
+its test runs at 3e-4.
 """
 
 from __future__ import annotations
@@ -122,25 +122,3 @@ def test_ppo_action_repeat_snake_gather_return_rises():
   early, late = _early_late('ppo_action_repeat_snake_gather', 20, 5,
                             horizon=40)
   assert late > early + 1.0
-
-
-@pytest.mark.slow
-@pytest.mark.optimized
-def test_hippo_ant_gather_return_rises():
-  """HiPPO on Ant Gather (Fig. 2.8d), 16 envs of 200 steps (at 8 envs and
-  20 iterations the return's noise hid any trend: 55.98 -> 55.75). The
-  return over the first 10 of 40 iterations 59.45, over the last 10 73.19
-  (+13.74); with both learning rates at 1e-12 58.81 -> 58.57 (-0.24).
-  49 s (55 s on a second run)."""
-  early, late = _early_late('hippo_ant_gather', 40, 10, num_envs=16)
-  assert late > early + 7.0
-
-
-@pytest.mark.slow
-@pytest.mark.optimized
-def test_ppo_ant_gather_return_rises():
-  """Flat PPO on Ant Gather, 16 envs of 200 steps: the return over the
-  first 5 of 30 iterations 62.28, over the last 5 77.32 (+15.04); with both
-  learning rates at 1e-12 59.70 -> 62.94 (+3.24). 25 s."""
-  early, late = _early_late('ppo_ant_gather', 30, 5, num_envs=16)
-  assert late > early + 8.0
