@@ -22,7 +22,7 @@ docstring). The numbers are these runs under the test process's XLA flags
 Times: pytest's wall time per test, CPU, 2 cores shared with other work,
 2026-12-21, each test run alone; the first iteration's compile (about 30 s
 in a fresh process) is much of each, and the shared load moves them by
-tens of seconds. All eight in one process: 251 s.
+tens of seconds.
 
 One run did not rise at first and is tested changed, as its docstring
 says: HierVPG at A.2's learning rate 3e-3 leaps and then falls (-4.16), so
