@@ -76,3 +76,17 @@ def early_late(values: Sequence[float], window: int) -> tuple[float, float]:
                      f'{window}')
   return (statistics.fmean(values[:window]),
           statistics.fmean(values[-window:]))
+
+
+def trained_early_late(name: str, overrides: dict[str, Any],
+                       iterations: int, key: str, window: int,
+                       extra: Sequence[str] = ('--seeds', '1')
+                       ) -> tuple[float, float]:
+  """A one-seed run's metric `key` over its first and its last `window`
+  iterations (every iteration must log it); prints the whole series."""
+  values = series(train(name, overrides, iterations, extra=extra), key)
+  assert len(values) == iterations, values
+  early, late = early_late(values, window)
+  print(f'{name} {key}: {[round(v, 3) for v in values]}; '
+        f'early {early:.3f} late {late:.3f}')
+  return early, late

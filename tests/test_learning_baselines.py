@@ -27,17 +27,6 @@ import pytest
 from tests import learning_runs
 
 
-def _early_late(name, overrides, iterations, key, window):
-  runs = learning_runs.train(name, overrides, iterations,
-                             extra=('--seeds', '1'))
-  values = learning_runs.series(runs, key)
-  assert len(values) == iterations, values
-  early, late = learning_runs.early_late(values, window)
-  print(f'{name} {key}: {[round(v, 3) for v in values]}; '
-        f'early {early:.3f} late {late:.3f}')
-  return early, late
-
-
 @pytest.mark.slow
 @pytest.mark.optimized
 def test_com_reward_trpo_swimmer_maze0_return_rises():
@@ -46,7 +35,7 @@ def test_com_reward_trpo_swimmer_maze0_return_rises():
   over the first 3 of 15 iterations 2.84, over the last 3 10.74 (+7.9);
   with max_kl 1e-12 (no step) 2.47 -> 2.03 (-0.44). 8 envs of 200 steps
   (the preset's 100 episodes of 10k steps shrunk to under a minute). 44 s."""
-  early, late = _early_late(
+  early, late = learning_runs.trained_early_late(
       'com_reward_swimmer_maze0', {'num_envs': 8, 'horizon': 200}, 15,
       'return', 3)
   assert late > early + 5.0
@@ -63,7 +52,7 @@ def test_option_critic_snake_gather_return_rises():
   the last 5 3.89 (+1.58); with both learning rates at 1e-12 (policies,
   terminations and baselines) 2.22 -> 2.43 (+0.21). 8 envs of 200 steps.
   45 s."""
-  early, late = _early_late(
+  early, late = learning_runs.trained_early_late(
       'option_critic_snake_gather',
       {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0}, 15, 'return', 5)
   assert late > early + 1.0
@@ -81,7 +70,7 @@ def test_mlsh_snake_gather_return_rises_across_a_manager_reset():
   carries over to a fresh manager. The return over the first 5 of 20
   iterations 5.20, over the last 5 7.06 (+1.87); with both learning rates
   at 1e-12 5.24 -> 5.37 (+0.13). 8 envs of 200 steps. 61 s."""
-  early, late = _early_late(
+  early, late = learning_runs.trained_early_late(
       'mlsh_snake_gather',
       {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0, 'mlsh_period': 10,
        'mlsh_warmup': 3}, 20, 'return', 5)
@@ -96,7 +85,7 @@ def test_snn_low_gear_ant_pretraining_speeds_up_the_ant():
   30 iterations 55.4, over the last 5 69.0 (+13.5); with TRPO's max_kl
   1e-12 (no step) 50.3 -> 52.0 (+1.7). 16 envs of 200 steps (the preset's
   100 of 500 shrunk). 32 s."""
-  early, late = _early_late(
+  early, late = learning_runs.trained_early_late(
       'snn_low_gear_ant', {'num_envs': 16, 'horizon': 200}, 30,
       'proxy_return', 5)
   assert late > early + 8.0
@@ -118,7 +107,7 @@ def test_hiro_low_level_learns_to_reach_joint_goals():
   the reward had not moved after 20 iterations). Over the first 5 of 30
   iterations -1.001, over the last 5 -0.736 (+0.27); with the low level's
   rates at 1e-12 too -0.925 -> -0.956 (-0.03). 8 envs of 100 steps. 102 s."""
-  early, late = _early_late(
+  early, late = learning_runs.trained_early_late(
       'hiro_no_xy_snake_gather',
       {'num_envs': 8, 'horizon': 100, 'skill_hidden': [64, 64],
        'hiro_updates': 800, 'hiro.low.actor_learning_rate': 1e-3,
@@ -139,7 +128,7 @@ def test_option_critic_fine_tuning_snn_skills_return_rises():
   the from-scratch test; the penalty stays. The return over the first 5 of
   30 iterations 3.36, over the last 5 5.29 (+1.93); with both learning
   rates at 1e-12 3.28 -> 3.07 (-0.21). 8 envs of 200 steps. 104 s."""
-  early, late = _early_late(
+  early, late = learning_runs.trained_early_late(
       'option_critic_snn_snake_gather',
       {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0}, 30, 'return', 5)
   assert late > early + 1.0

@@ -41,14 +41,8 @@ SMALL = {'num_envs': 8, 'horizon': 200, 'com_reward': 1.0}
 
 
 def _early_late(name, iterations, window, **overrides):
-  runs = learning_runs.train(name, {**SMALL, **overrides}, iterations,
-                             extra=('--seeds', '1'))
-  values = learning_runs.series(runs, 'return')
-  assert len(values) == iterations, values
-  early, late = learning_runs.early_late(values, window)
-  print(f'{name} return: {[round(v, 3) for v in values]}; '
-        f'early {early:.3f} late {late:.3f}')
-  return early, late
+  return learning_runs.trained_early_late(name, {**SMALL, **overrides},
+                                          iterations, 'return', window)
 
 
 @pytest.mark.slow
