@@ -46,6 +46,21 @@ def steady_iterations(step, state, repeats: int):
   return state, metrics, sorted(times)[len(times) // 2]
 
 
+def timed_programs(init_fn, step_fn, keys, repeats: int):
+  """Jits and runs a run's init and outer iteration: (state, last metrics,
+  init s, first iteration s, steady s per iteration); the first two
+  include their compile."""
+  start = time.perf_counter()
+  state = jax.block_until_ready(jax.jit(init_fn)(keys))
+  init_s = time.perf_counter() - start
+  step = jax.jit(step_fn)
+  start = time.perf_counter()
+  state, metrics = jax.block_until_ready(step(state))
+  first_s = time.perf_counter() - start
+  state, metrics, iter_s = steady_iterations(step, state, repeats)
+  return state, metrics, init_s, first_s, iter_s
+
+
 def _configured(name: str, pairs) -> object:
   """The preset's config with `--set FIELD=VALUE` pairs, parsed as the
   launcher parses its flags."""

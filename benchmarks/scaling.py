@@ -29,7 +29,6 @@ import argparse
 import json
 import os
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -68,14 +67,8 @@ def bench(name: str, config, devices: int, seeds: int, repeats: int,
   init_fn, step_fn = runner.programs(exp, seeds, mesh, block)
   keys = runner.seed_keys(options)
   keys = sharding.place(keys, sharding.sweep_shardings(keys, mesh, seeds))
-  start = time.perf_counter()
-  state = jax.block_until_ready(jax.jit(init_fn)(keys))
-  init_s = time.perf_counter() - start
-  step = jax.jit(step_fn)
-  start = time.perf_counter()
-  state, _ = jax.block_until_ready(step(state))
-  first_s = time.perf_counter() - start
-  state, _, iter_s = outer_iteration.steady_iterations(step, state, repeats)
+  _, _, init_s, first_s, iter_s = outer_iteration.timed_programs(
+      init_fn, step_fn, keys, repeats)
   steps = exp.env_steps_per_iteration * seeds
   return {'preset': name, 'devices': devices, 'seeds': seeds,
           'env_devices': env_devices, 'num_envs': exp.env_batch,

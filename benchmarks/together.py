@@ -63,15 +63,8 @@ def time_program(names, pairs, seeds: int, repeats: int) -> dict:
   options = runner.RunOptions(iterations=1, seeds=seeds, base_seed=0)
   keys = runner.seed_keys(options)
   init_fn, step_fn = runner.programs(exp, seeds)
-  start = time.perf_counter()
-  state = jax.block_until_ready(jax.jit(init_fn)(keys))
-  init_s = time.perf_counter() - start
-  step = jax.jit(step_fn)
-  start = time.perf_counter()
-  state, metrics = jax.block_until_ready(step(state))
-  first_s = time.perf_counter() - start
-  state, metrics, iter_s = outer_iteration.steady_iterations(step, state,
-                                                             repeats)
+  _, metrics, init_s, first_s, iter_s = outer_iteration.timed_programs(
+      init_fn, step_fn, keys, repeats)
   steps = exp.env_steps_per_iteration * seeds
   task = {k: float(v.mean()) for k, v in metrics.items()
           if isinstance(k, str) and k.split('/')[0] == exp.task_metric.split(
