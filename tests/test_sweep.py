@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import envs
-from mjx_scales import curricula, curriculum_training, networks, ppo
+import tiny
 from mjx_scales import sweep
 
 
@@ -74,20 +74,6 @@ def test_switch_in_a_named_sweep_runs_only_the_taken_branches():
   assert float(single) == 4.0
 
 
-def _point_trainer(learning_rate, num_goals):
-  env = envs.make('point_2d')
-  nets = networks.ActorCritic(
-      networks.gaussian_policy(env.observation_size, env.action_size, (8,)),
-      networks.value_net(env.observation_size, (8,)))
-  curriculum = curricula.make_uniform(env.sample_goals, num_goals=num_goals)
-  config = curriculum_training.CurriculumTrainingConfig(
-      num_envs=8, horizon=15, policy_iterations=2, eval_every=2,
-      bootstrap_points=8)
-  return curriculum_training.make_curriculum_trainer(
-      env, nets, ppo.make_ppo(nets, ppo.PPOConfig(
-          learning_rate=learning_rate, num_minibatches=2)), curriculum, config)
-
-
 def _seeds_run(trainer, iterations=2):
   """The launcher's sweep program (`sweep.vmap` over seeds 0 and 1)."""
   keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
@@ -102,7 +88,8 @@ def test_methods_together_are_one_program_giving_each_method_s_own_run():
   """sweep.together: two methods whose states differ in shape (8 and 12
   buffered goals, so over_values cannot vmap them), 2 seeds each, in one
   program: each method's metrics are its own run's, bit for bit."""
-  methods = {'a': _point_trainer(1e-3, 8), 'b': _point_trainer(3e-2, 12)}
+  methods = {'a': tiny.point_trainer(1e-3, 8),
+             'b': tiny.point_trainer(3e-2, 12)}
   both = sweep.together(methods)
   assert both.task_metric == 'coverage/a'
   assert both.env_steps_per_iteration == 2 * (2 * 8 * 15)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import envs
+import tiny
 from mjx_scales import curricula, curriculum_training, networks, ppo
 from mjx_scales import trainer as trainer_lib
 from mjx_scales import optimizers
@@ -139,26 +140,13 @@ def test_every_preset_is_built_from_a_trainer(tmp_path):
     assert (exp.evaluate is None) == (_family(config) == 'SkillExperiment'), name
 
 
-def _point_trainer(learning_rate):
-  env = envs.make('point_2d')
-  nets = networks.ActorCritic(
-      networks.gaussian_policy(env.observation_size, env.action_size, (8,)),
-      networks.value_net(env.observation_size, (8,)))
-  curriculum = curricula.make_uniform(env.sample_goals, num_goals=8)
-  config = curriculum_training.CurriculumTrainingConfig(
-      num_envs=8, horizon=15, policy_iterations=2, eval_every=2,
-      bootstrap_points=8)
-  return curriculum_training.make_curriculum_trainer(
-      env, nets, ppo.make_ppo(nets, ppo.PPOConfig(
-          learning_rate=learning_rate, num_minibatches=2)), curriculum, config)
-
-
 def test_a_hyperparameter_sweep_is_one_trainer_with_each_value_s_run():
   """sweep.over_values: the learning rates 1e-3 and 3e-2 in one vmapped
   program give each rate's own run (the same key), not one run twice."""
   from mjx_scales import sweep  # pylint: disable=import-outside-toplevel
   rates = jp.array([1e-3, 3e-2])
-  swept = sweep.over_values(_point_trainer, rates, ('lr=1e-3', 'lr=3e-2'))
+  swept = sweep.over_values(tiny.point_trainer, rates,
+                            ('lr=1e-3', 'lr=3e-2'))
   assert swept.task_metric == 'coverage/lr=1e-3'
   assert swept.env_steps_per_iteration == 2 * 2 * 8 * 15
   state = jax.jit(swept.init)(jax.random.PRNGKey(0))
@@ -168,7 +156,7 @@ def test_a_hyperparameter_sweep_is_one_trainer_with_each_value_s_run():
     state, metrics = step(state)
   alone = {}
   for k, rate in enumerate((1e-3, 3e-2)):
-    trainer = _point_trainer(rate)
+    trainer = tiny.point_trainer(rate)
     single = jax.jit(trainer.init)(jax.random.PRNGKey(0))
     single_step = jax.jit(trainer.step)
     for _ in range(2):
@@ -187,4 +175,4 @@ def test_a_hyperparameter_sweep_is_one_trainer_with_each_value_s_run():
       state, jax.random.PRNGKey(1), 1, True)
   assert per_point.shape == (2 * len(envs.make('point_2d').eval_goals()),)
   with pytest.raises(ValueError, match='one distinct label per value'):
-    sweep.over_values(_point_trainer, rates, ('a',))
+    sweep.over_values(tiny.point_trainer, rates, ('a',))
