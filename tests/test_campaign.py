@@ -113,6 +113,23 @@ def test_campaign_starts_and_resumes_runs_and_report_tells_their_state(
   assert 'every planned run' in capsys.readouterr().out
 
 
+def test_a_signalled_launch_stops_the_campaign_as_interrupted(tmp_path,
+                                                               capsys):
+  """A launch stopped by a signal (exit 130, checkpointed) ends the
+  campaign with 130 and says how to resume, not that the run failed."""
+  store = tmp_path / 'results'
+  _plan(store, [dict(experiment=f'fig_0_{i}_toy', figure=f'Fig. 0.{i}',
+                     preset='toy', seeds=1, iterations=3, thesis=0.9,
+                     departures='') for i in range(2)])
+  interrupted = (sys.executable, '-c', 'import sys; sys.exit(130)')
+  assert campaign.campaign(store, budget_s=600, launcher=interrupted,
+                           min_share_s=1) == 130
+  captured = capsys.readouterr()
+  assert captured.out.count('campaign: fig_0_') == 1  # the second not begun
+  assert 'interrupted' in captured.err and 'failed' not in captured.err
+  assert (store / 'README.md').is_file()
+
+
 def test_a_bad_plan_is_one_line(tmp_path):
   with pytest.raises(UsageError, match='no plan.json'):
     campaign.read_plan(tmp_path)

@@ -263,7 +263,8 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
     min_share_s: a share below this starts nothing.
 
   Returns:
-    The exit code: 0, or 1 if a launch failed.
+    The exit code: 0, 1 if a launch failed, or 130 if a signal stopped one
+    (checkpointed).
   """
   deadline = time.monotonic() + budget_s
   states = {f'{r.experiment}/{r.preset}': status(store, r)
@@ -308,10 +309,14 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
       continue
     code = subprocess.call(command)
     prune_plots(state.folder)
+    if code == 130:
+      # A signal stopped the launch, which checkpointed: not a failure.
+      report(store)
+      print(f'campaign: interrupted: {state.folder} (checkpointed; the same '
+            'command resumes it)', file=sys.stderr)
+      return 130
     if code != 0:
       failed.append(f'{state.folder} (exit {code})')
-      if code == 130:
-        break
   report(store)
   if failed:
     print('campaign: failed: ' + ', '.join(failed), file=sys.stderr)
