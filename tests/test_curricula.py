@@ -247,6 +247,21 @@ def test_goal_gan_jit_vmap_and_replay():
     assert _rows_in(goals2[s, 20:], stored)
 
 
+def test_goal_gan_logs_the_feasible_share_of_its_goals():
+  """Given the task's feasible set, the update logs which share of the
+  generated goals ('new/') and of all proposals lie in it."""
+  cur = _small_goal_gan(is_feasible=lambda g: g[:, 0] > 0)
+  state = cur.init(jax.random.PRNGKey(0), jnp.ones((8, 2)))
+  goals = jnp.zeros((30, 2)).at[:5, 0].set(1.0).at[20:26, 0].set(1.0)
+  _, metrics = jax.jit(cur.update)(state, jax.random.PRNGKey(1), goals,
+                                   curricula.Feedback(jnp.zeros(30)))
+  np.testing.assert_allclose(metrics['new/frac_feasible'], 5 / 20)
+  np.testing.assert_allclose(metrics['frac_feasible'], 11 / 30)
+  _, metrics = _small_goal_gan().update(
+      state, jax.random.PRNGKey(1), goals, curricula.Feedback(jnp.zeros(30)))
+  assert 'frac_feasible' not in metrics
+
+
 def test_goal_gan_label_modes():
   returns = jnp.array([0.0, 0.05, 0.5, 0.95, 1.0])
   before = jnp.array([0.0, 0.5, 0.5, 0.5, 1.0])

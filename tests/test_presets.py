@@ -9,6 +9,7 @@ import pytest
 
 import envs
 from mjx_scales.curricula import goal_gan, lsgan
+from mjx_scales import curricula
 from train import presets, registry
 from train.presets import goal as goal_presets
 from train.presets import start as start_presets
@@ -29,18 +30,17 @@ def test_point_nd_goal_gan_matches_appendix_a3(n):
   # rllab's GaussianMLPPolicy (docs/reference-facts.md)
   assert nets.init_std == 1.0
   assert curriculum.gan_iterations == 200
-  # Eq. 3.5: c = 0; N = 4 departs on measurement (docs/experiment_log.md): the
-  # original code's c = 1.
-  assert curriculum.gan_generator_target == (1.0 if n == 4 else 0.0)
+  assert curriculum.gan_generator_target == 0.0  # Eq. 3.5: c = 0
   assert (curriculum.num_goals, curriculum.num_new_goals) == (300, 200)
   assert (curriculum.r_min, curriculum.r_max) == (0.1, 0.9)
   assert config.iterations == 200  # Fig. 3.7: after 200 outer iterations
   assert curriculum.method == 'goal_gan'
   assert training.label_source == 'training'
   # A.3's "at most four attempts" per goal; N = 5 and 6 also depart from
-  # A.3's unit goal noise on measurement (docs/experiment_log.md): 0.1.
+  # A.3's unit goal noise on measurement (docs/results.md, G9): the
+  # original implementation's 0.5.
   assert training.episodes_per_env == 4
-  assert curriculum.goal_noise == (0.1 if n >= 5 else 1.0)
+  assert curriculum.goal_noise == (0.5 if n >= 5 else 1.0)
 
 
 @pytest.mark.parametrize('n', range(2, 7))
@@ -113,6 +113,28 @@ def test_generator_target_reaches_the_gan(target):
   assert state.gan.config.c == target
 
 
+@pytest.mark.parametrize('replay_filter,inserts', [('not_low', True),
+                                                    ('goid', False)])
+def test_replay_filter_reaches_the_goal_gan(replay_filter, inserts):
+  """Mastered goals (R = 1) join the default replay, not a GOID-only one;
+  the point mass's curriculum also logs its goals' feasible share."""
+  config = presets.PRESETS['goalgan_point2d'](replay_filter=replay_filter,
+                                                gan_pretrain_iterations=1,
+                                                gan_iterations=1)
+  env = goal_presets.make_env(config)
+  curriculum = config.curriculum.build(env, horizon=100)
+  state = curriculum.init(jax.random.PRNGKey(0), np.zeros((8, 2), np.float32))
+  goals = np.stack([np.linspace(-4.5, 4.5, 300), np.zeros(300)], -1)
+  _, metrics = curriculum.update(
+      state, jax.random.PRNGKey(1), jnp.asarray(goals, jnp.float32),
+      curricula.Feedback(jnp.ones(300)))
+  # At most one goal per eps = 0.3 of the 9 m line joins (about 30).
+  assert (int(metrics['replay_inserted']) > 0) == inserts
+  assert float(metrics['frac_feasible']) == 1.0
+  with pytest.raises(ValueError, match='replay_filter'):
+    presets.PRESETS['goalgan_point2d'](replay_filter='nope').validate()
+
+
 def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
   for name, entry in presets.PRESETS.items():
     if not isinstance(entry.config if hasattr(entry, 'config') else None,
@@ -128,15 +150,15 @@ def test_start_presets_bound_the_policy_mean_and_goal_presets_do_not():
 
 
 def test_a_tasks_gan_settings_reach_only_the_methods_with_a_gan():
-  # point4d's generator target is a GAN setting: Uniform's config (and so
+  # N = 5 and 6's goal noise is a GAN setting: Uniform's config (and so
   # compare's grouping of its runs) must not carry it.
   for name, cls in presets.PRESETS.items():
-    if not name.endswith('_point4d'):
+    if not name.endswith(('_point5d', '_point6d')):
       continue
     config = cls()
-    want = (1.0 if config.curriculum.method in goal_presets.GAN_CURRICULA
-            else 0.0)
-    assert config.curriculum.gan_generator_target == want, name
+    want = (0.5 if config.curriculum.method in goal_presets.GAN_CURRICULA
+            else 1.0)
+    assert config.curriculum.goal_noise == want, name
 
 
 def test_the_distance_penalty_is_added_to_the_indicator_not_swapped_for_it():

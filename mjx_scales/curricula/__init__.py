@@ -7,6 +7,7 @@ from mjx_scales.curricula.base import NO_POLICY
 from mjx_scales.curricula.base import PolicyView
 from mjx_scales.curricula.goal_gan import GoalGanState
 from mjx_scales.curricula.goal_gan import make_goal_gan
+from mjx_scales.curricula.goal_gan import REPLAY_FILTERS
 from mjx_scales.curricula.goal_replay import GoalReplayState
 from mjx_scales.curricula.labels import difficulty_metrics
 from mjx_scales.curricula.labels import goid_labels
@@ -30,6 +31,7 @@ __all__ = [
     'PolicyView',
     'GoalGanState',
     'make_goal_gan',
+    'REPLAY_FILTERS',
     'GoalReplayState',
     'difficulty_metrics',
     'goid_labels',

@@ -76,7 +76,8 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
                   discriminator_hidden=(256, 256),
                   learning_rate: float = 1e-3,
                   batch_size: int = 64,
-                  generator_target: float = 0.0) -> Curriculum:
+                  generator_target: float = 0.0,
+                  is_feasible=None) -> Curriculum:
   """Builds the Goal GAN curriculum.
 
   Args:
@@ -102,6 +103,10 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
       batch_size: GAN settings (lsgan.GanConfig).
     generator_target: c of Eq. 3.5, the score G is trained towards (thesis
       0; the original code's generator loss used 1, docs/reference-facts.md).
+    is_feasible: optional [n, d] goals -> [n] bool, the task's feasible set.
+      Given, the update logs the feasible share of the generated goals
+      ('new/frac_feasible') and of all proposals ('frac_feasible'): where
+      the generator's goals go relative to what the agent can reach.
 
   Returns:
     A Curriculum proposing [num_new + num_replay, d] goals. In
@@ -153,6 +158,10 @@ def make_goal_gan(goal_low, goal_high, *, num_new: int = 200,
       # 'new/' isolates the generator's share.
       metrics.update(labels_lib.difficulty_metrics(
           returns[:num_new], r_min, r_max, prefix='new/'))
+      if is_feasible is not None:
+        metrics['new/frac_feasible'] = jnp.mean(is_feasible(goals[:num_new]))
+    if is_feasible is not None:
+      metrics['frac_feasible'] = jnp.mean(is_feasible(goals))
     metrics.update({
         'frac_labelled': jnp.mean(y),
         'replay_size': replay.size,

@@ -68,6 +68,9 @@ class GoalCurriculum:
   gan_pretrain_iterations: int = 500
   gan_generator_target: float = 0.0  # c of Eq. 3.5 (a = -1, b = 1).
   replay_eps: float = 0.0  # 0: the task's success radius (A.3).
+  # Which trained goals join the replay (curricula.goal_gan): 'not_low'
+  # (R >= R_min, A.3's "not the low-reward ones"), 'goid' or 'all'.
+  replay_filter: str = 'not_low'
   # Good / GOID bounds on the success rate (ch. 3.4, 3.6: 0.1 and 0.9).
   r_min: float = 0.1
   r_max: float = 0.9
@@ -84,6 +87,8 @@ class GoalCurriculum:
     if self.goal_noise < 0 or self.replay_eps < 0:
       raise ValueError('goal_noise and replay_eps must be >= 0')
     _check_positive('gan_iterations', self.gan_iterations)
+    _check_choice('replay_filter', self.replay_filter,
+                  curricula.REPLAY_FILTERS)
     _check_bounds(self.r_min, self.r_max)
 
   def build(self, env, horizon: int):
@@ -187,27 +192,21 @@ _GOAL_TASKS = {
     # on CPU, seeds 0-4, coverage at 200: N = 2 0.987 +- 0.010, N = 3
     # 0.977 +- 0.021, never below 0.92 after 50; with one episode 0.939 and
     # 0.949, with dips to 0.66-0.72.
-    # N = 4 keeps A.3's unit goal noise too: on the current code 5 seeds read
-    # 0.986 +- 0.015 at 200 against 0.961 +- 0.042 over 10 seeds with 0.1,
-    # and under 0.1 the GAN fit all ablation matched Goal GAN, unlike
-    # Fig. 3.7 (CPU, 2026-12-16). Its GAN methods train G towards c = 1
-    # (the original code's generator loss, docs/reference-facts.md) instead
-    # of Eq. 3.5's c = 0: with noise 0.1, 5 seeds read 0.953 +- 0.030 at 200
-    # with it and 0.898 +- 0.113 without (H200, 2026-12-16); c = 0 with unit
-    # noise is not measured.
+    # N = 4 keeps A.3's unit goal noise and Eq. 3.5's c = 0: 5 seeds read
+    # 0.984 +- 0.012 at 200, and GAN fit all 0.553 +- 0.276 at 168, below it
+    # as in Fig. 3.7 (one H200, 2026-12-21); under noise 0.1 fit all had
+    # matched Goal GAN (CPU, 2026-12-16).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
                           episodes_per_env=4,
-                          **({'gan': dict(gan_generator_target=1.0)}
-                             if n == 4 else {}),
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (2, 3, 4)},
-    # N = 5 and 6 depart from A.3's unit goal noise (docs/experiment_log.md): on
-    # older code it threw most generated goals off the N - 2 +-0.3 slabs
-    # (N = 6: 99.5 %, 0.53 coverage at 200), and 0.1 left 19 % of them GOID,
-    # the thesis's ~20 %; 5 seeds at 200 read N = 5 0.971, N = 6 0.893
-    # (H200, 2026-12-16). Unit noise on the current code, 3 seeds at 200:
-    # N = 5 0.803, N = 6 0.681 (CPU, 2026-12-16 and 2026-12-18).
+    # N = 5 and 6 depart from A.3's unit goal noise for the original
+    # implementation's 0.5: with unit noise 0.6 % (N = 5) and 0.1 % (N = 6)
+    # of the generated goals land in the feasible set and 5 seeds read
+    # 0.780 +- 0.131 and 0.560 +- 0.213 at 200; with 0.5, 2.5 % and 0.7 %,
+    # and 0.997 +- 0.005 and 0.920 +- 0.132 (one H200, 2026-12-21,
+    # docs/experiment_log.md).
     **{f'point{n}d': dict(task=f'point_{n}d', iterations=200, num_envs=100,
-                          goal_noise=0.1, episodes_per_env=4,
+                          episodes_per_env=4, gan=dict(goal_noise=0.5),
                           ref='ch. 3.5 Fig. 3.7, A.3') for n in (5, 6)},
     # Figs. 3.5, 3.6, A.13: multi-path point-mass maze (horizon 500, batch
     # 20k, fixed std: docs/reference-facts.md). 4 queued episodes per env give
@@ -284,6 +283,15 @@ def make_env(config):
   return config.env.make()
 
 
+def _feasibility(env):
+  """The env's feasible-goal test, or None where it has none."""
+  try:
+    env.is_feasible_goal(np.zeros((1, env.goal_size), np.float32))
+  except NotImplementedError:
+    return None
+  return env.is_feasible_goal
+
+
 def make_curriculum(curriculum: GoalCurriculum, env, horizon: int):
   """The curriculum of a goal preset."""
   num = curriculum.num_goals
@@ -315,7 +323,8 @@ def make_curriculum(curriculum: GoalCurriculum, env, horizon: int):
       pretrain_iterations=curriculum.gan_pretrain_iterations,
       generator_target=curriculum.gan_generator_target,
       replay_eps=curriculum.replay_eps or env.goal_eps,
-      label_mode=label_mode)
+      label_mode=label_mode, replay_filter=curriculum.replay_filter,
+      is_feasible=_feasibility(env))
 
 
 def make_nets(config, env) -> networks.ActorCritic:
