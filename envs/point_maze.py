@@ -14,6 +14,13 @@ is explicit (needs kv dt / m < 2). With D = 100 and two 0.01 s sub-steps per
 largest push on a wall is D * max_speed = 200 N, which the default soft
 contact holds within a few millimetres.
 
+Acceleration control (`control='acceleration'`, the G-maze of ch. 3.7): A.3
+gives the maze's point accelerations of up to 5 m/s^2 per axis, as the
+original point2.xml's +-2 N motors on its 0.42 kg sphere do (no damping, no
+velocity bound). The action scales a motor of range +-`max_accel` on an
+undamped unit mass: a double integrator, which must brake before the
+corridor's turns.
+
 Position control (`PointFourRooms`, goalGAIL's point_pos.xml): each step
 targets xy + clip(a, +-20)/100 (our a in [-1, 1] scaled by 0.2) with position
 actuators kp 150 on joints of damping 15. We pick the mass that makes that
@@ -46,6 +53,9 @@ class PointMazeConfig(xy_goals.XYGoalConfig):
   Attributes:
     max_speed: largest velocity command per axis (m/s).
     damping: D, joint damping and motor gear (N s/m).
+    control: 'velocity' (a velocity command, the fields above) or
+      'acceleration' (a force of at most `max_accel` on a unit mass).
+    max_accel: largest acceleration per axis (m/s^2), acceleration control.
   """
 
   layout: str = 'u_maze'
@@ -56,6 +66,8 @@ class PointMazeConfig(xy_goals.XYGoalConfig):
   goal_center: tuple[float, float] = (2.0, 2.0)
   max_speed: float = 2.0
   damping: float = 100.0
+  control: str = 'velocity'
+  max_accel: float = 5.0
 
 
 class PointMaze(xy_goals.XYGoalTask, base.MjxTaskEnv):
@@ -71,7 +83,16 @@ class PointMaze(xy_goals.XYGoalTask, base.MjxTaskEnv):
 
   def _point_xml(self) -> tuple[str, str]:
     """(body, actuators) MJCF of the point; subclasses change the control."""
-    d, v = self.config.damping, self.config.max_speed
+    if self.config.control not in ('velocity', 'acceleration'):
+      raise ValueError(f"control must be 'velocity' or 'acceleration', got "
+                       f'{self.config.control!r}')
+    if self.config.control == 'acceleration':
+      # Undamped unit mass, gear 1: the control is the acceleration.
+      d, v = 0.0, self.config.max_accel
+      gear = 1.0
+    else:
+      d, v = self.config.damping, self.config.max_speed
+      gear = d
     joints = ''.join(
         f'<joint name="{a}" type="slide" axis="{axis}" damping="{d:g}"/>'
         for a, axis in (('x', '1 0 0'), ('y', '0 1 0')))
@@ -79,7 +100,7 @@ class PointMaze(xy_goals.XYGoalTask, base.MjxTaskEnv):
             f'<geom name="point" type="sphere" size="{POINT_RADIUS}" mass="1" '
             f'contype="1" conaffinity="0" condim="1"/></body>')
     motors = '\n'.join(
-        f'    <motor joint="{a}" gear="{d:g}" ctrllimited="true" '
+        f'    <motor joint="{a}" gear="{gear:g}" ctrllimited="true" '
         f'ctrlrange="{-v:g} {v:g}"/>' for a in 'xy')
     return body, motors
 

@@ -53,14 +53,13 @@ for _dim in range(2, 7):
 register('point_u_maze', functools.partial(
     point_maze.PointMaze, layout='u_maze', goal_center=(2.0, 2.0),
     goal_half=5.0))
-# Reverse curriculum (ch. 3.7): the spiral's centre is 32 m of corridor from
-# the goal, beyond 500 steps at 2 m/s; 5 m/s is the thesis point mass's
-# velocity bound (A.3; the N-dim point clips velocity at 5). Damping 20
-# keeps the wall push (and so the contact's 1 cm penetration) near the
-# 2 m/s model's while the velocity still settles within 0.1 s.
+# Reverse curriculum (ch. 3.7): A.3's maze point, accelerations of up to
+# 5 m/s^2 per axis and no velocity bound (the original point2.xml: +-2 N on
+# 0.42 kg), 500 steps of 0.02 s. A planner-following controller reaches the
+# goal from 92 % of rho_0 within them (docs/experiment_log.md).
 register('point_g_maze', functools.partial(
     point_maze.PointMaze, layout='g_maze', goal_center=(0.0, 0.0),
-    goal_half=7.0, max_speed=5.0, damping=20.0))
+    goal_half=7.0, control='acceleration', max_accel=5.0))
 register('point_multi_path_maze', functools.partial(
     point_maze.PointMaze, layout='multi_path', goal_center=(0.0, 0.0),
     goal_half=7.0))

@@ -22,6 +22,7 @@ from brax.envs.wrappers import training as brax_training
 from mujoco import mjx
 
 import envs
+from envs import planner as planner_lib
 
 # point_3d..point_5d differ from point_2d and point_6d only in how many
 # slide joints they have, and the U-maze and four rooms from the G and
@@ -409,7 +410,6 @@ def test_fixed_goals_and_shared_models():
 
 
 @pytest.mark.parametrize('name,frm', [
-    ('point_g_maze', 'goal'),  # reverse curriculum: every start to s_g
     ('point_multi_path_maze', 'start'),  # Goal GAN: the start to every goal
     ('point_u_maze', 'start')])
 def test_every_free_cell_is_within_an_episode_of_travel(name, frm):
@@ -423,6 +423,51 @@ def test_every_free_cell_is_within_an_episode_of_travel(name, frm):
   c = env.config
   reach = c.episode_length * c.ctrl_dt * c.max_speed
   assert longest <= 0.75 * reach, (longest, reach)
+
+
+def test_accelerating_point_is_a_double_integrator():
+  """The G maze's point (A.3): a full action for 0.2 s from rest in open
+  space gives 5 m/s^2 x 0.2 s = 1 m/s, and the speed is kept once the
+  action stops (no damping)."""
+  env = _env('point_g_maze')
+  start = jp.asarray([[4.0, 4.0]])  # the goal cell's centre, walls 1 m off
+  state = jax.jit(env.reset)(jax.random.PRNGKey(0),
+                             jax.tree.map(lambda x: x[0],
+                                          env.make_start_tasks(start)))
+  step = jax.jit(env.step)
+  for _ in range(10):
+    state = step(state, jp.asarray([-1.0, 0.0]))
+  np.testing.assert_allclose(state.obs[2:4], [-1.0, 0.0], atol=1e-5)
+  for _ in range(5):
+    state = step(state, jp.zeros(2))
+  np.testing.assert_allclose(state.obs[2:4], [-1.0, 0.0], atol=1e-5)
+
+
+def test_g_maze_point_reaches_the_goal_from_rho0_within_its_horizon():
+  """A planner-following controller that brakes at every cell centre
+  reaches s_g from most of rho_0 in 500 steps: the task's metric is not
+  capped by the point's dynamics (it read 0.918 on 500 starts)."""
+  env = _env('point_g_maze')
+  plan = planner_lib.MazePlanner(env.maze, max_step=1.0)
+  goal, accel = env.default_goal(), env.config.max_accel
+  tasks = env.make_start_tasks(jp.asarray(env.rho0_starts(500))[:100])
+
+  def control(obs):
+    to_next = plan.waypoint(obs[:2], goal) - obs[:2]
+    dist = jp.linalg.norm(to_next) + 1e-6
+    # The speed from which half the acceleration stops at the waypoint.
+    v_want = to_next / dist * jp.minimum(5.0, jp.sqrt(accel * dist))
+    return jp.clip(3.0 * (v_want - obs[2:4]) / accel, -1.0, 1.0)
+
+  def reached(task):
+    def body(state, _):
+      state = env.step(state, control(state.obs))
+      return state, state.info['success']
+    _, success = jax.lax.scan(body, env.reset(jax.random.PRNGKey(0), task),
+                              None, length=env.config.episode_length)
+    return jp.max(success)
+
+  assert float(jp.mean(jax.jit(jax.vmap(reached))(tasks))) >= 0.85
 
 
 def _brax_env():
