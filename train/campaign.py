@@ -342,7 +342,7 @@ def _devices(config: dict[str, Any] | None) -> str:
     device = launch.get('device') or {}
     if device.get('platform') == 'cpu':
       cpus = device.get('host_cpus')
-      name = f'CPU, {cpus} cores' if cpus else 'CPU'
+      name = (f'CPU, {cpus} core{"s" * (cpus != 1)}' if cpus else 'CPU')
     else:
       count = device.get('count', 1)
       name = (f"{count}x " if count > 1 else '') + device.get('name', '?')
