@@ -282,7 +282,7 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
     print(f'campaign: every planned run in {store} is complete'
           if not waiting else 'campaign: nothing can start yet')
     return 0
-  failed = []
+  failed, interrupted = [], None
   for k, state in enumerate(todo):
     left = deadline - time.monotonic()
     # A launch pays its compile before its first iteration: a share too
@@ -311,17 +311,18 @@ def campaign(store: pathlib.Path, budget_s: float, only: str | None = None,
     prune_plots(state.folder)
     if code == 130:
       # A signal stopped the launch, which checkpointed: not a failure.
-      report(store)
-      print(f'campaign: interrupted: {state.folder} (checkpointed; the same '
-            'command resumes it)', file=sys.stderr)
-      return 130
+      interrupted = state.folder
+      break
     if code != 0:
       failed.append(f'{state.folder} (exit {code})')
   report(store)
   if failed:
     print('campaign: failed: ' + ', '.join(failed), file=sys.stderr)
-    return 1
-  return 0
+  if interrupted:
+    print(f'campaign: interrupted: {interrupted} (checkpointed; the same '
+          'command resumes it)', file=sys.stderr)
+    return 130
+  return 1 if failed else 0
 
 
 def _mean_std(values: Sequence[float]) -> str:
