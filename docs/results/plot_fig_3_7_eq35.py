@@ -9,39 +9,27 @@ generator's goals (after the noise) inside the feasible set. Run from the
 repository root:
   python docs/results/plot_fig_3_7_eq35.py docs/figures/fig_3_7_goal_noise_eq35_h200.png
 """
-import collections
-import csv
 import sys
 
 import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=wrong-import-position
-import numpy as np
 
-RESULTS = 'docs/results/'
+# The sibling script's reader: (iterations, mean, std, seeds per iteration).
+from plot_fig_3_7_oracle import load  # pylint: disable=wrong-import-position
+
 SWEEP = 'fig_3_7_goal_noise_eq35_h200.csv'
 UNIFORM = 'uniform_point456d_h200.csv'
 FIT_ALL_05 = 'fig_3_7_fit_all_noise05_n5_cpu.csv'  # CPU, 3 seeds, to 100
-# (label, colour, csv, run) per dimension; {n} is the dimension.
+# (label, colour, csv, run, dimensions); {n} is the dimension.
 CURVES = [
-    ('Goal GAN, unit noise', 'C0', SWEEP, 'n{n}_goalgan_noise1'),
-    ('Goal GAN, noise 0.5', 'C4', SWEEP, 'n{n}_goalgan_noise05'),
-    ('GAN fit all, unit noise', 'C2', SWEEP, 'n{n}_fit_all_noise1'),
-    ('GAN fit all, noise 0.5 (CPU)', 'C3', FIT_ALL_05, 'n{n}_fit_all_noise05'),
-    ('Uniform', 'C7', UNIFORM, 'h200_N{n}'),
+    ('Goal GAN, unit noise', 'C0', SWEEP, 'n{n}_goalgan_noise1', (4, 5, 6)),
+    ('Goal GAN, noise 0.5', 'C4', SWEEP, 'n{n}_goalgan_noise05', (5, 6)),
+    ('GAN fit all, unit noise', 'C2', SWEEP, 'n{n}_fit_all_noise1', (4, 5, 6)),
+    ('GAN fit all, noise 0.5 (CPU)', 'C3', FIT_ALL_05, 'n{n}_fit_all_noise05',
+     (5,)),
+    ('Uniform', 'C7', UNIFORM, 'h200_N{n}', (4, 5, 6)),
 ]
-
-
-def load(path, run, metric):
-  by_iteration = collections.defaultdict(list)
-  with open(RESULTS + path) as f:
-    for row in csv.DictReader(f):
-      if row['run'] == run:
-        by_iteration[int(row['iteration'])].append(float(row[metric]))
-  its = sorted(by_iteration)
-  values = [by_iteration[i] for i in its]
-  return (np.array(its), np.array([np.mean(v) for v in values]),
-          np.array([np.std(v) for v in values]), len(values[-1]))
 
 
 def main(out):
@@ -50,16 +38,11 @@ def main(out):
   for col, n in enumerate((4, 5, 6)):
     for row, metric in enumerate(('coverage', 'new_frac_feasible')):
       ax = axes[row, col]
-      for label, color, path, run in CURVES:
-        run = run.format(n=n)
-        if metric != 'coverage' and path == UNIFORM:
-          continue
-        try:
-          its, mean, std, seeds = load(path, run, metric)
-        except (KeyError, IndexError):
-          continue
-        if not len(its):
-          continue
+      for label, color, path, run, dims in CURVES:
+        if n not in dims or (metric != 'coverage' and path == UNIFORM):
+          continue  # the Uniform CSV has no feasibility column
+        its, mean, std, counts = load(path, run.format(n=n), metric=metric)
+        seeds = counts[-1]
         until = f' to {its[-1]}' if its[-1] < 200 else ''
         ax.plot(its, mean, color=color, label=f'{label}, {seeds} seeds{until}')
         ax.fill_between(its, mean - std, mean + std, color=color, alpha=0.2)
